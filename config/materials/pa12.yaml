@@ -1,0 +1,22 @@
+# Polyamide 12 (PA12) as used by Hejmady et al. (Addit. Manuf. 52 (2022) 102624) and the seed paper
+# (Alvarez et al. 2024). SI units throughout; temperatures in degC (converted to K on load).
+# Sources: [T1] seed paper Table 1, [T2] Table 2, [M5] shared/docs/model.md section 5,
+#          [RT] shared/docs/raytracing.md (beam geometry of the original tracer).
+name: pa12
+description: Polyamide 12 powder particles (Hejmady et al. 2022)
+radius_m: 125.0e-6                    # m, particle radius R0 [T1]
+density_kg_m3: 1020.0                 # kg/m^3 [T1]
+thermal_conductivity_W_mK: 0.240      # W/(m K) [T1]
+thermal_expansion_1_K: 1.0e-4         # 1/K, linear expansion coefficient (printed 1/degC) [T1]
+heat_capacity_J_kgK: 1200.0           # J/(kg K) [T1]
+surface_tension_N_m: 0.0343           # N/m (34.3 mN/m) [T1]
+youngs_modulus_Pa: 1.65e9             # Pa (1650 MPa) [T1]
+poisson_ratio: 0.34                   # - [T1]
+melting_temperature_C: 180.0          # degC, T_melt ~ 180 degC [M5] (MercuryDPM drivers used 178)
+softening_range_K: 10.0               # K, T_var of Eq. 8 (paper section 4.2: 10 degC)
+optics:
+  refractive_index: 1.525             # - [T2]
+  attenuation_coefficient_1_m: 33500.0  # 1/m, Beer-Lambert mu [T2]
+laser:                                # the experimental set-up used with this material [T1]
+  spot_radius_m: 15.0e-6              # m, Gaussian beam radius R_L [T1]
+  beam_angle_from_normal_deg: 30.0    # deg from the downward bed normal, in the y-z plane [RT]

@@ -1,0 +1,1 @@
+"""Subcommands of the ``sintercal`` CLI, one module each (see :mod:`sintercal.cli`)."""

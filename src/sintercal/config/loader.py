@@ -1,0 +1,147 @@
+"""Load YAML configuration files and validate them against the package's JSON schemas.
+
+Every error is a :class:`sintercal.errors.ConfigError` naming the file, the key (dotted path), the
+value and what was expected. YAML is read with ``yaml.safe_load`` only.
+"""
+
+from __future__ import annotations
+
+import copy
+import re
+import json
+import os
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+
+import jsonschema
+import yaml
+
+from ..errors import ConfigError
+
+class _SafeLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that also reads ``1e-6`` and ``1.65e9`` as floats (YAML 1.2 style).
+
+    PyYAML follows YAML 1.1, where an exponent needs a sign and a mantissa a dot, so ``1e-6`` would
+    silently become the *string* "1e-6" -- a trap in a file full of SI values.
+    """
+
+
+_SafeLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?(?:[eE][-+]?[0-9]+)$|^[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?$"),
+    list("-+0123456789."),
+)
+
+#: Repository ``config/`` directory (editable install); override with ``SINTERCAL_CONFIG_DIR``.
+CONFIG_DIR = Path(os.environ.get("SINTERCAL_CONFIG_DIR", Path(__file__).resolve().parents[3] / "config"))
+
+
+@lru_cache(maxsize=None)
+def _schema(name: str) -> dict:
+    text = resources.files("sintercal").joinpath("schemas", f"{name}.schema.json").read_text()
+    return json.loads(text)
+
+
+def load_yaml(path: str | os.PathLike) -> dict:
+    """Read a YAML mapping with a ``SafeLoader`` (no arbitrary objects).
+
+    Raises
+    ------
+    ConfigError
+        If the file is missing, is not valid YAML, or does not hold a mapping.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError("file not found", file=str(path))
+    try:
+        data = yaml.load(path.read_text(), Loader=_SafeLoader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"not valid YAML: {exc}", file=str(path)) from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"expected a mapping at the top level, got {type(data).__name__}", file=str(path))
+    return data
+
+
+def _apply_defaults(data: dict, schema: dict) -> None:
+    """Fill ``default`` values of the schema into ``data`` in place (objects only, recursively)."""
+    for key, sub in schema.get("properties", {}).items():
+        if key not in data and "default" in sub:
+            data[key] = copy.deepcopy(sub["default"])
+        if isinstance(data.get(key), dict) and sub.get("type") == "object":
+            _apply_defaults(data[key], sub)
+
+
+def validate(data: dict, schema_name: str, file: str | None = None) -> dict:
+    """Validate ``data`` against a packaged schema and fill in defaults.
+
+    Parameters
+    ----------
+    data : dict
+        Parsed configuration.
+    schema_name : str
+        ``material``, ``case`` (files under ``src/sintercal/schemas/``).
+    file : str, optional
+        Source file, for error messages.
+
+    Returns
+    -------
+    dict
+        A deep copy of ``data`` with schema defaults applied.
+    """
+    schema = _schema(schema_name)
+    validator = jsonschema.Draft202012Validator(schema)
+    errors = sorted(validator.iter_errors(data), key=lambda e: (len(e.absolute_path), list(map(str, e.path))))
+    if errors:
+        err = errors[0]
+        key = ".".join(str(p) for p in err.absolute_path) or None
+        message = err.message
+        if err.validator == "additionalProperties":
+            extra = sorted(set(err.instance) - set(err.schema.get("properties", {})))
+            allowed = ", ".join(sorted(err.schema.get("properties", {})))
+            key = ".".join([*(str(p) for p in err.absolute_path), extra[0]]) if extra else key
+            message = f"unknown key {extra[0]!r}; allowed keys here: {allowed}" if extra else message
+            raise ConfigError(message, file=file, key=key)
+        expected = err.schema.get("description")
+        if expected:
+            message = f"{message} (expected: {expected})"
+        value = err.instance if not isinstance(err.instance, (dict, list)) else None
+        raise ConfigError(message, file=file, key=key, value=value)
+    out = copy.deepcopy(data)
+    _apply_defaults(out, schema)
+    return out
+
+
+def _resolve(name_or_path: str | os.PathLike, subdir: str) -> Path:
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") or p.exists():
+        return p
+    candidate = CONFIG_DIR / subdir / f"{name_or_path}.yaml"
+    if not candidate.is_file():
+        known = sorted(q.stem for q in (CONFIG_DIR / subdir).glob("*.yaml"))
+        raise ConfigError(f"unknown {subdir[:-1]} {str(name_or_path)!r}; known: {', '.join(known) or 'none'}",
+                          file=str(CONFIG_DIR / subdir))
+    return candidate
+
+
+def load_material(name_or_path: str | os.PathLike) -> dict:
+    """Load and validate a material, by short name (``pa12``, ``ps``) or YAML path.
+
+    Returns
+    -------
+    dict
+        The material with schema defaults filled in, plus ``source_file``. Values are SI except the
+        ``*_C`` temperatures (degC); ``melting_temperature_K`` is added.
+    """
+    path = _resolve(name_or_path, "materials")
+    data = validate(load_yaml(path), "material", file=str(path))
+    data["source_file"] = str(path)
+    data["melting_temperature_K"] = data["melting_temperature_C"] + 273.15
+    return data
+
+
+def load_case(path: str | os.PathLike) -> dict:
+    """Load and validate a case file (see :mod:`sintercal.config.case`)."""
+    from .case import load_case as _load_case
+
+    return _load_case(path)

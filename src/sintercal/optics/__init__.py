@@ -1,0 +1,1 @@
+"""sintercal.optics"""
