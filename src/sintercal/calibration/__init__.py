@@ -1,1 +1,31 @@
-"""sintercal.calibration"""
+"""sintercal.calibration: the iterative Bayesian filter (GrainLearning's method, defects fixed).
+
+Independent of the DEM: it calibrates any batch model ``theta[N, p] -> curves``. See
+``docs/calibration.md`` for the method, the settings and the HDF5 layout.
+"""
+
+from .filter import IterativeFilter, analyse, filter_step, iteration_seeds, propose, start
+from .likelihood import (FailedSampleWarning, Misfit, compute_misfit, covariance_matrices,
+                         interpolate_curves, log_likelihood_steps, unit_variances)
+from .observations import Experiment, Observations
+from .posterior import (BoundPileUpWarning, PosteriorSummary, deterministic_mixture_log_weights,
+                        summarize, weighted_quantiles)
+from .proposal import Mixture, draw_samples, fit_proposal, log_proposal_density
+from .record import IterationRecord
+from .settings import FilterSettings
+from .sigma import SigmaSolution, solve_sigma
+from .space import Parameter, ParameterSpace, initial_samples
+from .store import read_metadata, read_records, write_metadata, write_record
+from .weights import effective_sample_size, normalize_log_weights, sequential_weights
+
+__all__ = [
+    "BoundPileUpWarning", "Experiment", "FailedSampleWarning", "FilterSettings",
+    "IterationRecord", "IterativeFilter", "Misfit", "Mixture", "Observations", "Parameter",
+    "ParameterSpace", "PosteriorSummary", "SigmaSolution", "analyse", "compute_misfit",
+    "covariance_matrices", "deterministic_mixture_log_weights", "draw_samples",
+    "effective_sample_size", "filter_step", "fit_proposal", "initial_samples",
+    "interpolate_curves", "iteration_seeds", "log_likelihood_steps", "log_proposal_density",
+    "normalize_log_weights", "propose", "read_metadata", "read_records", "sequential_weights",
+    "solve_sigma", "start", "summarize", "unit_variances", "weighted_quantiles", "write_metadata",
+    "write_record",
+]

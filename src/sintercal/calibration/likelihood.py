@@ -1,0 +1,213 @@
+"""Gaussian likelihood in log space with GrainLearning's covariance choices.
+
+The covariance at time step t is ``Sigma_t = sigma * W~ * S_t`` with ``W~`` the diagonal inverse
+observable weights normalised to determinant 1 and ``S_t = diag(max_t y_j^2)`` (``cov_scale="max"``,
+what the paper's runs used) or ``diag(y_{j,t}^2)`` (``cov_scale="per_step"``). Because ``sigma`` is a
+scalar multiplier, the data enter only through the sigma-free misfit
+
+    chi2_i = sum_{experiments, t, j} (x_{ijt} - y_{jt})^2 / (W~_j S_{jt}),
+
+and ``log L_i(sigma) = -chi2_i / (2 sigma) - n_data/2 log(2 pi sigma) - 1/2 sum log(W~ S)``. The sigma
+search therefore costs O(N) per evaluation and never touches the curves again.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from sintercal.errors import ConfigError, InputError
+
+COV_SCALES = ("max", "per_step")
+
+
+class FailedSampleWarning(UserWarning):
+    """Some simulations returned NaN/inf; those samples get weight 0."""
+
+
+def normalized_inverse_weights(inverse_weights) -> np.ndarray:
+    """Scale positive inverse weights ``w[d]`` so that ``prod(w) = 1`` (det W~ = 1)."""
+    w = np.asarray(inverse_weights, dtype=float)
+    return w / np.exp(np.mean(np.log(w)))
+
+
+def unit_variances(values, inverse_weights=None, cov_scale="max", per_step_floor=1e-3):
+    """Diagonal of ``W~ S_t`` (the covariance at sigma = 1) for every step.
+
+    Parameters
+    ----------
+    values : array_like, shape (d, T)
+        Observations.
+    inverse_weights : array_like, shape (d,), optional
+        Inverse observable weights (default ones), normalised to det 1 here.
+    cov_scale : {"max", "per_step"}
+        ``S_jt = max_t y_jt^2`` or ``y_jt^2``.
+    per_step_floor : float
+        For ``"per_step"``: ``|y_jt|`` is floored at ``per_step_floor * max_t |y_jt|`` so that an
+        observation equal to 0 does not give a zero variance (GrainLearning divides by zero there).
+
+    Returns
+    -------
+    numpy.ndarray, shape (T, d)
+    """
+    y = np.atleast_2d(np.asarray(values, dtype=float))
+    d = y.shape[0]
+    w = normalized_inverse_weights(np.ones(d) if inverse_weights is None else inverse_weights)
+    ymax = np.max(np.abs(y), axis=1)
+    if np.any(ymax == 0):
+        raise InputError(f"observable(s) {np.flatnonzero(ymax == 0).tolist()} are identically 0: "
+                         "the relative covariance is undefined")
+    if cov_scale == "max":
+        s = np.broadcast_to(ymax[:, None] ** 2, y.shape)
+    elif cov_scale == "per_step":
+        floor = per_step_floor * ymax[:, None]
+        if np.any(np.abs(y) < floor):
+            warnings.warn(f"cov_scale='per_step': {int(np.sum(np.abs(y) < floor))} observation(s) "
+                          f"below {per_step_floor} x max were floored", stacklevel=2)
+        s = np.maximum(np.abs(y), floor) ** 2
+    else:
+        raise ConfigError(f"cov_scale must be one of {COV_SCALES}", key="cov_scale",
+                          value=cov_scale)
+    return (w[:, None] * s).T.copy()
+
+
+def covariance_matrices(values, sigma, inverse_weights=None, cov_scale="max", per_step_floor=1e-3):
+    """Full covariance matrices ``Sigma_t = sigma W~ S_t``, shape (T, d, d) (diagonal)."""
+    var = float(sigma) * unit_variances(values, inverse_weights, cov_scale, per_step_floor)
+    cov = np.zeros(var.shape + (var.shape[1],))
+    idx = np.arange(var.shape[1])
+    cov[:, idx, idx] = var
+    return cov
+
+
+def log_likelihood_steps(sim, values, variances) -> np.ndarray:
+    """Per-step Gaussian log-density ``log N(x_t; y_t, diag(var_t))``.
+
+    Parameters
+    ----------
+    sim : array_like, shape (N, d, T)
+        Simulations on the observation times.
+    values : array_like, shape (d, T)
+    variances : array_like, shape (T, d)
+        Diagonal covariances per step (sigma included).
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, T)
+    """
+    sim = np.asarray(sim, dtype=float)
+    var = np.asarray(variances, dtype=float).T  # (d, T)
+    r2 = (sim - np.asarray(values, dtype=float)[None]) ** 2 / var[None]
+    return -0.5 * (np.sum(r2, axis=1) + np.sum(np.log(2 * np.pi * var), axis=0)[None])
+
+
+def interpolate_curves(sim_times, curves, times) -> np.ndarray:
+    """Linear interpolation of simulated ``curves[N, d, T_sim]`` onto observation ``times[T]``.
+
+    The simulation is interpolated, never the data; observation times outside the simulated
+    range raise :class:`InputError` (no extrapolation).
+    """
+    st = np.asarray(sim_times, dtype=float)
+    c = np.asarray(curves, dtype=float)
+    t = np.asarray(times, dtype=float)
+    if t[0] < st[0] or t[-1] > st[-1]:
+        raise InputError(f"observation times [{t[0]!r}, {t[-1]!r}] exceed the simulated range "
+                         f"[{st[0]!r}, {st[-1]!r}]; extend the simulation")
+    if st.size == 1:
+        return np.repeat(c, t.size, axis=2)
+    j = np.clip(np.searchsorted(st, t, side="right") - 1, 0, st.size - 2)
+    frac = (t - st[j]) / (st[j + 1] - st[j])
+    return c[..., j] * (1.0 - frac) + c[..., j + 1] * frac
+
+
+@dataclass
+class Misfit:
+    """Sigma-free data misfit of a batch.
+
+    Attributes
+    ----------
+    chi2 : numpy.ndarray, shape (N,)
+        Sum over experiments, steps and observables of squared residuals over ``W~ S``; NaN for
+        failed samples.
+    n_data : int
+        Number of data points (sum of d*T over experiments).
+    log_det : float
+        ``sum log(W~ S)`` over all data points (the sigma-free normalisation term).
+    """
+
+    chi2: np.ndarray
+    n_data: int
+    log_det: float
+
+    @property
+    def failed(self) -> np.ndarray:
+        return ~np.isfinite(self.chi2)
+
+    def log_likelihood(self, sigma) -> np.ndarray:
+        """``log L_i(sigma)`` with the full Gaussian normalisation; -inf for failed samples."""
+        ll = (-0.5 * self.chi2 / sigma - 0.5 * self.n_data * np.log(2 * np.pi * sigma)
+              - 0.5 * self.log_det)
+        return np.where(self.failed, -np.inf, ll)
+
+
+def _validate_batch(exp, sim_times, curves, n):
+    where = f"simulations[{exp.name!r}]"
+    st = np.asarray(sim_times, dtype=float)
+    c = np.asarray(curves, dtype=float)
+    if st.ndim != 1 or st.size < 1 or not np.all(np.isfinite(st)) or np.any(np.diff(st) <= 0):
+        raise InputError(f"{where}: simulated times must be finite and strictly increasing "
+                         f"(shape {st.shape})")
+    want = (n, exp.n_observables, st.size)
+    if c.shape != want:
+        raise InputError(f"{where}: curves must have shape (N, d, T_sim) = {want}, got {c.shape}")
+    return st, c
+
+
+def compute_misfit(observations, simulations, n_samples, cov_scale="max",
+                   per_step_floor=1e-3) -> Misfit:
+    """Misfit of a simulated batch against all experiments (their log-likelihoods add).
+
+    Parameters
+    ----------
+    observations : Observations
+    simulations : dict
+        ``{experiment_name: (sim_times[T_sim], curves[N, d, T_sim])}``.
+    n_samples : int
+        Expected batch size N.
+    cov_scale, per_step_floor
+        See :func:`unit_variances`.
+
+    Returns
+    -------
+    Misfit
+        Rows with any NaN/inf in any experiment are failed (chi2 = NaN) and a
+        :class:`FailedSampleWarning` names them.
+    """
+    if not isinstance(simulations, dict):
+        raise InputError(f"simulations must be a dict name -> (times, curves), "
+                         f"got {type(simulations).__name__}")
+    missing = [e.name for e in observations if e.name not in simulations]
+    if missing:
+        raise InputError(f"simulations lack experiment(s) {missing}; got {sorted(simulations)}")
+    chi2 = np.zeros(n_samples)
+    failed = np.zeros(n_samples, dtype=bool)
+    n_data, log_det = 0, 0.0
+    for exp in observations:
+        st, c = _validate_batch(exp, *simulations[exp.name], n_samples)
+        failed |= ~np.all(np.isfinite(c), axis=(1, 2))
+        x = interpolate_curves(st, c, exp.times)
+        var = unit_variances(exp.values, exp.inverse_weights, cov_scale, per_step_floor).T
+        with np.errstate(invalid="ignore"):
+            chi2 += np.sum((x - exp.values[None]) ** 2 / var[None], axis=(1, 2))
+        n_data += var.size
+        log_det += float(np.sum(np.log(var)))
+    if failed.all():
+        raise InputError(f"all {n_samples} simulations failed (NaN/inf); nothing to weight")
+    if failed.any():
+        warnings.warn(f"{int(failed.sum())} of {n_samples} simulations failed (NaN/inf) and get "
+                      f"weight 0: samples {np.flatnonzero(failed).tolist()}", FailedSampleWarning,
+                      stacklevel=2)
+    chi2[failed] = np.nan
+    return Misfit(chi2, n_data, log_det)

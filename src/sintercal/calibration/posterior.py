@@ -1,0 +1,122 @@
+"""Final posterior: deterministic-mixture importance weights over all iterations.
+
+Every iteration k drew N_k samples from its own proposal q_k (q_0 = the uniform initial design).
+Pooling them, the balance-heuristic weight of sample i at noise level sigma is
+
+    w_i ∝ prior(u_i) L_sigma(theta_i) / sum_k (N_k / N_tot) q_k(u_i),
+
+(all densities in unit coordinates, where the prior is 1 on the box). Unlike GrainLearning's loop,
+which never divides by the proposal and so compounds iterations like tempering, this is a consistent
+estimate of the posterior at sigma.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.special import logsumexp
+
+from .proposal import log_proposal_density
+from .weights import effective_sample_size, normalize_log_weights
+
+
+class BoundPileUpWarning(UserWarning):
+    """Posterior mass piles up against a parameter bound: widen the box."""
+
+
+@dataclass
+class PosteriorSummary:
+    """Weighted posterior statistics in physical units (arrays of shape (p,)).
+
+    ``best`` is the evaluated sample with the largest prior x likelihood (the most probable one);
+    ``mean_se`` the Monte-Carlo standard error of ``mean`` (delta method for self-normalised
+    importance sampling); ``at_bound`` the names of parameters with mass piled against a bound.
+    """
+
+    names: tuple
+    mean: np.ndarray
+    std: np.ndarray
+    q05: np.ndarray
+    q50: np.ndarray
+    q95: np.ndarray
+    best: np.ndarray
+    mean_se: np.ndarray
+    var_se: np.ndarray
+    ess: float
+    n_total: int
+    at_bound: tuple = field(default=())
+
+    ARRAYS = ("mean", "std", "q05", "q50", "q95", "best", "mean_se", "var_se")
+
+    def to_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in self.ARRAYS}
+        d.update(names=list(self.names), ess=self.ess, n_total=self.n_total,
+                 at_bound=list(self.at_bound))
+        return d
+
+
+def weighted_quantiles(x, w, q) -> np.ndarray:
+    """Quantiles ``q`` of samples ``x[N]`` with weights ``w[N]`` (midpoint-rule CDF, linear)."""
+    order = np.argsort(x, kind="stable")
+    xs, ws = x[order], w[order]
+    keep = ws > 0
+    xs, ws = xs[keep], ws[keep]
+    cdf = (np.cumsum(ws) - 0.5 * ws) / ws.sum()
+    return np.interp(q, cdf, xs)
+
+
+def deterministic_mixture_log_weights(space, samples, proposals, log_likelihood):
+    """Unnormalised log weights of pooled samples.
+
+    Parameters
+    ----------
+    space : ParameterSpace
+    samples : list of numpy.ndarray, each (N_k, p)
+        Physical samples of each iteration.
+    proposals : list of (Mixture or None)
+        The proposal that generated each iteration (None: uniform initial design).
+    log_likelihood : numpy.ndarray, shape (N_tot,)
+        Log-likelihood of the pooled samples at the common sigma (-inf for failed samples).
+    """
+    theta = np.concatenate(samples)
+    n_k = np.array([len(s) for s in samples], dtype=float)
+    log_q = np.stack([log_proposal_density(space, q, theta) for q in proposals])
+    log_mix = logsumexp(log_q + np.log(n_k / n_k.sum())[:, None], axis=0)
+    return space.log_prior(theta) + log_likelihood - log_mix
+
+
+def summarize(space, theta, log_w, log_target, pileup_edge=0.02, pileup_mass=0.25,
+              warn=True) -> PosteriorSummary:
+    """Posterior statistics from pooled samples.
+
+    Parameters
+    ----------
+    theta : numpy.ndarray, shape (M, p)
+    log_w : numpy.ndarray, shape (M,)
+        Unnormalised log importance weights.
+    log_target : numpy.ndarray, shape (M,)
+        log prior + log likelihood (selects the most probable sample).
+    pileup_edge, pileup_mass : float
+        Warn when more than ``pileup_mass`` of the weight lies within ``pileup_edge`` (unit
+        coordinates) of a bound; a flat posterior puts only ``2 * pileup_edge`` there.
+    """
+    w = normalize_log_weights(log_w)
+    mean = w @ theta
+    dev = theta - mean
+    var = w @ dev ** 2
+    q = np.stack([weighted_quantiles(theta[:, j], w, [0.05, 0.5, 0.95])
+                  for j in range(space.dim)], axis=1)
+    mean_se = np.sqrt(w ** 2 @ dev ** 2)
+    var_se = np.sqrt(w ** 2 @ (dev ** 2 - var) ** 2)
+    u = space.to_unit(theta)
+    near = w @ ((u < pileup_edge) | (u > 1 - pileup_edge))
+    at_bound = tuple(n for n, m in zip(space.names, near) if m > pileup_mass)
+    if at_bound and warn:
+        warnings.warn(f"posterior mass piles up against a bound for {list(at_bound)} "
+                      f"(fractions {np.round(near, 3).tolist()}): widen the bounds",
+                      BoundPileUpWarning, stacklevel=2)
+    return PosteriorSummary(tuple(space.names), mean, np.sqrt(var), q[0], q[1], q[2],
+                            theta[int(np.argmax(log_target))].copy(), mean_se, var_se,
+                            effective_sample_size(w), len(theta), at_bound)

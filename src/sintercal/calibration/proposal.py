@@ -1,0 +1,198 @@
+"""Next-iteration proposal: a Gaussian mixture fitted to the weighted samples.
+
+The mixture is fitted with scikit-learn's ``BayesianGaussianMixture`` in normalised coordinates
+``z = logit(u)`` (see :mod:`.space`), so draws are inside the bounds by construction. Like
+GrainLearning, the weighted samples are expanded into ``expand_factor * N`` copies, but the copies are
+apportioned exactly (largest remainder) instead of dropping every sample with ``w < 1/(10 N)``.
+Before fitting the copies are standardised by the current ensemble's spread; the scalar
+``reg_covar = covariance_floor`` then floors every component's variance at
+``covariance_floor * spread^2``, so a single dominant sample yields a narrow Gaussian, not a crash.
+The result is kept as plain arrays (:class:`Mixture`), never as a pickled estimator.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import logsumexp
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.mixture import BayesianGaussianMixture
+from threadpoolctl import threadpool_limits
+
+from sintercal.errors import ConfigError, InputError
+
+COVARIANCE_TYPES = ("full", "tied", "diag", "spherical")
+
+
+@dataclass
+class Mixture:
+    """Gaussian mixture in normalised coordinates z.
+
+    Attributes
+    ----------
+    weights : numpy.ndarray, shape (K,)
+    means : numpy.ndarray, shape (K, p)
+    covariances : numpy.ndarray, shape (K, p, p)
+        Always stored as full matrices, whatever ``covariance_type`` was fitted.
+    """
+
+    weights: np.ndarray
+    means: np.ndarray
+    covariances: np.ndarray
+
+    def __post_init__(self):
+        self.weights = np.asarray(self.weights, dtype=float)
+        self.means = np.atleast_2d(np.asarray(self.means, dtype=float))
+        self.covariances = np.asarray(self.covariances, dtype=float).reshape(
+            self.means.shape + (self.means.shape[1],))
+        self._chol = np.linalg.cholesky(self.covariances)
+
+    @property
+    def n_components(self) -> int:
+        return self.weights.size
+
+    def log_pdf(self, z) -> np.ndarray:
+        """Log density at ``z[M, p]`` computed from the arrays alone."""
+        z = np.atleast_2d(np.asarray(z, dtype=float))
+        p = z.shape[1]
+        out = np.empty((self.n_components, z.shape[0]))
+        for k in range(self.n_components):
+            r = np.linalg.solve(self._chol[k], (z - self.means[k]).T)  # triangular; tiny p
+            log_det = 2 * np.sum(np.log(np.diag(self._chol[k])))
+            out[k] = (np.log(self.weights[k]) - 0.5 * np.sum(r * r, axis=0)
+                      - 0.5 * (log_det + p * np.log(2 * np.pi)))
+        return logsumexp(out, axis=0)
+
+    def sample(self, m, rng) -> np.ndarray:
+        """``m`` i.i.d. draws (component labels first, so the rows are not sorted by component)."""
+        lab = rng.choice(self.n_components, size=m, p=self.weights)
+        eps = rng.standard_normal((m, self.means.shape[1]))
+        return self.means[lab] + np.einsum("mij,mj->mi", self._chol[lab], eps)
+
+    def to_dict(self) -> dict:
+        return {"weights": self.weights, "means": self.means, "covariances": self.covariances}
+
+
+def apportion(w, total) -> np.ndarray:
+    """Integer copies ``c_i`` with ``sum c = total`` closest to ``total * w`` (largest remainder)."""
+    x = np.asarray(w, dtype=float) * total
+    c = np.floor(x).astype(int)
+    rest = total - int(c.sum())
+    if rest > 0:
+        # Stable sort: ties broken by index, so the result is deterministic.
+        c[np.argsort(-(x - c), kind="stable")[:rest]] += 1
+    return c
+
+
+def _full_covariances(gm, k, p):
+    cov = gm.covariances_
+    if gm.covariance_type == "full":
+        return cov
+    if gm.covariance_type == "tied":
+        return np.repeat(cov[None], k, axis=0)
+    if gm.covariance_type == "diag":
+        return np.stack([np.diag(c) for c in cov])
+    return np.stack([np.eye(p) * c for c in cov])  # spherical
+
+
+def fit_proposal(z, w, max_num_components=2, weight_concentration_prior=None,
+                 covariance_type="full", n_init=1, random_state=0, covariance_floor=1e-2,
+                 expand_factor=10, max_iter=100, tol=1e-3, init_params="kmeans") -> Mixture:
+    """Fit the next proposal to weighted samples.
+
+    Parameters
+    ----------
+    z : array_like, shape (N, p)
+        Samples in normalised coordinates.
+    w : array_like, shape (N,)
+        Normalised importance weights (0 for failed samples).
+    max_num_components : int
+        Upper bound K on the mixture components (GrainLearning's knob). Fewer are used when there
+        are fewer than ``p + 1`` distinct expanded points per component (2 for diag/spherical).
+    weight_concentration_prior : float, optional
+        Dirichlet-process concentration; default ``1 / K``.
+    covariance_type : {"full", "tied", "diag", "spherical"}
+    n_init : int
+    random_state : int
+        Seed of the mixture fit (derived per iteration by the filter).
+    covariance_floor : float
+        Minimum component variance relative to the current ensemble's variance, per dimension.
+    expand_factor : int
+        Number of copies per sample and unit weight (GrainLearning's expansion).
+    max_iter, tol, init_params
+        Passed to ``BayesianGaussianMixture``.
+
+    Returns
+    -------
+    Mixture
+    """
+    z = np.asarray(z, dtype=float)
+    w = np.asarray(w, dtype=float)
+    n, p = z.shape
+    if w.shape != (n,) or not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
+        raise InputError(f"weights must be {n} finite non-negative numbers with positive sum")
+    if covariance_type not in COVARIANCE_TYPES:
+        raise ConfigError(f"covariance_type must be one of {COVARIANCE_TYPES}",
+                          key="covariance_type", value=covariance_type)
+    if int(max_num_components) < 1:
+        raise ConfigError("must be >= 1", key="max_num_components", value=max_num_components)
+    w = w / w.sum()
+    spread = np.std(z[w > 0] if np.sum(w > 0) > 1 else z, axis=0)
+    spread = np.where(spread > 0, spread, 1.0)
+    center = w @ z
+    copies = apportion(w, expand_factor * n)
+    distinct = int(np.sum(copies > 0))
+    per_component = p + 1 if covariance_type in ("full", "tied") else 2
+    k = int(min(max_num_components, max(1, distinct // per_component)))
+    if distinct < 2:  # one dominant sample: a floored Gaussian around it
+        i = int(np.argmax(w))
+        return Mixture(np.ones(1), z[i][None], np.diag(covariance_floor * spread ** 2)[None])
+    x = (np.repeat(z, copies, axis=0) - center) / spread
+    gm = BayesianGaussianMixture(
+        n_components=k, covariance_type=covariance_type, n_init=n_init,
+        weight_concentration_prior=(1.0 / k if weight_concentration_prior is None
+                                    else weight_concentration_prior),
+        reg_covar=covariance_floor, max_iter=max_iter, tol=tol, init_params=init_params,
+        random_state=random_state)
+    # Single-threaded BLAS: bit-identical results whatever the core count, and ~10x faster than
+    # oversubscribed threads on small matrices.
+    with threadpool_limits(1), warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        gm.fit(x)
+    keep = gm.weights_ > 1e-3  # the Dirichlet prior empties surplus components
+    weights = gm.weights_[keep] / gm.weights_[keep].sum()
+    cov = _full_covariances(gm, k, p)[keep]
+    return Mixture(weights, center + gm.means_[keep] * spread,
+                   cov * spread[None, :, None] * spread[None, None, :])
+
+
+def log_proposal_density(space, mixture, theta) -> np.ndarray:
+    """Log density in unit coordinates of ``theta[N, p]`` under a proposal.
+
+    ``mixture=None`` denotes the initial uniform design (density 1 on the unit cube).
+    """
+    theta = np.asarray(theta, dtype=float)
+    if mixture is None:
+        return np.zeros(theta.shape[0])
+    u = space.to_unit(theta)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = np.log(u) - np.log1p(-u)
+        out = mixture.log_pdf(z) + space.log_jacobian_unit_to_normalized(u)
+    return np.where(space.inside(theta), out, -np.inf)
+
+
+def draw_samples(space, mixture, n, rng) -> np.ndarray:
+    """Exactly ``n`` draws from the mixture, mapped to physical units, strictly inside the bounds.
+
+    Rows outside (possible only through floating-point saturation of the logistic map) are
+    rejected and replaced by further draws; the draw order is i.i.d., no shuffling needed.
+    """
+    kept, count = [], 0
+    while count < n:
+        theta = space.from_normalized(mixture.sample(n - count, rng))
+        theta = theta[space.inside(theta)]
+        kept.append(theta)
+        count += len(theta)
+    return np.concatenate(kept)[:n]

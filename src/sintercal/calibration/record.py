@@ -1,0 +1,75 @@
+"""The state of one iteration as plain data (what a pipeline job reads and writes)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .posterior import PosteriorSummary
+from .proposal import Mixture
+
+
+@dataclass
+class IterationRecord:
+    """One iteration: its samples and proposal, then (once simulated) its analysis.
+
+    Attributes
+    ----------
+    iteration : int
+    samples : numpy.ndarray, shape (N, p)
+        Physical parameter values.
+    log_proposal : numpy.ndarray, shape (N,)
+        Log density of the generating proposal in unit coordinates (0 for the initial design).
+    proposal : Mixture or None
+        The generating mixture in normalised coordinates; None for the initial design.
+    root_seed : int
+        The run's root seed; all randomness of this iteration derives from (root_seed, iteration).
+    random_state : int
+        The derived seed of the mixture fit that produced ``proposal`` (-1 for the initial design).
+    simulations : dict or None
+        ``{experiment: (sim_times, curves[N, d, T_sim])}`` as returned by the model.
+    chi2 : numpy.ndarray or None, shape (N,)
+        Sigma-free misfit (NaN: failed sample); ``n_data`` and ``log_det`` complete the likelihood.
+    sigma, ess, ess_target, reachable
+        Chosen noise multiplier, achieved ESS, its target, whether the target was reachable.
+    weights : numpy.ndarray or None, shape (N,)
+        Normalised importance weights of this iteration's samples (0 for failed ones).
+    log_likelihood : numpy.ndarray or None, shape (N,)
+        At ``sigma``.
+    posterior : PosteriorSummary or None
+        Pooled deterministic-mixture posterior over iterations 0..iteration at ``sigma``.
+    converged : bool or None
+    """
+
+    iteration: int
+    samples: np.ndarray
+    log_proposal: np.ndarray
+    proposal: Mixture | None = None
+    root_seed: int = 0
+    random_state: int = -1
+    simulations: dict | None = None
+    chi2: np.ndarray | None = None
+    n_data: int = 0
+    log_det: float = 0.0
+    sigma: float | None = None
+    ess: float | None = None
+    ess_target: float | None = None
+    reachable: bool | None = None
+    weights: np.ndarray | None = None
+    log_likelihood: np.ndarray | None = None
+    posterior: PosteriorSummary | None = None
+    converged: bool | None = None
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.samples.shape[0])
+
+    @property
+    def analysed(self) -> bool:
+        return self.sigma is not None
+
+    @property
+    def n_components(self) -> int:
+        """Components of the generating proposal (0 for the initial design)."""
+        return 0 if self.proposal is None else self.proposal.n_components

@@ -1,0 +1,208 @@
+"""Parameter space: names, units, bounds, scales and the coordinate transforms.
+
+Three coordinate systems are used throughout the package:
+
+* **physical** ``theta`` -- the model's parameters in SI units;
+* **unit** ``u`` in the open cube (0, 1)^p -- affine in ``theta`` (linear scale) or in
+  ``log(theta)`` (log scale). The prior is uniform in these coordinates, i.e. uniform for
+  linear parameters and log-uniform for log-scale parameters;
+* **normalised** ``z = logit(u)`` in R^p -- unbounded; the Gaussian-mixture proposal lives here, so
+  every draw maps strictly inside the bounds and the proposal needs no truncation correction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.special import expit, logit
+from scipy.stats import qmc
+
+from sintercal.errors import ConfigError, InputError
+
+_SCALES = ("linear", "log")
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One calibrated parameter.
+
+    Parameters
+    ----------
+    name : str
+        Identifier (used as HDF5/CSV column name).
+    lower, upper : float
+        Open bounds in physical units; ``lower < upper`` (and ``lower > 0`` for ``scale="log"``).
+    unit : str
+        Physical unit, e.g. ``"N/m"``; informative only.
+    scale : {"linear", "log"}
+        Sample and fit in ``theta`` or in ``log(theta)``; use ``"log"`` for positive parameters
+        that span decades.
+    """
+
+    name: str
+    lower: float
+    upper: float
+    unit: str = ""
+    scale: str = "linear"
+
+    def __post_init__(self):
+        key = f"parameters.{self.name}"
+        if not isinstance(self.name, str) or not self.name:
+            raise ConfigError("parameter name must be a non-empty string", key="parameters.name",
+                              value=self.name)
+        lo, hi = float(self.lower), float(self.upper)
+        if not (np.isfinite(lo) and np.isfinite(hi)):
+            raise ConfigError("bounds must be finite", key=key, value=(self.lower, self.upper))
+        if not lo < hi:
+            raise ConfigError("lower bound must be < upper bound", key=key,
+                              value=(self.lower, self.upper))
+        if self.scale not in _SCALES:
+            raise ConfigError(f"scale must be one of {_SCALES}", key=key + ".scale",
+                              value=self.scale)
+        if self.scale == "log" and lo <= 0:
+            raise ConfigError("log-scale parameter needs lower bound > 0", key=key + ".lower",
+                              value=self.lower)
+        object.__setattr__(self, "lower", lo)
+        object.__setattr__(self, "upper", hi)
+
+
+class ParameterSpace:
+    """An ordered set of :class:`Parameter` with vectorised coordinate transforms.
+
+    Parameters
+    ----------
+    parameters : sequence of Parameter or dict
+        Dicts are passed to ``Parameter(**d)``.
+    """
+
+    def __init__(self, parameters):
+        params = [p if isinstance(p, Parameter) else Parameter(**p) for p in parameters]
+        if not params:
+            raise ConfigError("parameter space needs at least one parameter", key="parameters",
+                              value=[])
+        names = [p.name for p in params]
+        if len(set(names)) != len(names):
+            raise ConfigError("parameter names must be unique", key="parameters", value=names)
+        self.parameters = tuple(params)
+        self.names = tuple(names)
+        self.units = tuple(p.unit for p in params)
+        self.scales = tuple(p.scale for p in params)
+        self.lower = np.array([p.lower for p in params])
+        self.upper = np.array([p.upper for p in params])
+        self._log = np.array([s == "log" for s in self.scales])
+        # Bounds in the "scaled" coordinate (theta or log theta) for the affine map to u.
+        self._a = np.where(self._log, np.log(self.lower), self.lower)
+        self._b = np.where(self._log, np.log(self.upper), self.upper)
+
+    @property
+    def dim(self) -> int:
+        """Number of parameters p."""
+        return len(self.parameters)
+
+    # --- transforms ---------------------------------------------------------------------------
+    def _check(self, x, what):
+        x = np.asarray(x, dtype=float)
+        if x.ndim != 2 or x.shape[1] != self.dim:
+            raise InputError(f"{what} must have shape (N, {self.dim}), got {x.shape}")
+        return x
+
+    def to_unit(self, theta) -> np.ndarray:
+        """Physical ``theta[N, p]`` -> unit coordinates ``u[N, p]`` (0 and 1 at the bounds)."""
+        theta = self._check(theta, "theta")
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.where(self._log, np.log(np.where(self._log, theta, 1.0)), theta)
+        return (s - self._a) / (self._b - self._a)
+
+    def from_unit(self, u) -> np.ndarray:
+        """Unit coordinates ``u[N, p]`` -> physical ``theta[N, p]``."""
+        u = self._check(u, "u")
+        s = self._a + u * (self._b - self._a)
+        return np.where(self._log, np.exp(s), s)
+
+    def to_normalized(self, theta) -> np.ndarray:
+        """Physical ``theta`` -> normalised ``z = logit(u)`` (unbounded)."""
+        return logit(self.to_unit(theta))
+
+    def from_normalized(self, z) -> np.ndarray:
+        """Normalised ``z`` -> physical ``theta``."""
+        return self.from_unit(expit(self._check(z, "z")))
+
+    @staticmethod
+    def log_jacobian_unit_to_normalized(u) -> np.ndarray:
+        """``log |dz/du|`` per row: converts a density in z into a density in u."""
+        u = np.asarray(u, dtype=float)
+        return -np.sum(np.log(u) + np.log1p(-u), axis=1)
+
+    def inside(self, theta) -> np.ndarray:
+        """Boolean mask of rows strictly inside the bounds (in both theta and u)."""
+        theta = self._check(theta, "theta")
+        u = self.to_unit(theta)
+        return (np.all((theta > self.lower) & (theta < self.upper), axis=1)
+                & np.all((u > 0) & (u < 1), axis=1))
+
+    def log_prior(self, theta) -> np.ndarray:
+        """Log prior density in unit coordinates: 0 strictly inside the box, -inf outside."""
+        return np.where(self.inside(theta), 0.0, -np.inf)
+
+    # --- serialisation ------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """Plain dict ``{"parameters": [{name, lower, upper, unit, scale}, ...]}``."""
+        return {"parameters": [asdict(p) for p in self.parameters]}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ParameterSpace":
+        """Inverse of :meth:`to_dict`."""
+        if "parameters" not in d:
+            raise ConfigError("missing key", key="parameters")
+        return cls(d["parameters"])
+
+    def __repr__(self):
+        return f"ParameterSpace({', '.join(self.names)})"
+
+
+def initial_samples(space: ParameterSpace, n: int, seed, design: str = "halton") -> np.ndarray:
+    """Scrambled quasi-random initial design: exactly ``n`` samples strictly inside the bounds.
+
+    Parameters
+    ----------
+    space : ParameterSpace
+    n : int
+        Number of samples N >= 1.
+    seed : int or numpy.random.SeedSequence or numpy.random.Generator
+        Seeds the scrambling (GrainLearning's unscrambled Halton puts sample 0 on the lower corner).
+    design : {"halton", "sobol"}
+        Scrambled Halton works for any N; Sobol' is best balanced for N a power of 2.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, p)
+        Physical parameter values; uniform in unit coordinates (log-uniform for log scales).
+    """
+    if int(n) != n or n < 1:
+        raise InputError(f"n (number of samples) must be a positive integer, got {n!r}")
+    n = int(n)
+    rng = np.random.default_rng(seed)
+    if design == "halton":
+        engine = qmc.Halton(d=space.dim, scramble=True, seed=rng)
+    elif design == "sobol":
+        engine = qmc.Sobol(d=space.dim, scramble=True, seed=rng)
+    else:
+        raise ConfigError("initial design must be 'halton' or 'sobol'", key="initial_design",
+                          value=design)
+    kept = []
+    count = 0
+    while count < n:  # continue the sequence until n points lie strictly inside
+        # Sobol' warns for non-power-of-2 draws; we accept the minor loss of balance.
+        theta = space.from_unit(_draw(engine, n - count))
+        theta = theta[space.inside(theta)]
+        kept.append(theta)
+        count += len(theta)
+    return np.concatenate(kept)[:n]
+
+
+def _draw(engine, m):
+    import warnings
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*balance properties of Sobol.*")
+        return engine.random(m)

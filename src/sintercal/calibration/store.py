@@ -1,0 +1,166 @@
+"""HDF5 persistence, one group per iteration, growable and resumable (never pickle).
+
+Layout (all arrays float64 unless noted)::
+
+    /                      attrs: schema_version, created_by, *_version (libraries), root_seed,
+                                  settings, space, observations (JSON text)
+    /iterations/NNN/       attrs: iteration, root_seed, random_state, n_samples, status
+        params [N, p]          attrs: names, units, scale, lower, upper
+        log_proposal [N]       log density of the generating proposal (unit coordinates)
+        proposal/              attrs: kind ("uniform" | "gaussian_mixture"), coordinates
+            weights [K], means [K, p], covariances [K, p, p]
+        simulations/<exp>/     attrs: name
+            times [T_sim], curves [N, d, T_sim]
+        analysis/              attrs: sigma, ess, ess_target, reachable, converged, n_data, log_det
+            chi2 [N], failed [N] (bool), log_likelihood [N], weights [N]
+        posterior/             attrs: names, ess, n_total, at_bound
+            mean, std, q05, q50, q95, best, mean_se, var_se [p]
+
+A pipeline job may write a single iteration into its own file; :func:`read_records` merges any
+number of files by iteration index.
+"""
+
+from __future__ import annotations
+
+import json
+from importlib import metadata
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from .posterior import PosteriorSummary
+from .proposal import Mixture
+from .record import IterationRecord
+
+SCHEMA_VERSION = 1
+_LIBS = ("sintercal", "numpy", "scipy", "scikit-learn", "h5py")
+
+
+def _version(name):
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def run_metadata(space, observations, settings, root_seed) -> dict:
+    """Root attributes identifying a run (compared on resume)."""
+    return {"settings": json.dumps(settings.to_dict(), sort_keys=True),
+            "space": json.dumps(space.to_dict(), sort_keys=True),
+            "observations": json.dumps(observations.to_dict(), sort_keys=True),
+            "root_seed": int(root_seed)}
+
+
+def write_metadata(path, meta: dict):
+    """Write root attributes (plus schema and library versions) to ``path``."""
+    with h5py.File(path, "a") as f:
+        f.attrs["schema_version"] = SCHEMA_VERSION
+        f.attrs["created_by"] = "sintercal.calibration"
+        for lib in _LIBS:
+            f.attrs[f"{lib.replace('-', '_')}_version"] = _version(lib)
+        for k, v in meta.items():
+            f.attrs[k] = v
+
+
+def read_metadata(path) -> dict:
+    """Root attributes of a store as a plain dict."""
+    with h5py.File(path, "r") as f:
+        return {k: (v.item() if isinstance(v, np.generic) else v) for k, v in f.attrs.items()}
+
+
+def _status(rec):
+    return "analysed" if rec.analysed else "simulated" if rec.simulations else "proposed"
+
+
+def write_record(path, record: IterationRecord, space=None):
+    """Write (or rewrite) the group ``/iterations/NNN`` of ``record`` in ``path``."""
+    with h5py.File(path, "a") as f:
+        name = f"iterations/{record.iteration:03d}"
+        if name in f:
+            del f[name]
+        g = f.create_group(name)
+        g.attrs.update(iteration=record.iteration, root_seed=record.root_seed,
+                       random_state=record.random_state, n_samples=record.n_samples,
+                       status=_status(record))
+        ds = g.create_dataset("params", data=record.samples)
+        if space is not None:
+            ds.attrs.update(names=list(space.names), units=list(space.units),
+                            scale=list(space.scales), lower=space.lower, upper=space.upper)
+        g.create_dataset("log_proposal", data=record.log_proposal)
+        pg = g.create_group("proposal")
+        pg.attrs["coordinates"] = "logit of unit coordinates"
+        if record.proposal is None:
+            pg.attrs["kind"] = "uniform"
+        else:
+            pg.attrs["kind"] = "gaussian_mixture"
+            for k, v in record.proposal.to_dict().items():
+                pg.create_dataset(k, data=v)
+        if record.simulations:
+            sg = g.create_group("simulations")
+            for exp, (times, curves) in record.simulations.items():
+                eg = sg.create_group(exp)
+                eg.attrs["name"] = exp
+                eg.create_dataset("times", data=np.asarray(times, dtype=float))
+                eg.create_dataset("curves", data=np.asarray(curves, dtype=float))
+        if record.analysed:
+            ag = g.create_group("analysis")
+            ag.attrs.update(sigma=record.sigma, ess=record.ess, ess_target=record.ess_target,
+                            reachable=bool(record.reachable), converged=bool(record.converged),
+                            n_data=record.n_data, log_det=record.log_det)
+            for k in ("chi2", "log_likelihood", "weights"):
+                ag.create_dataset(k, data=getattr(record, k))
+            ag.create_dataset("failed", data=~np.isfinite(record.chi2))
+        if record.posterior is not None:
+            post = record.posterior
+            qg = g.create_group("posterior")
+            qg.attrs.update(names=list(post.names), ess=post.ess, n_total=post.n_total,
+                            at_bound=list(post.at_bound))
+            for k in PosteriorSummary.ARRAYS:
+                qg.create_dataset(k, data=getattr(post, k))
+
+
+def _read_group(g) -> IterationRecord:
+    a = g.attrs
+    rec = IterationRecord(int(a["iteration"]), g["params"][()], g["log_proposal"][()],
+                          root_seed=int(a["root_seed"]), random_state=int(a["random_state"]))
+    if g["proposal"].attrs["kind"] == "gaussian_mixture":
+        p = g["proposal"]
+        rec.proposal = Mixture(p["weights"][()], p["means"][()], p["covariances"][()])
+    if "simulations" in g:
+        rec.simulations = {k: (v["times"][()], v["curves"][()])
+                           for k, v in g["simulations"].items()}
+    if "analysis" in g:
+        an = g["analysis"]
+        for k in ("chi2", "log_likelihood", "weights"):
+            setattr(rec, k, an[k][()])
+        rec.sigma, rec.ess = float(an.attrs["sigma"]), float(an.attrs["ess"])
+        rec.ess_target = float(an.attrs["ess_target"])
+        rec.reachable, rec.converged = bool(an.attrs["reachable"]), bool(an.attrs["converged"])
+        rec.n_data, rec.log_det = int(an.attrs["n_data"]), float(an.attrs["log_det"])
+    if "posterior" in g:
+        q = g["posterior"]
+        rec.posterior = PosteriorSummary(
+            names=tuple(str(n) for n in q.attrs["names"]),
+            **{k: q[k][()] for k in PosteriorSummary.ARRAYS},
+            ess=float(q.attrs["ess"]), n_total=int(q.attrs["n_total"]),
+            at_bound=tuple(str(n) for n in q.attrs["at_bound"]))
+    return rec
+
+
+def read_records(paths) -> list[IterationRecord]:
+    """All iteration records in one or more stores, sorted by iteration.
+
+    Raises ``ValueError`` when two files hold the same iteration.
+    """
+    if isinstance(paths, (str, Path)):
+        paths = [paths]
+    out = {}
+    for path in paths:
+        with h5py.File(path, "r") as f:
+            for g in (f["iterations"].values() if "iterations" in f else []):
+                rec = _read_group(g)
+                if rec.iteration in out:
+                    raise ValueError(f"iteration {rec.iteration} appears twice ({path})")
+                out[rec.iteration] = rec
+    return [out[k] for k in sorted(out)]
