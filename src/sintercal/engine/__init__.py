@@ -1,1 +1,13 @@
-"""sintercal.engine"""
+"""The pair engine: batched thermo-mechanical DEM of a sintering particle pair.
+
+Public entry point: :func:`simulate` (N parameter sets in one call, arrays back).
+"""
+
+from . import _numba_cache
+
+_numba_cache.configure()  # before any kernel module is imported
+
+from .scene import PairScene, build_scene  # noqa: E402
+from .simulate import SimulationResult, simulate  # noqa: E402
+
+__all__ = ["PairScene", "SimulationResult", "build_scene", "simulate"]

@@ -1,0 +1,41 @@
+# PS pair, E_in = 21 uJ, 0.8 s pulse, chamber 53 degC (Hejmady et al. 2019; paper Table 1).
+# The PS temperature series are reconstructed model curves, not point measurements: weight 0.2.
+name: ps_e21
+description: PS particle pair sintered by a 21 uJ, 0.8 s laser pulse
+material: ps
+scene:
+  chamber_temperature_C: 53.0       # degC
+  end_time_s: 2.5                   # s, end of the temperature series
+  initial_neck_note: first measured point, a/R = 0.160722 (model.md section 5)
+  laser:
+    energy_J: 21.0e-6               # J
+    pulse_duration_s: 0.8           # s
+contact:
+  law: mercurydpm_stable
+  sinter_type: viscoelastic
+integration:
+  steps_per_collision: 50
+  steps_per_pulse: 50
+  max_time_step_s: 1.0e-4
+fixed:
+  k2max_ratio: 5.0                  # k2 = 5 k1 (Table 4)
+  kc_ratio: 2.0                     # kc = 2 k1 (Table 4)
+  restitution: 0.15                 # e (Table 4)
+  plasticity_depth: 1.2599210498948732  # phi_f = cbrt(2) (text; Table 4 prints cbrt(4))
+  sinter_adhesion_ratio: 1.0e-3     # f_s = 1e-3 k1, pull f_s D (PS driver; replaces delta_a = 1 mm, model.md 3)
+  # separation_distance defaults to R/4 (Table 4; a length, not 1/m)
+  initial_neck_ratio: 0.160722        # a/R at t = 0: the first measured point
+parameters:                         # Table 3 box, widened where Table 5 lies outside it
+  - {name: fluidity, unit: 1/(Pa s), lower: 1.0e-03, upper: 1.0e+02, scale: log}            # C1
+  - {name: surface_tension, unit: N/m, lower: 0.01, upper: 0.06, scale: linear}    # gamma
+  - {name: stiffness, unit: N/m, lower: 1.0e-5, upper: 3.0e-3, scale: log}         # k1
+  - {name: convection, unit: W/(m^2 K), lower: 100.0, upper: 1000.0, scale: linear}  # h (Table 5 k_conv)
+  - {name: emissivity, unit: "-", lower: 0.1, upper: 1.0, scale: linear}           # epsilon
+  - {name: laser_gain, unit: "-", lower: 0.5, upper: 10.0, scale: log}          # explicit heating factor
+experiments:
+  - name: ps_e21
+    neck_ratio: ../../data/experimental/ps_e21_neck.csv
+    temperature: ../../data/experimental/ps_e21_temperature.csv
+    weights: {neck_ratio: 1.0, temperature: 0.2}  # reconstructed temperature curve: low weight
+absorption:
+  source: raytrace

@@ -1,0 +1,93 @@
+"""Load a case file: schema validation plus the cross-field checks a schema cannot express."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from ..errors import ConfigError
+from .experiments import read_series
+from .loader import load_material, load_yaml, validate
+from .parameters import MODEL_PARAMETERS
+
+
+def _check_parameters(case: dict, file: str) -> None:
+    seen = set()
+    experiment_names = {e["name"] for e in case["experiments"]}
+    for i, par in enumerate(case["parameters"]):
+        key = f"parameters.{i}"
+        name = par["name"]
+        model = par.setdefault("model", name)
+        if model not in MODEL_PARAMETERS:
+            raise ConfigError(f"unknown model parameter; known: {', '.join(sorted(MODEL_PARAMETERS))}",
+                              file=file, key=f"{key}.model" if "model" in par else f"{key}.name", value=model)
+        if name in seen:
+            raise ConfigError("parameter listed twice", file=file, key=f"{key}.name", value=name)
+        seen.add(name)
+        if model in case["fixed"]:
+            raise ConfigError("parameter is both fixed and calibrated", file=file, key=f"fixed.{model}")
+        unit = MODEL_PARAMETERS[model].unit
+        if par["unit"] != unit:
+            raise ConfigError(f"unit must be {unit!r} (SI)", file=file, key=f"{key}.unit", value=par["unit"])
+        lo, hi = par["lower"], par["upper"]
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ConfigError(f"needs lower < upper, got [{lo}, {hi}]", file=file, key=f"{key}.lower", value=lo)
+        if par["scale"] == "log" and lo <= 0:
+            raise ConfigError("log scale needs lower > 0", file=file, key=f"{key}.lower", value=lo)
+        if MODEL_PARAMETERS[model].positive and lo < 0:
+            raise ConfigError("must be non-negative", file=file, key=f"{key}.lower", value=lo)
+        if "default" in par and not lo <= par["default"] <= hi:
+            raise ConfigError(f"default outside [{lo}, {hi}]", file=file, key=f"{key}.default", value=par["default"])
+        for exp in par.get("experiments", []):
+            if exp not in experiment_names:
+                raise ConfigError(f"unknown experiment; known: {sorted(experiment_names)}", file=file,
+                                  key=f"{key}.experiments", value=exp)
+
+
+def _check_fixed(fixed: dict, file: str, prefix: str) -> None:
+    for name, value in fixed.items():
+        if not math.isfinite(value):
+            raise ConfigError("must be finite", file=file, key=f"{prefix}.{name}", value=value)
+        if MODEL_PARAMETERS[name].positive and value < 0:
+            raise ConfigError("must be non-negative", file=file, key=f"{prefix}.{name}", value=value)
+    if "restitution" in fixed and not 0.0 < fixed["restitution"] <= 1.0:
+        raise ConfigError("restitution must lie in (0, 1]", file=file, key=f"{prefix}.restitution",
+                          value=fixed["restitution"])
+    for ratio in ("k2max_ratio",):
+        if ratio in fixed and fixed[ratio] <= 1.0:
+            raise ConfigError("must exceed 1 (k2max > k1)", file=file, key=f"{prefix}.{ratio}", value=fixed[ratio])
+
+
+def load_case(path: str | Path) -> dict:
+    """Load, validate and resolve a case file.
+
+    Returns
+    -------
+    dict
+        The case with defaults filled in, ``material`` replaced by the loaded material dict,
+        experiment data loaded (``experiments[i].data[observable] = (times_s, values)``) and
+        ``source_file`` / ``source_dir`` set.
+    """
+    path = Path(path)
+    file = str(path)
+    case = validate(load_yaml(path), "case", file=file)
+    try:
+        case["material"] = load_material(case["material"] if not case["material"].endswith((".yaml", ".yml"))
+                                         else path.parent / case["material"])
+    except ConfigError as exc:
+        raise ConfigError(f"material: {exc}", file=file, key="material") from None
+    _check_fixed(case["fixed"], file, "fixed")
+    for i, exp in enumerate(case["experiments"]):
+        _check_fixed(exp.get("fixed", {}), file, f"experiments.{i}.fixed")
+        exp["data"] = {}
+        for observable in ("neck_ratio", "temperature"):
+            if observable in exp:
+                data_path = (path.parent / exp[observable]).resolve()
+                exp[observable] = str(data_path)
+                exp["data"][observable] = read_series(data_path, observable)
+    _check_parameters(case, file)
+    if case["name"] != path.stem:
+        raise ConfigError("name must equal the file name without .yaml", file=file, key="name", value=case["name"])
+    case["source_file"] = file
+    case["source_dir"] = str(path.parent.resolve())
+    return case

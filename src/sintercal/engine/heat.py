@@ -1,0 +1,48 @@
+"""Lumped heat balance of the pair (numba, scalar, pure): model.md section 4, Eq. 1-4 and 27.
+
+Temperatures in kelvin throughout (radiation needs absolute temperature), powers in W, energies in J.
+"""
+
+import math
+
+from numba import njit
+
+STEFAN_BOLTZMANN = 5.670374419e-8  # W/(m^2 K^4)
+
+
+@njit(cache=True, inline="always")
+def surface_losses(temperature, area, h, emissivity, t_fluid, t_env):
+    """Convective and radiative power gained by a particle [W] (negative when it loses heat)."""
+    q_conv = h * area * (t_fluid - temperature)
+    t2 = temperature * temperature
+    e2 = t_env * t_env
+    q_rad = emissivity * STEFAN_BOLTZMANN * area * (e2 * e2 - t2 * t2)
+    return q_conv, q_rad
+
+
+@njit(cache=True, inline="always")
+def pulse_overlap(t0, t1, start, duration):
+    """Length [s] of the part of the step [t0, t1] that lies inside the pulse [start, start+duration]."""
+    return max(0.0, min(t1, start + duration) - max(t0, start))
+
+
+@njit(cache=True, inline="always")
+def absorbed_fractions(r, r0, dr, e1, e2):
+    """Linear interpolation of the tabulated absorbed fractions at r = delta/(2R) (clamped ends)."""
+    n = e1.shape[0]
+    s = (r - r0) / dr
+    if s <= 0.0:
+        return e1[0], e2[0]
+    if s >= n - 1:
+        return e1[n - 1], e2[n - 1]
+    k = int(s)
+    w = s - k
+    return e1[k] + w * (e1[k + 1] - e1[k]), e2[k] + w * (e2[k + 1] - e2[k])
+
+
+@njit(cache=True, inline="always")
+def softened_stiffness(k1, temperature, t_melt, t_var):
+    """Eq. 8: k1(T) = k1/2 [1 + tanh((T_melt - T)/T_var)] [N/m]; t_var <= 0 disables softening."""
+    if t_var <= 0.0:
+        return k1
+    return 0.5 * k1 * (1.0 + math.tanh((t_melt - temperature) / t_var))

@@ -1,0 +1,310 @@
+"""From a validated case to what the kernels need: a per-sample parameter matrix, Δt, output steps.
+
+A :class:`PairScene` holds one experiment's scene of a case (a joint case has one per experiment).
+Its :meth:`PairScene.matrix` turns model-parameter values (scalars or arrays of N samples, SI) into
+the ``P[N, N_PARAMS]`` matrix of :mod:`.layout`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..config.parameters import MODEL_PARAMETERS
+from ..errors import InputError
+from . import layout as L
+from .integrator import count_steps
+
+KELVIN = 273.15
+
+
+def damping_from_restitution(mass, k1, restitution):
+    """γn = −√(2 m k1 / (π² + ln² e)) ln e [kg/s] (m: particle mass; reduced mass m/2)."""
+    log_e = np.log(restitution)
+    return -np.sqrt(2.0 * mass * k1 / (math.pi**2 + log_e**2)) * log_e
+
+
+def collision_time(mass, k1, damping):
+    """t_c = π / √(k1/(m/2) − (γn/m)²) [s], MercuryDPM's operation order."""
+    return math.pi / np.sqrt(k1 / (mass / 2.0) - (damping / mass) ** 2)
+
+
+@dataclass
+class PairScene:
+    """One simulated experiment: fixed values, time grid and absorption table.
+
+    Attributes
+    ----------
+    base : dict
+        Model-parameter values (SI) used when a call does not give them.
+    dt : float
+        Time step [s], the same for every sample of the case (so results never depend on batching).
+    out_steps : ndarray of int64
+        Completed-step counts at which the state is recorded; ``times_s = out_steps * dt``.
+    """
+
+    case_name: str
+    experiment: str | None
+    law: str
+    heat: bool
+    softening: bool
+    sinter_type: str
+    radius: float
+    density: float
+    mass: float
+    material: dict
+    chamber_temperature_K: float
+    laser_energy_J: float
+    pulse_duration_s: float
+    end_time_s: float
+    base: dict
+    dt: float
+    n_steps: int
+    out_steps: np.ndarray
+    absorption: tuple = field(default=(0.0, 1.0, np.zeros(2), np.zeros(2)))
+    fidelity: str = "dynamic"
+    initial_state: str = "equilibrium"
+
+    @property
+    def times_s(self) -> np.ndarray:
+        return self.out_steps * self.dt
+
+    def values(self, overrides: dict | None = None, n: int | None = None) -> dict:
+        """Model-parameter values as float arrays of length n (overrides broadcast over samples)."""
+        overrides = dict(overrides or {})
+        unknown = sorted(set(overrides) - set(MODEL_PARAMETERS))
+        if unknown:
+            raise InputError(f"unknown model parameter(s) {unknown}; known: {sorted(MODEL_PARAMETERS)}")
+        sizes = {np.size(v) for v in overrides.values()} - {1}
+        if len(sizes) > 1:
+            raise InputError(f"parameter arrays of different lengths: {sorted(sizes)}")
+        n = n or (sizes.pop() if sizes else 1)
+        out = {}
+        for name in MODEL_PARAMETERS:
+            value = np.asarray(overrides.get(name, self.base[name]), dtype=float)
+            out[name] = np.broadcast_to(value, (n,)).astype(float)
+        return out
+
+    def matrix(self, overrides: dict | None = None, n: int | None = None) -> np.ndarray:
+        """The kernels' parameter matrix ``P[N, N_PARAMS]``, validated (clear errors, never NaN)."""
+        v = self.values(overrides, n)
+        n = len(v["stiffness"])
+        _check_physical(v, self)
+        P = np.zeros((n, L.N_PARAMS))
+        k1 = v["stiffness"]
+        P[:, L.RADIUS] = self.radius
+        P[:, L.MASS] = self.mass
+        P[:, L.DENSITY] = self.density
+        P[:, L.OVERLAP0] = self.radius * v["initial_neck_ratio"] ** 2
+        P[:, L.K1] = k1
+        P[:, L.K2MAX] = v["k2max_ratio"] * k1
+        P[:, L.KC] = v["kc_ratio"] * k1
+        P[:, L.PHI_F] = v["plasticity_depth"]
+        P[:, L.DAMPING] = damping_from_restitution(self.mass, k1, v["restitution"])
+        P[:, L.SINTER_ADHESION] = v["sinter_adhesion_ratio"] * k1
+        P[:, L.COMPLIANCE] = v["compliance"]
+        P[:, L.SURFACE_TENSION] = v["surface_tension"]
+        P[:, L.FLUIDITY] = v["fluidity"]
+        P[:, L.SEPARATION] = v["separation_distance"]
+        P[:, L.SINTER_RATE] = v["sinter_rate"]
+        P[:, L.SINTER_TYPE] = {"none": L.SINTER_NONE, "frenkel": L.SINTER_FRENKEL,
+                               "viscoelastic": L.SINTER_VISCOELASTIC}[self.sinter_type]
+        P[:, L.HEAT_CAPACITY] = self.material["heat_capacity_J_kgK"]
+        P[:, L.CONDUCTIVITY] = self.material["thermal_conductivity_W_mK"]
+        P[:, L.CONVECTION] = v["convection"]
+        P[:, L.EMISSIVITY] = v["emissivity"]
+        P[:, L.T_FLUID] = self.chamber_temperature_K
+        P[:, L.T_ENV] = self.chamber_temperature_K
+        P[:, L.T_INITIAL] = self.chamber_temperature_K
+        P[:, L.EXPANSION] = self.material["thermal_expansion_1_K"]
+        P[:, L.T_REF] = self.chamber_temperature_K
+        P[:, L.T_MELT] = self.material["melting_temperature_K"]
+        P[:, L.T_VAR] = self.material.get("softening_range_K", 10.0) if self.softening else 0.0
+        P[:, L.LASER_ENERGY] = self.laser_energy_J
+        P[:, L.PULSE_DURATION] = self.pulse_duration_s if self.pulse_duration_s > 0 else 1.0
+        P[:, L.PULSE_START] = v["pulse_start"]
+        P[:, L.LASER_GAIN] = v["laser_gain"]
+        P[:, L.HEAT] = 1.0 if self.heat else 0.0
+        if self.initial_state == "equilibrium":
+            P[:, L.PLASTIC0] = equilibrium_plastic_overlap(P)
+        _check_stability(P, self.dt, self)
+        return P
+
+
+def equilibrium_plastic_overlap(P: np.ndarray) -> np.ndarray:
+    """Initial plastic overlap [m] at which the elastic force balances the adhesive pull at rest.
+
+    A measured initial neck is a formed, relaxed neck; starting it with delta_p = 0 would make the pair
+    spring apart (the elastic force k1 delta_0 far exceeds the pull f_s D). Solves
+    k1 (1 + dk p) (delta_0 - p) = f_s D for p in [0, min(delta_0, delta*)] with k1 = k1(T_initial).
+    """
+    k1 = P[:, L.K1].copy()
+    soft = P[:, L.T_VAR] > 0
+    k1[soft] = 0.5 * k1[soft] * (1 + np.tanh((P[soft, L.T_MELT] - P[soft, L.T_INITIAL]) / P[soft, L.T_VAR]))
+    diameter = P[:, L.RADIUS]  # 2 R* for equal spheres
+    delta_star = P[:, L.K2MAX] / (P[:, L.K2MAX] - k1) * P[:, L.PHI_F] * diameter
+    dk = (P[:, L.K2MAX] / k1 - 1.0) / delta_star
+    d0 = P[:, L.OVERLAP0]
+    pull = P[:, L.SINTER_ADHESION] * diameter
+    # -dk p^2 + (dk d0 - 1) p + (d0 - pull/k1) = 0: the roots bracket [-1/dk, d0]; the physical
+    # one is the larger, just below d0 (written in the cancellation-free form 2c / (-b + disc))
+    a, b, c = -dk, dk * d0 - 1.0, d0 - pull / k1
+    disc = np.sqrt(np.maximum(b * b - 4 * a * c, 0.0))
+    p = np.where(b < 0, 2 * c / (-b + disc), (-b - disc) / (2 * a))
+    return np.clip(np.minimum(p, delta_star), 0.0, d0)
+
+
+def _check_physical(v: dict, scene: PairScene) -> None:
+    where = f"case {scene.case_name!r}"
+    for name, arr in v.items():
+        if not np.all(np.isfinite(arr)):
+            raise InputError(f"{where}: parameter {name!r} has a non-finite value {arr[~np.isfinite(arr)][0]!r}")
+        if MODEL_PARAMETERS[name].positive and np.any(arr < 0):
+            raise InputError(f"{where}: parameter {name!r} must be >= 0, got {arr[arr < 0][0]!r} "
+                             f"[{MODEL_PARAMETERS[name].unit}]")
+    for name in ("stiffness", "surface_tension", "sinter_adhesion_ratio", "compliance", "plasticity_depth"):
+        if np.any(v[name] <= 0):
+            raise InputError(f"{where}: parameter {name!r} must be > 0, got {v[name][v[name] <= 0][0]!r}")
+    e = v["restitution"]
+    if np.any((e <= 0) | (e > 1)):
+        raise InputError(f"{where}: restitution must lie in (0, 1], got {e[(e <= 0) | (e > 1)][0]!r}")
+    if np.any(v["k2max_ratio"] <= 1):
+        raise InputError(f"{where}: k2max_ratio must exceed 1, got {v['k2max_ratio'].min()!r}")
+    x0 = v["initial_neck_ratio"]
+    if np.any((x0 < 0) | (x0 >= 1)):
+        raise InputError(f"{where}: initial_neck_ratio must lie in [0, 1), got {x0[(x0 < 0) | (x0 >= 1)][0]!r}")
+    if scene.law in ("mercurydpm", "mercurydpm_stable", "paper") and scene.sinter_type == "viscoelastic":
+        if np.any(v["separation_distance"] <= 0) or np.any(v["fluidity"] < 0):
+            raise InputError(f"{where}: separation_distance must be > 0 and fluidity >= 0")
+
+
+def _check_stability(P: np.ndarray, dt: float, scene: PairScene) -> None:
+    """Refuse a Δt above the explicit limits (velocity Verlet: ω dt < 2; explicit heat: dt < 2τ)."""
+    omega = np.sqrt(P[:, L.K2MAX] / (P[:, L.MASS] / 2.0))
+    worst = float(np.max(omega * dt))
+    if worst >= 1.9:
+        limit = 1.9 / float(np.max(omega))
+        raise InputError(f"case {scene.case_name!r}: time step {dt:.3e} s exceeds the explicit stability limit "
+                         f"{limit:.3e} s of the stiffest contact (k2max = {P[np.argmax(omega), L.K2MAX]:.3e} N/m); "
+                         f"raise integration.steps_per_collision or lower integration.time_step_s")
+    if scene.heat:
+        t_hot = scene.material["melting_temperature_K"] + 300.0
+        area = 4.0 * math.pi * scene.radius**2 * 1.1
+        conductance = P[:, L.CONVECTION] * area + 4.0 * P[:, L.EMISSIVITY] * 5.67e-8 * area * t_hot**3 \
+            + P[:, L.CONDUCTIVITY] * 2.0 * math.pi * scene.radius  # neck conductance bound (delta <= 2R)
+        tau = P[:, L.MASS] * P[:, L.HEAT_CAPACITY] / conductance
+        if dt >= float(np.min(tau)):
+            raise InputError(f"case {scene.case_name!r}: time step {dt:.3e} s is not below the thermal time "
+                             f"scale {float(np.min(tau)):.3e} s; lower integration.max_time_step_s")
+
+
+def _max_over_box(case: dict, model_name: str, base_value: float) -> float:
+    uppers = [p["upper"] for p in case["parameters"] if p["model"] == model_name]
+    return max([base_value, *uppers])
+
+
+def _time_step(case: dict, mass: float, base: dict, pulse: float) -> float:
+    integ = case["integration"]
+    if "time_step_s" in integ:
+        return float(integ["time_step_s"])
+    # the stiffest sample of the box sets Δt, so every sample of a case shares one time grid
+    k1 = _max_over_box(case, "stiffness", base["stiffness"])
+    e_min = min([base["restitution"], *[p["lower"] for p in case["parameters"] if p["model"] == "restitution"]])
+    t_c = collision_time(mass, k1, damping_from_restitution(mass, k1, e_min))
+    dt = t_c / integ["steps_per_collision"]
+    if pulse > 0:
+        dt = min(dt, pulse / integ["steps_per_pulse"])
+    return float(min(dt, integ["max_time_step_s"]))
+
+
+def _output_steps(case: dict, experiment: dict | None, dt: float, n_steps: int) -> np.ndarray:
+    out = case["integration"]["output"]
+    if out["mode"] == "mercurydpm_rows":
+        save = int(case["scene"]["end_time_s"] / dt / out["rows"])
+        steps = np.r_[np.arange(0, n_steps, save), n_steps]
+    elif out["mode"] == "uniform" or experiment is None or not experiment["data"]:
+        steps = np.rint(np.linspace(0.0, n_steps, out["n_times"]))
+    else:
+        times = np.concatenate([t for t, _ in experiment["data"].values()])
+        steps = np.rint(np.clip(times, 0.0, None) / dt)
+        steps = np.r_[0, np.clip(steps, 0, n_steps)]
+    return np.unique(steps.astype(np.int64))
+
+
+def build_scene(case: dict, experiment: str | None = None, absorption: tuple | None = None) -> PairScene:
+    """Build the scene of one experiment of a loaded case (see :func:`sintercal.config.load_case`).
+
+    Parameters
+    ----------
+    case : dict
+        A case from :func:`sintercal.config.load_case`.
+    experiment : str, optional
+        Experiment name (joint cases); default: the first (or none).
+    absorption : tuple, optional
+        ``(r0, dr, e1, e2)``: absorbed fractions of particles 1 and 2 on the uniform grid
+        r = r0 + k dr of r = δ/(2R) (e.g. from ``AbsorptionFit.tabulate``). Default: the case's
+        ``absorption`` block (``constant``) or zero when there is no laser.
+    """
+    material = case["material"]
+    scene_cfg = case["scene"]
+    exps = case["experiments"]
+    exp = None
+    if exps:
+        matches = [e for e in exps if experiment in (None, e["name"])]
+        if not matches:
+            raise InputError(f"case {case['name']!r} has no experiment {experiment!r}; "
+                             f"known: {[e['name'] for e in exps]}")
+        exp = matches[0]
+    radius = float(scene_cfg.get("radius_m", material["radius_m"]))
+    density = float(scene_cfg.get("density_kg_m3", material["density_kg_m3"]))
+    mass = 4.0 / 3.0 * math.pi * radius**3 * density
+    base = {}
+    for name, spec in MODEL_PARAMETERS.items():
+        base[name] = spec.default
+    base["surface_tension"] = material["surface_tension_N_m"]
+    base["separation_distance"] = 0.25 * radius
+    base["compliance"] = (1.0 - material["poisson_ratio"] ** 2) / material["youngs_modulus_Pa"]
+    base.update(case["fixed"])
+    if exp is not None:
+        base.update(exp.get("fixed", {}))
+    for par in case["parameters"]:
+        if exp is None or not par.get("experiments") or exp["name"] in par["experiments"]:
+            base[par["model"]] = par.get("default", _box_centre(par))
+    laser = scene_cfg.get("laser")
+    energy = float(laser["energy_J"]) if laser else 0.0
+    if exp is not None and "laser_energy_J" in exp.get("scene", {}):
+        energy = float(exp["scene"]["laser_energy_J"])
+    pulse = float(laser["pulse_duration_s"]) if laser else 0.0
+    dt = _time_step(case, mass, base, pulse)
+    end = float(scene_cfg["end_time_s"])
+    n_steps = int(count_steps(end, dt))
+    if absorption is None:
+        src = case["absorption"]
+        if laser is None or energy == 0.0:
+            absorption = (0.0, 1.0, np.zeros(2), np.zeros(2))
+        elif src["source"] == "constant":
+            if "particle1" not in src or "particle2" not in src:
+                raise InputError(f"{case['source_file']}: absorption.source 'constant' needs particle1 and particle2")
+            absorption = (0.0, 1.0, np.full(2, float(src["particle1"])), np.full(2, float(src["particle2"])))
+        else:
+            from ..optics import absorption_fit_for_material  # lower layer; imported only when needed
+
+            fit = absorption_fit_for_material(material, n_rays=src["rays"], seed=src["seed"], method=src["method"])
+            r, e1, e2 = fit.tabulate()
+            absorption = (float(r[0]), float(r[1] - r[0]), np.ascontiguousarray(e1), np.ascontiguousarray(e2))
+    return PairScene(
+        case_name=case["name"], experiment=exp["name"] if exp else None, law=case["contact"]["law"],
+        heat=bool(scene_cfg["heat"]), softening=bool(case["contact"]["softening"]),
+        sinter_type=case["contact"]["sinter_type"], radius=radius, density=density, mass=mass,
+        material=material, chamber_temperature_K=float(scene_cfg["chamber_temperature_C"]) + KELVIN,
+        laser_energy_J=energy, pulse_duration_s=pulse, end_time_s=end, base=base, dt=dt, n_steps=n_steps,
+        out_steps=_output_steps(case, exp, dt, n_steps), absorption=absorption,
+        fidelity=case["integration"]["fidelity"], initial_state=scene_cfg["initial_state"],
+    )
+
+
+def _box_centre(par: dict) -> float:
+    lo, hi = par["lower"], par["upper"]
+    return math.sqrt(lo * hi) if par["scale"] == "log" else 0.5 * (lo + hi)
