@@ -236,6 +236,18 @@ def _push(stack, top, p, k, e, inside, rem):
 
 
 @njit(cache=True)
+def _spawn_air(stack, top, p, k, e, rem, thr, acc, diag):
+    """Queue a branch leaving into air, or book it as cut off if below threshold / stack full."""
+    if e >= thr:
+        top, ok = _push(stack, top, p, k, e, False, rem)
+        if ok:
+            return top
+        diag[1] += 1
+    acc[CUT_AIR] += e
+    return top
+
+
+@njit(cache=True)
 def _surface_event(p, k, centres, a, sph, n_rel, from_inside, blend_h, kr, kt):
     """Fresnel split at a point of sphere ``sph``; fills kr (reflected) and kt (transmitted).
 
@@ -317,13 +329,7 @@ def _trace_exact(p, k, e, inside, centres, a, n_rel, mu, thr, acc, stack, diag):
                         p[j] += t_hit * k[j]
                     refl, tir = _surface_event(p, k, centres, a, sph, n_rel, False, 0.0, kr, kt)
                     er = e * refl
-                    if er >= thr:
-                        top, ok = _push(stack, top, p, kr, er, False, 0.0)
-                        if not ok:
-                            diag[1] += 1
-                            acc[CUT_AIR] += er
-                    else:
-                        acc[CUT_AIR] += er
+                    top = _spawn_air(stack, top, p, kr, er, 0.0, thr, acc, diag)
                     e = e - er
                     if tir:  # exact grazing incidence: nothing is transmitted
                         done = True
@@ -363,13 +369,7 @@ def _trace_exact(p, k, e, inside, centres, a, n_rel, mu, thr, acc, stack, diag):
                     refl, tir = _surface_event(p, k, centres, a, sph, n_rel, True, 0.0, kr, kt)
                     if not tir:
                         et = e * (1.0 - refl)
-                        if et >= thr:
-                            top, ok = _push(stack, top, p, kt, et, False, 0.0)
-                            if not ok:
-                                diag[1] += 1
-                                acc[CUT_AIR] += et
-                        else:
-                            acc[CUT_AIR] += et
+                        top = _spawn_air(stack, top, p, kt, et, 0.0, thr, acc, diag)
                         e = e - et
                     for j in range(3):
                         k[j] = kr[j]
@@ -475,13 +475,7 @@ def _trace_marching(p, k, e, inside, centres, a, n_rel, mu, thr, h, box, acc, st
             refl, tir = _surface_event(p, k, centres, a, sph, n_rel, True, h if both else 0.0, kr, kt)
             if not tir:
                 et = e * (1.0 - refl)
-                if et >= thr:
-                    top, ok = _push(stack, top, p, kt, et, False, rem)
-                    if not ok:
-                        diag[1] += 1
-                        acc[CUT_AIR] += et
-                else:
-                    acc[CUT_AIR] += et
+                top = _spawn_air(stack, top, p, kt, et, rem, thr, acc, diag)
                 e -= et
             for j in range(3):
                 k[j] = kr[j]
@@ -506,13 +500,7 @@ def _trace_marching(p, k, e, inside, centres, a, n_rel, mu, thr, h, box, acc, st
                 blend = h if _in_both(q, centres, a) else 0.0  # step end in the lens: near the ridge
                 refl, tir = _surface_event(p, k, centres, a, sph, n_rel, False, blend, kr, kt)
                 er = e * refl
-                if er >= thr:
-                    top, ok = _push(stack, top, p, kr, er, False, rem)
-                    if not ok:
-                        diag[1] += 1
-                        acc[CUT_AIR] += er
-                else:
-                    acc[CUT_AIR] += er
+                top = _spawn_air(stack, top, p, kr, er, rem, thr, acc, diag)
                 e -= er
                 for j in range(3):
                     k[j] = kt[j]
