@@ -110,7 +110,8 @@ def fit_proposal(z, w, max_num_components=2, weight_concentration_prior=None,
         Normalised importance weights (0 for failed samples).
     max_num_components : int
         Upper bound K on the mixture components (GrainLearning's knob). Fewer are used when there
-        are fewer than ``p + 1`` distinct expanded points per component (2 for diag/spherical).
+        are fewer than ``m = p + 1`` distinct expanded points (``m = 2`` for diag/spherical) or
+        fewer than ``2 m`` effective samples ``1 / sum w^2`` per component.
     weight_concentration_prior : float, optional
         Dirichlet-process concentration; default ``1 / K``.
     covariance_type : {"full", "tied", "diag", "spherical"}
@@ -145,7 +146,12 @@ def fit_proposal(z, w, max_num_components=2, weight_concentration_prior=None,
     copies = apportion(w, expand_factor * n)
     distinct = int(np.sum(copies > 0))
     per_component = p + 1 if covariance_type in ("full", "tied") else 2
-    k = int(min(max_num_components, max(1, distinct // per_component)))
+    # Each component needs enough support: p + 1 distinct points for a full covariance and twice
+    # that in effective samples (measured on the toy problem: K > N_eff / (2 (p + 1)) gives lumpy,
+    # too narrow mixtures whose 1/q correction makes the ESS target unreachable).
+    n_eff = 1.0 / np.sum(w * w)
+    support = min(distinct // per_component, int(n_eff // (2 * per_component)))
+    k = int(min(max_num_components, max(1, support)))
     if distinct < 2:  # one dominant sample: a floored Gaussian around it
         i = int(np.argmax(w))
         return Mixture(np.ones(1), z[i][None], np.diag(covariance_floor * spread ** 2)[None])
@@ -189,8 +195,11 @@ def draw_samples(space, mixture, n, rng) -> np.ndarray:
     Rows outside (possible only through floating-point saturation of the logistic map) are
     rejected and replaced by further draws; the draw order is i.i.d., no shuffling needed.
     """
-    kept, count = [], 0
+    kept, count, rounds = [], 0, 0
     while count < n:
+        rounds += 1
+        if rounds > 1000:
+            raise InputError(f"could not draw {n} samples inside the bounds (mixture saturates)")
         theta = space.from_normalized(mixture.sample(n - count, rng))
         theta = theta[space.inside(theta)]
         kept.append(theta)

@@ -92,8 +92,8 @@ class ParameterSpace:
         self.upper = np.array([p.upper for p in params])
         self._log = np.array([s == "log" for s in self.scales])
         # Bounds in the "scaled" coordinate (theta or log theta) for the affine map to u.
-        self._a = np.where(self._log, np.log(self.lower), self.lower)
-        self._b = np.where(self._log, np.log(self.upper), self.upper)
+        self._a = np.where(self._log, np.log(np.where(self._log, self.lower, 1.0)), self.lower)
+        self._b = np.where(self._log, np.log(np.where(self._log, self.upper, 1.0)), self.upper)
 
     @property
     def dim(self) -> int:

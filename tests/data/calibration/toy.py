@@ -1,0 +1,36 @@
+"""A small nonlinear batch model (p = 3, d = 2, one log-scale parameter) for the filter's tests.
+
+Simulated on its own time grid so the filter must interpolate onto the observation times.
+"""
+
+import numpy as np
+
+from sintercal.calibration import Experiment, Observations, Parameter, ParameterSpace
+
+SIM_TIMES = np.linspace(0.0, 10.0, 101)
+OBS_TIMES = np.linspace(0.25, 9.75, 25)
+TRUTH = np.array([1.2, 1.5, 0.3])
+
+
+def space():
+    return ParameterSpace([
+        Parameter("a", 0.5, 2.0, unit="m"),
+        Parameter("b", 0.1, 10.0, unit="s", scale="log"),
+        Parameter("c", 0.0, 1.0, unit="K"),
+    ])
+
+
+def curves(theta, t):
+    a, b, c = (theta[:, j, None] for j in range(3))
+    return np.stack([a * (1 - np.exp(-t[None] / b)), c + 0.1 * a * t[None]], axis=1)
+
+
+def model(theta):
+    return {"toy": (SIM_TIMES, curves(np.asarray(theta), SIM_TIMES))}
+
+
+def observations(noise=0.01, seed=1):
+    y = curves(TRUTH[None], OBS_TIMES)[0]
+    y = y * (1 + noise * np.random.default_rng(seed).standard_normal(y.shape))
+    return Observations(Experiment("toy", OBS_TIMES, ("length_m", "temperature_K"), y,
+                                   inverse_weights=[1.0, 2.0]))
