@@ -7,7 +7,7 @@ from . import _numba_cache
 
 _numba_cache.configure()  # before any kernel module is imported
 
-from .scene import PairScene, build_scene  # noqa: E402
+from .scene import PairScene, build_scene, model_values  # noqa: E402
 from .simulate import SimulationResult, simulate  # noqa: E402
 
-__all__ = ["PairScene", "SimulationResult", "build_scene", "simulate"]
+__all__ = ["PairScene", "SimulationResult", "build_scene", "model_values", "simulate"]

@@ -76,7 +76,7 @@ def frenkel_pokluda_gain(delta, r_eff, fluidity, gamma):
     q = 0.5 * tan_t - (s / 6.0) * ((2.0 * two_c + one_c) / one_c) * two_c
     theta_dot = (8.0 * fluidity * gamma / r_eff) * TWO_POW_MINUS_FIVE_THIRDS * s * c / (
         q * q * two_c_5_3 * one_c * cb_one)
-    shape_2_3 = CBRT_16 / (one_c * cb_one * cb_two) ** 2  # [4 / ((1+c)^2 (2-c))]^(2/3)
+    shape_2_3 = CBRT_16 / (cb_one * cb_one * cb_two) ** 2  # [4 / ((1+c)^2 (2-c))]^(2/3)
     term1 = 2.0 * r_eff * shape_2_3 * s * c * theta_dot
     term2 = 4.0 * TWO_POW_ONE_THIRD * s * s * s * (1.0 - c) * theta_dot / (
         one_c * one_c * cb_one * two_c_5_3)

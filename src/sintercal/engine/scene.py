@@ -308,3 +308,26 @@ def build_scene(case: dict, experiment: str | None = None, absorption: tuple | N
 def _box_centre(par: dict) -> float:
     lo, hi = par["lower"], par["upper"]
     return math.sqrt(lo * hi) if par["scale"] == "log" else 0.5 * (lo + hi)
+
+
+def model_values(case: dict, values: dict, experiment: str | None = None) -> dict:
+    """Map a case's calibratable-parameter values (by case name) to model-parameter values.
+
+    Parameters applying only to other experiments of a joint case are dropped.
+
+    Raises
+    ------
+    InputError
+        For a name that is not one of the case's calibratable parameters.
+    """
+    by_name = {p["name"]: p for p in case["parameters"]}
+    unknown = sorted(set(values) - set(by_name))
+    if unknown:
+        raise InputError(f"{case.get('source_file', case['name'])}: unknown parameter(s) {unknown}; "
+                         f"this case calibrates {sorted(by_name)}")
+    out = {}
+    for name, value in values.items():
+        par = by_name[name]
+        if experiment is None or not par.get("experiments") or experiment in par["experiments"]:
+            out[par["model"]] = value
+    return out
