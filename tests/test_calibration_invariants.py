@@ -14,6 +14,7 @@ from sintercal.calibration.sigma import log_ess
 
 sys.path.insert(0, str(Path(__file__).parent / "data" / "calibration"))
 import toy  # noqa: E402
+from toy import assert_identical as _assert_identical  # noqa: E402
 
 SETTINGS = {"n_samples": 40, "max_num_components": 2}
 
@@ -22,20 +23,6 @@ def _run(n_iter=5, seed=0, store=None, settings=SETTINGS, model=toy.model):
     f = IterativeFilter(toy.space(), toy.observations(), settings, seed=seed)
     f.run(model, n_iter, store=store)
     return f.records
-
-
-def _assert_identical(ra, rb):
-    assert len(ra) == len(rb)
-    for a, b in zip(ra, rb):
-        assert np.array_equal(a.samples, b.samples)
-        assert np.array_equal(a.log_proposal, b.log_proposal)
-        if a.proposal is not None:
-            assert np.array_equal(a.proposal.means, b.proposal.means)
-            assert np.array_equal(a.proposal.covariances, b.proposal.covariances)
-        if a.analysed:
-            assert a.sigma == b.sigma and a.ess == b.ess and a.converged == b.converged
-            assert np.array_equal(a.weights, b.weights)
-            assert np.array_equal(a.posterior.mean, b.posterior.mean)
 
 
 @pytest.fixture(scope="module")

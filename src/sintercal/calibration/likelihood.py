@@ -113,8 +113,8 @@ def interpolate_curves(sim_times, curves, times) -> np.ndarray:
     c = np.asarray(curves, dtype=float)
     t = np.asarray(times, dtype=float)
     if t[0] < st[0] or t[-1] > st[-1]:
-        raise InputError(f"observation times [{t[0]!r}, {t[-1]!r}] exceed the simulated range "
-                         f"[{st[0]!r}, {st[-1]!r}]; extend the simulation")
+        raise InputError(f"observation times [{float(t[0])!r}, {float(t[-1])!r}] exceed the simulated range "
+                         f"[{float(st[0])!r}, {float(st[-1])!r}]; extend the simulation")
     if st.size == 1:
         return np.repeat(c, t.size, axis=2)
     j = np.clip(np.searchsorted(st, t, side="right") - 1, 0, st.size - 2)

@@ -45,7 +45,7 @@ class Experiment:
         if np.any(np.diff(t) <= 0):
             i = int(np.flatnonzero(np.diff(t) <= 0)[0])
             raise InputError(f"{where}: times must be strictly increasing; "
-                             f"times[{i}]={t[i]!r} >= times[{i + 1}]={t[i + 1]!r}")
+                             f"times[{i}]={float(t[i])!r} >= times[{i + 1}]={float(t[i + 1])!r}")
         if isinstance(self.observables, str):
             self.observables = (self.observables,)
         self.observables = tuple(self.observables)

@@ -34,3 +34,18 @@ def observations(noise=0.01, seed=1):
     y = y * (1 + noise * np.random.default_rng(seed).standard_normal(y.shape))
     return Observations(Experiment("toy", OBS_TIMES, ("length_m", "temperature_K"), y,
                                    inverse_weights=[1.0, 2.0]))
+
+
+def assert_identical(ra, rb):
+    """Bitwise equality of two lists of IterationRecord."""
+    assert len(ra) == len(rb)
+    for a, b in zip(ra, rb):
+        assert np.array_equal(a.samples, b.samples)
+        assert np.array_equal(a.log_proposal, b.log_proposal)
+        if a.proposal is not None:
+            assert np.array_equal(a.proposal.means, b.proposal.means)
+            assert np.array_equal(a.proposal.covariances, b.proposal.covariances)
+        if a.analysed:
+            assert a.sigma == b.sigma and a.ess == b.ess and a.converged == b.converged
+            assert np.array_equal(a.weights, b.weights)
+            assert np.array_equal(a.posterior.mean, b.posterior.mean)

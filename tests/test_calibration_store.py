@@ -1,0 +1,123 @@
+"""HDF5 store layout, round trip, per-job files (the step API from disk) and settings symmetry."""
+
+import json
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+
+from sintercal.calibration import (FilterSettings, IterativeFilter, ParameterSpace, analyse,
+                                   propose, read_metadata, read_records, start, write_record)
+from sintercal.errors import ConfigError
+
+sys.path.insert(0, str(Path(__file__).parent / "data" / "calibration"))
+import toy  # noqa: E402
+from toy import assert_identical as _assert_identical  # noqa: E402
+
+SETTINGS = {"n_samples": 30, "max_num_components": 2}
+
+
+@pytest.fixture(scope="module")
+def stored(tmp_path_factory):
+    path = tmp_path_factory.mktemp("store") / "calibration.h5"
+    f = IterativeFilter(toy.space(), toy.observations(), SETTINGS, seed=7)
+    f.run(toy.model, 3, store=path)
+    return path, f.records
+
+
+def test_layout(stored):
+    path, recs = stored
+    with h5py.File(path, "r") as f:
+        assert f.attrs["schema_version"] == 1
+        assert json.loads(f.attrs["settings"])["n_samples"] == 30
+        assert f.attrs["root_seed"] == 7 and "scikit_learn_version" in f.attrs
+        assert sorted(f["iterations"]) == ["000", "001", "002", "003"]
+        g = f["iterations/001"]
+        assert list(g["params"].attrs["names"]) == ["a", "b", "c"]
+        assert list(g["params"].attrs["scale"]) == ["linear", "log", "linear"]
+        assert list(g["params"].attrs["units"]) == ["m", "s", "K"]
+        assert g["params"].shape == (30, 3)
+        assert g["proposal"].attrs["kind"] == "gaussian_mixture"
+        k = g["proposal/weights"].shape[0]
+        assert g["proposal/means"].shape == (k, 3) and g["proposal/covariances"].shape == (k, 3, 3)
+        assert g["simulations/toy/curves"].shape == (30, 2, 101)
+        assert g["analysis"].attrs["ess"] == pytest.approx(0.3, abs=0.01)
+        assert g["analysis"].attrs["sigma"] == recs[1].sigma
+        for name in ("mean", "std", "q05", "q50", "q95", "best"):
+            assert g[f"posterior/{name}"].shape == (3,)
+        assert f["iterations/000/proposal"].attrs["kind"] == "uniform"
+        assert f["iterations/003"].attrs["status"] == "proposed"
+        assert "analysis" not in f["iterations/003"]
+
+        def no_objects(name, obj):  # plain numeric arrays only: nothing pickled or opaque
+            if isinstance(obj, h5py.Dataset):
+                assert obj.dtype.kind in "fiub", (name, obj.dtype)
+        f.visititems(no_objects)
+
+
+def test_round_trip(stored):
+    path, recs = stored
+    _assert_identical(recs, read_records(path))
+    back = read_records(path)[2]
+    assert back.posterior.names == ("a", "b", "c")
+    np.testing.assert_array_equal(back.posterior.q95, recs[2].posterior.q95)
+    np.testing.assert_array_equal(back.simulations["toy"][1], recs[2].simulations["toy"][1])
+    assert read_metadata(path)["root_seed"] == 7
+
+
+def test_extend_equals_longer_run(tmp_path, stored):
+    path, recs = stored
+    ext = tmp_path / "ext.h5"
+    ext.write_bytes(path.read_bytes())
+    f = IterativeFilter(toy.space(), toy.observations(), SETTINGS, seed=7)
+    longer = f.run(toy.model, 5, store=ext)
+    _assert_identical(recs[:3], longer[:3])
+    g = IterativeFilter(toy.space(), toy.observations(), SETTINGS, seed=7)
+    _assert_identical(longer, g.run(toy.model, 5))
+
+
+def test_resume_with_other_settings_refused(tmp_path, stored):
+    path, _ = stored
+    other = tmp_path / "other.h5"
+    other.write_bytes(path.read_bytes())
+    f = IterativeFilter(toy.space(), toy.observations(), {**SETTINGS, "ess_target": 0.5}, seed=7)
+    with pytest.raises(ConfigError, match="different value") as e:
+        f.run(toy.model, 4, store=other)
+    assert e.value.key == "settings"
+    with pytest.raises(ConfigError, match="root_seed"):
+        IterativeFilter(toy.space(), toy.observations(), SETTINGS, seed=8).run(toy.model, 4,
+                                                                              store=other)
+
+
+def test_step_api_one_file_per_job(tmp_path, stored):
+    """The pipeline's jobs: sample -> (simulate -> filter -> propose) x n, each its own file."""
+    _, recs = stored
+    space = ParameterSpace.from_dict(json.loads(json.dumps(toy.space().to_dict())))
+    settings = FilterSettings.from_dict(yaml.safe_load(yaml.safe_dump(SETTINGS)))
+    obs = toy.observations()
+    write_record(tmp_path / "samples_000.h5", start(space, settings, seed=7), space)
+    for k in range(3):
+        (rec,) = read_records(tmp_path / f"samples_{k:03d}.h5")           # dem_batch + gather
+        rec.simulations = toy.model(rec.samples)
+        history = read_records([tmp_path / f"filter_{j:03d}.h5" for j in range(k)])
+        done = analyse(space, obs, settings, rec, history=history)         # filter job
+        write_record(tmp_path / f"filter_{k:03d}.h5", done, space)
+        (done,) = read_records(tmp_path / f"filter_{k:03d}.h5")            # propose job
+        write_record(tmp_path / f"samples_{k + 1:03d}.h5", propose(space, settings, done), space)
+    files = [tmp_path / f"filter_{j:03d}.h5" for j in range(3)] + [tmp_path / "samples_003.h5"]
+    _assert_identical(recs, read_records(files))
+
+
+def test_settings_dict_and_yaml_symmetry():
+    s = FilterSettings(n_samples=60, ess_target=0.25, cov_scale="per_step",
+                       weight_concentration_prior=0.1)
+    d = s.to_dict()
+    assert FilterSettings.from_dict(d) == s
+    assert FilterSettings.from_dict(yaml.safe_load(yaml.safe_dump(d))) == s
+    assert FilterSettings().to_dict()["ess_target"] == 0.3
+    space = toy.space()
+    assert ParameterSpace.from_dict(yaml.safe_load(yaml.safe_dump(space.to_dict()))).names == \
+        space.names
