@@ -16,7 +16,7 @@ from . import __version__
 from .errors import SintercalError
 
 #: Subcommand modules under ``sintercal.commands``, in the order ``--help`` lists them.
-COMMANDS = ("simulate", "raytrace")
+COMMANDS = ("simulate", "raytrace", "absorption_fit")
 
 
 def build_parser() -> argparse.ArgumentParser:

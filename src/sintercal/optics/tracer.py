@@ -129,7 +129,7 @@ class TraceResult:
     std_error_particle2: float
     seconds: float
     n_rays: int
-    seed: int
+    seed: object  # int, or a list of ints (SeedSequence entropy)
     method: str
     sampling: str
     step_fraction: float
@@ -175,6 +175,18 @@ def _disc_from_unit(u: np.ndarray, radius: float) -> np.ndarray:
     return np.column_stack((rho * np.cos(phi), rho * np.sin(phi)))
 
 
+def _entropy(seed):
+    """Seed as SeedSequence entropy: a non-negative int or a sequence of them (e.g. [seed, i, level])."""
+    try:
+        ent = [int(x) for x in seed] if isinstance(seed, (list, tuple, np.ndarray)) else int(seed)
+    except (TypeError, ValueError):
+        ent = None
+    values = ent if isinstance(ent, list) else [ent]
+    if ent is None or not values or min(values) < 0:
+        raise InputError(f"seed = {seed!r} is invalid: expected a non-negative integer")
+    return ent
+
+
 def sample_beam(n_rays: int, spot_radius_m: float, seed: int, sampling: str = "random"):
     """Seed offsets in the beam disc and their groups (for the Sobol error estimate).
 
@@ -187,7 +199,7 @@ def sample_beam(n_rays: int, spot_radius_m: float, seed: int, sampling: str = "r
     """
     if sampling not in SAMPLINGS:
         raise InputError(f"sampling = {sampling!r} is invalid: expected one of {', '.join(SAMPLINGS)}")
-    ss = np.random.SeedSequence(int(seed))
+    ss = np.random.SeedSequence(_entropy(seed))
     if sampling == "random":
         u = np.random.Generator(np.random.PCG64(ss)).random((n_rays, 2))
         return _disc_from_unit(u, spot_radius_m), np.zeros(n_rays, dtype=np.int64)
@@ -300,7 +312,7 @@ def trace_doublet(overlap_ratio: float, optics: DoubletOptics, n_rays: int = 10_
         escaped=float(sums[kernels.ESCAPED]), cut_off=float(sums[kernels.CUT_AIR]),
         cut_off_inside=float(sums[kernels.CUT_INSIDE]), std_error=float(se[0]),
         std_error_particle1=float(se[1]), std_error_particle2=float(se[2]), seconds=seconds, n_rays=n_rays,
-        seed=int(seed), method=method, sampling=sampling,
+        seed=_entropy(seed), method=method, sampling=sampling,
         step_fraction=float(step_fraction) if method == "marching" else 0.0,
         diagnostics={"anomalies": int(diag[0]), "stack_overflows": int(diag[1]), "event_cap_hits": int(diag[2]),
                      "events": int(diag[3])},

@@ -1,0 +1,45 @@
+"""``sintercal absorption-fit``: sweep e_abs(δ/2R) for a material, fit it, store HDF5/CSV/PNG."""
+
+from __future__ import annotations
+
+import logging
+
+from .raytrace import add_optics_arguments
+
+log = logging.getLogger(__name__)
+
+
+def run(args) -> int:
+    from ..config.loader import load_material
+    from ..optics.fit import absorption_fit_for_material
+    from ..optics.io import curve_table, plot_fit, write_csv, write_hdf5
+    from ..optics.table6 import table6_comparison
+
+    material = load_material(args.material)
+    fit = absorption_fit_for_material(material, n_rays=args.rays, seed=args.seed, method=args.method,
+                                      angle_deg=args.angle, sampling=args.sampling or "sobol")
+    table = fit.tabulate(args.table_points)
+    if args.out_h5:
+        write_hdf5(args.out_h5, fit, table)
+    if args.out_csv:
+        write_csv(args.out_csv, curve_table(fit))
+    if args.plot:
+        plot_fit(args.plot, fit)
+    if args.table6_csv:
+        write_csv(args.table6_csv, table6_comparison(fit))
+    log.info("%s: breakpoint %.3f, degrees %s, RMS %.2e (LOO %.2e), max change on doubling %.4f",
+             material["name"], fit.r_break, fit.degrees, fit.rms_error, fit.cv_rms_error,
+             fit.meta["max_change_on_doubling"])
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("absorption-fit", help="sweep and fit the absorbed fraction e_abs(δ/2R)",
+                              description=__doc__.splitlines()[0])
+    add_optics_arguments(p, rays_default=10_000)
+    p.add_argument("--out-h5", help="HDF5 with /curve, /fit and /table")
+    p.add_argument("--out-csv", help="CSV of the traced curve, fit and residuals")
+    p.add_argument("--plot", help="PNG of curve + fit")
+    p.add_argument("--table6-csv", help="CSV comparing the paper's Table 6 (meaningful for PS)")
+    p.add_argument("--table-points", type=int, default=2001, help="points of the uniform r table")
+    p.set_defaults(func=run)

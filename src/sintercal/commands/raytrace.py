@@ -1,0 +1,63 @@
+"""``sintercal raytrace``: e_abs per particle at given overlap ratios, one CSV row per overlap."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import re
+
+from ..errors import InputError
+
+log = logging.getLogger(__name__)
+COLUMNS = ("overlap_ratio", "e_abs_particle1", "e_abs_particle2", "e_abs_total", "escaped", "std_error", "seconds")
+
+
+def parse_overlaps(text: str) -> list[float]:
+    """``"R1,R2,..."`` -> floats (validated later against [−1, 1])."""
+    try:
+        vals = [float(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise InputError(f"--overlap = {text!r} is invalid: expected comma-separated numbers r = δ/(2R)") from None
+    if not vals:
+        raise InputError(f"--overlap = {text!r} is invalid: expected at least one overlap ratio")
+    return vals
+
+
+def add_optics_arguments(p: argparse.ArgumentParser, rays_default: int | None) -> None:
+    """Options shared with ``absorption-fit``."""
+    p.add_argument("--material", required=True, help="material name in config/materials (pa12, ps) or YAML path")
+    p.add_argument("--rays", type=int, default=rays_default, required=rays_default is None,
+                   help="seed rays per evaluation")
+    p.add_argument("--seed", type=int, default=0, help="root seed (same seed => identical results)")
+    p.add_argument("--method", choices=("exact", "marching"), default="exact",
+                   help="exact union intersection (default) or the reference's step marching")
+    p.add_argument("--angle", type=float, default=None,
+                   help="beam angle from the downward bed normal, degrees (default: material, 30)")
+    p.add_argument("--sampling", choices=("random", "sobol"), default=None, help="beam-disc sampling")
+
+
+def run(args) -> int:
+    from ..config.loader import load_material
+    from ..optics.io import write_csv
+    from ..optics.tracer import DoubletOptics, trace_doublet
+
+    overlaps = parse_overlaps(args.overlap)
+    optics = DoubletOptics.from_material(load_material(args.material), angle_deg=args.angle)
+    rows = [trace_doublet(r, optics, args.rays, args.seed, args.method, args.sampling or "random",
+                          args.step_fraction).row() for r in overlaps]
+    write_csv(args.out, {c: [row[c] for row in rows] for c in COLUMNS})
+    log.info("wrote %d rows to %s", len(rows), args.out)
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("raytrace", help="trace the laser through a particle doublet",
+                              description=__doc__.splitlines()[0])
+    add_optics_arguments(p, rays_default=None)
+    p.add_argument("--overlap", required=True, help="comma-separated overlap ratios r = δ/(2R) in [-1, 1]")
+    p.add_argument("--step-fraction", type=float, default=0.1, help="marching step / enlarged diameter")
+    p.add_argument("--out", required=True, help="output CSV")
+    # let "--overlap -0.2,0,0.5" through: argparse takes a leading "-" for an option unless the word
+    # looks like a negative number, and its default pattern knows no comma lists
+    p._negative_number_matcher = re.compile(r"^-\d*\.?\d+(e[-+]?\d+)?(,[-+.\deE]*)*$")
+    p.set_defaults(func=run)
