@@ -46,3 +46,11 @@ def softened_stiffness(k1, temperature, t_melt, t_var):
     if t_var <= 0.0:
         return k1
     return 0.5 * k1 * (1.0 + math.tanh((t_melt - temperature) / t_var))
+
+
+@njit(cache=True, inline="always")
+def relaxation_factor(z):
+    """phi(z) = (1 - exp(-z)) / z: the exponential-Euler factor for a relaxation over z = lam dt / (m c_p)."""
+    if z < 1e-8:
+        return 1.0 - 0.5 * z
+    return -math.expm1(-z) / z

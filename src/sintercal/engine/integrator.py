@@ -18,7 +18,14 @@ from numba import njit, prange
 
 from . import layout as L
 from .contact import elastic_force, mercurydpm_sinter_gain, paper_sinter_rate, plastic_limits
-from .heat import absorbed_fractions, pulse_overlap, softened_stiffness, surface_losses
+from .heat import (
+    STEFAN_BOLTZMANN as SIGMA,
+    absorbed_fractions,
+    pulse_overlap,
+    relaxation_factor,
+    softened_stiffness,
+    surface_losses,
+)
 
 PI = math.pi
 VE_A = (63.0 * PI**3 / 16.0) ** (2.0 / 7.0)
@@ -120,20 +127,21 @@ def _run_one(p, law, dt, n_steps, out_steps, tab_r0, tab_dr, tab_e1, tab_e2,
             f_el, delta_p, k2hat, cohesive = elastic_force(delta, delta_p, k1, kc, delta_star, dk)
             v_n = 2.0 * v  # relative normal velocity, positive when separating
             f_n = f_el - gamma_n * v_n
-            force = f_n - pull
             if law == L.LAW_PAPER:
                 rate, regime, theta = paper_sinter_rate(delta, r_ref, x_jkr, x_visc, paper_ve, k_rate, theta)
                 delta_p += rate * dt
             else:
                 gain, regime = mercurydpm_sinter_gain(delta, sinter_type, r_eff, jkr2, visc2, ve_coeff,
                                                       fluidity, gamma, sinter_rate)
-                if law == L.LAW_MERCURYDPM_STABLE and not cohesive and gain * k2hat * inv_f_s * dt > 1e-3:
-                    # f_n is linear in delta_p with slope -k2hat: relax delta_p exactly over the step
-                    # towards f_n = 0 (unconditionally stable where the explicit update is stiff).
-                    dp_eq = delta - gamma_n * v_n / k2hat
-                    delta_p = dp_eq + (delta_p - dp_eq) * math.exp(-gain * k2hat * inv_f_s * dt)
-                else:
-                    delta_p += gain * f_n * inv_f_s * dt
+                if law == L.LAW_MERCURYDPM_STABLE and not cohesive:
+                    # Backward Euler, coupled: f_n is linear in delta_p with slope -k2hat, so the
+                    # implicit update scales the force by 1/(1 + lam), lam = g k2hat dt / f_s, and the
+                    # kick uses that same force. For lam >> 1 the contact acts as the dashpot
+                    # f_s/g of the continuous law (no dt-dependent stiffness), for lam << 1 it is the
+                    # explicit update; stable for any lam.
+                    f_n = f_n / (1.0 + gain * k2hat * inv_f_s * dt)
+                delta_p += gain * f_n * inv_f_s * dt
+            force = f_n - pull
             if delta_p < 0.0:
                 delta_p = 0.0
             elif delta_p >= delta_star:
@@ -153,22 +161,34 @@ def _run_one(p, law, dt, n_steps, out_steps, tab_r0, tab_dr, tab_e1, tab_e2,
             q12 = 0.0
             e_in_1 = 0.0
             e_in_2 = 0.0
+            r_star = rad_1 * rad_2 / (rad_1 + rad_2)
             if delta > 0.0:
-                r_star = rad_1 * rad_2 / (rad_1 + rad_2)
                 q12 = k_cond * (temp_2 - temp_1) * (2.0 * PI * r_star * delta) / (2.0 * x)
             on = pulse_overlap(t0, t0 + dt, pulse_start, pulse_duration)
             if on > 0.0:
                 e1, e2 = absorbed_fractions(delta / (rad_1 + rad_2), tab_r0, tab_dr, tab_e1, tab_e2)
                 e_in_1 = laser_power * e1 * on
                 e_in_2 = laser_power * e2 * on
-            de1 = (qc1 + qr1 + q12) * dt + e_in_1
-            de2 = (qc2 + qr2 - q12) * dt + e_in_2
+            # Exponential Euler: each particle relaxes with its own conductance lam [W/K]
+            # (convection + linearised radiation + neck conduction) -- exact for Newton cooling and
+            # stable for any dt; the laser energy of the step enters exactly. The same factors feed
+            # the ledger, so absorbed = stored + convected + radiated to rounding.
+            g_cond = 0.0
+            if delta > 0.0:
+                g_cond = k_cond * (2.0 * PI * r_star * delta) / (2.0 * x)
+            phi_1 = relaxation_factor((h_conv * area_1 + 4.0 * emissivity * SIGMA * area_1 * temp_1 ** 3
+                                       + g_cond) * dt / mcp)
+            phi_2 = relaxation_factor((h_conv * area_2 + 4.0 * emissivity * SIGMA * area_2 * temp_2 ** 3
+                                       + g_cond) * dt / mcp)
+            phi_c = 0.5 * (phi_1 + phi_2)  # one factor for the exchange, so conduction conserves energy
+            de1 = ((qc1 + qr1) * phi_1 + q12 * phi_c) * dt + e_in_1
+            de2 = ((qc2 + qr2) * phi_2 - q12 * phi_c) * dt + e_in_2
             temp_1 += de1 / mcp
             temp_2 += de2 / mcp
             absorbed += e_in_1 + e_in_2
             stored += de1 + de2
-            convected -= (qc1 + qc2) * dt
-            radiated -= (qr1 + qr2) * dt
+            convected -= (qc1 * phi_1 + qc2 * phi_2) * dt
+            radiated -= (qr1 * phi_1 + qr2 * phi_2) * dt
             rad_1 = r_ref * (1.0 + alpha * (temp_1 - t_ref))
             rad_2 = r_ref * (1.0 + alpha * (temp_2 - t_ref))
             k1 = softened_stiffness(k1_base, 0.5 * (temp_1 + temp_2), t_melt, t_var)
