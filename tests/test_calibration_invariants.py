@@ -163,6 +163,10 @@ def test_failed_samples_get_zero_weight_in_a_run():
         warnings.simplefilter("always")
         recs = _run(2, model=sometimes_fails)
     assert any("failed" in str(c.message) for c in caught)
-    for r in recs[:2]:
-        assert np.all(r.weights[::7] == 0) and np.isclose(r.weights.sum(), 1.0)
-        assert abs(r.ess - 0.3) <= 0.01
+    for k, r in enumerate(recs[:2]):
+        assert np.array_equal(np.flatnonzero(np.isnan(r.chi2)), np.arange(0, 40, 7))
+        pooled_chi2 = np.concatenate([q.chi2 for q in recs[:k + 1]])  # weights pool iterations
+        assert r.weights.shape == (40 * (k + 1),)
+        assert np.all(r.weights[np.isnan(pooled_chi2)] == 0)
+        assert np.all(r.weights[~np.isnan(pooled_chi2)] > 0)
+        assert np.isclose(r.weights.sum(), 1.0) and abs(r.ess - 0.3) <= 0.01

@@ -106,7 +106,8 @@ def test_step_api_one_file_per_job(tmp_path, stored):
         done = analyse(space, obs, settings, rec, history=history)         # filter job
         write_record(tmp_path / f"filter_{k:03d}.h5", done, space)
         (done,) = read_records(tmp_path / f"filter_{k:03d}.h5")            # propose job
-        write_record(tmp_path / f"samples_{k + 1:03d}.h5", propose(space, settings, done), space)
+        nxt = propose(space, settings, done, history)
+        write_record(tmp_path / f"samples_{k + 1:03d}.h5", nxt, space)
     files = [tmp_path / f"filter_{j:03d}.h5" for j in range(3)] + [tmp_path / "samples_003.h5"]
     _assert_identical(recs, read_records(files))
 

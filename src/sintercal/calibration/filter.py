@@ -22,7 +22,7 @@ from sintercal.errors import ConfigError, InputError
 
 from .likelihood import Misfit, compute_misfit
 from .observations import Observations
-from .posterior import deterministic_mixture_log_weights, summarize
+from .posterior import log_mixture_density, summarize
 from .proposal import draw_samples, fit_proposal, log_proposal_density
 from .record import IterationRecord
 from .settings import FilterSettings
@@ -63,10 +63,20 @@ def _check_samples(space, record):
                          f"({s.shape[0]},), got {np.shape(record.log_proposal)}")
 
 
+def _pooled(record, history):
+    """The analysed iterations before ``record`` plus ``record`` itself, in iteration order."""
+    past = [h for h in history if h.analysed and h.iteration < record.iteration]
+    return past + [record]
+
+
 def analyse(space: ParameterSpace, observations: Observations, settings: FilterSettings,
             record: IterationRecord, simulations: dict | None = None,
             history=()) -> IterationRecord:
-    """Weight one simulated iteration and update the posterior.
+    """Weight one simulated iteration, choose sigma and update the posterior.
+
+    All iterations so far are pooled with deterministic-mixture weights
+    ``w ∝ prior L_sigma / sum_k (N_k / N_tot) q_k``; sigma is solved so that the ESS of these
+    weights, ``1 / (N sum w^2)`` with N the samples per iteration, equals ``ess_target``.
 
     Parameters
     ----------
@@ -76,12 +86,13 @@ def analyse(space: ParameterSpace, observations: Observations, settings: FilterS
     simulations : dict, optional
         ``{experiment: (sim_times[T_sim], curves[N, d, T_sim])}``; default ``record.simulations``.
     history : sequence of IterationRecord
-        The analysed previous iterations (for the pooled posterior and the convergence check).
+        The analysed previous iterations (their samples, misfits and proposals).
 
     Returns
     -------
     IterationRecord
-        A copy of ``record`` with misfit, sigma, ESS, weights, posterior and ``converged`` set.
+        A copy of ``record`` with misfit, sigma, ESS, pooled weights, posterior and
+        ``converged`` set.
     """
     _check_samples(space, record)
     sims = record.simulations if simulations is None else simulations
@@ -89,61 +100,78 @@ def analyse(space: ParameterSpace, observations: Observations, settings: FilterS
         raise InputError(f"iteration {record.iteration} has no simulations to analyse")
     misfit = compute_misfit(observations, sims, record.n_samples, settings.cov_scale,
                             settings.per_step_floor)
-    log_base = space.log_prior(record.samples) - record.log_proposal
-    if settings.sigma_fixed is not None:  # known noise
-        sigma = settings.sigma_fixed
-        reachable = True
-    else:
-        sol = solve_sigma(misfit.chi2, log_base, settings.ess_target)
-        sigma, reachable = sol.sigma, sol.reachable
-    ll = misfit.log_likelihood(sigma)
-    w = normalize_log_weights(log_base + ll)
-    past = [h for h in history if h.analysed and h.iteration < record.iteration]
-    ll_all = np.concatenate([Misfit(h.chi2, h.n_data, h.log_det).log_likelihood(sigma)
-                             for h in past] + [ll])
-    samples = [h.samples for h in past] + [record.samples]
+    pool = _pooled(record, history)
+    chi2 = np.concatenate([h.chi2 for h in pool[:-1]] + [misfit.chi2])
+    samples = [h.samples for h in pool]
     theta = np.concatenate(samples)
-    log_w = deterministic_mixture_log_weights(
-        space, samples, [h.proposal for h in past] + [record.proposal], ll_all)
-    post = summarize(space, theta, log_w, space.log_prior(theta) + ll_all,
+    log_base = space.log_prior(theta) - log_mixture_density(space, samples,
+                                                            [h.proposal for h in pool])
+    n = record.n_samples
+    if settings.sigma_fixed is not None:  # known noise
+        sigma, reachable = settings.sigma_fixed, True
+    else:
+        sol = solve_sigma(chi2, log_base, settings.ess_target, n_ref=n)
+        sigma, reachable = sol.sigma, sol.reachable
+    ll = Misfit(chi2, misfit.n_data, misfit.log_det).log_likelihood(sigma)
+    log_w = log_base + ll
+    w = normalize_log_weights(log_w)
+    post = summarize(space, theta, log_w, space.log_prior(theta) + ll,
                      settings.pileup_edge, settings.pileup_mass)
     converged = sigma < settings.sigma_tol
-    if past and past[-1].posterior is not None:
+    if len(pool) > 1 and pool[-2].posterior is not None:
         move = np.max(np.abs(space.to_unit(post.mean[None]) -
-                             space.to_unit(past[-1].posterior.mean[None])))
+                             space.to_unit(pool[-2].posterior.mean[None])))
         converged = converged or bool(move < settings.mean_tol)
     return dataclasses.replace(
         record, simulations=sims, chi2=misfit.chi2, n_data=misfit.n_data,
-        log_det=misfit.log_det, sigma=float(sigma), ess=effective_sample_size(w),
-        ess_target=settings.ess_target, reachable=bool(reachable), weights=w,
-        log_likelihood=ll, posterior=post, converged=bool(converged))
+        log_det=misfit.log_det, sigma=float(sigma),
+        ess=effective_sample_size(w) * w.size / n, ess_target=settings.ess_target,
+        reachable=bool(reachable), weights=w, log_likelihood=ll[-n:], posterior=post,
+        converged=bool(converged))
 
 
 def propose(space: ParameterSpace, settings: FilterSettings, record: IterationRecord,
-            seed: int | None = None) -> IterationRecord:
-    """Fit the mixture to an analysed iteration's weights and draw the next N samples.
+            history=(), seed: int | None = None) -> IterationRecord:
+    """Fit the mixture to the pooled weighted samples and draw the next N samples.
 
-    The seeds derive from ``(seed, record.iteration + 1)`` (``seed`` defaults to the record's root
-    seed). Logs the iteration's INFO line.
+    Parameters
+    ----------
+    record : IterationRecord
+        The analysed iteration (its ``weights`` cover all pooled samples).
+    history : sequence of IterationRecord
+        The same previous iterations that :func:`analyse` was given.
+    seed : int, optional
+        Root seed (default: the record's); the seeds derive from ``(seed, iteration + 1)``.
+
+    Logs the iteration's INFO line.
     """
     if not record.analysed:
         raise InputError(f"iteration {record.iteration} must be analysed before proposing")
+    pool = _pooled(record, history)
+    theta = np.concatenate([h.samples for h in pool])
+    if record.weights.shape != (len(theta),):
+        raise InputError(f"iteration {record.iteration} has {record.weights.size} pooled "
+                         f"weights but history + record hold {len(theta)} samples; pass the "
+                         "history that analyse() was given")
     seed = record.root_seed if seed is None else int(seed)
     k = record.iteration + 1
     rng, random_state = iteration_seeds(seed, k)
     mixture = fit_proposal(
-        space.to_normalized(record.samples), record.weights,
+        space.to_normalized(theta), record.weights,
         max_num_components=settings.max_num_components,
         weight_concentration_prior=settings.weight_concentration_prior,
         covariance_type=settings.covariance_type, n_init=settings.n_init,
         random_state=random_state, covariance_floor=settings.covariance_floor,
         expand_factor=settings.expand_factor, max_iter=settings.max_iter, tol=settings.tol,
-        init_params=settings.init_params)
-    theta = draw_samples(space, mixture, settings.n_samples, rng)
+        init_params=settings.init_params,
+        # The floor is relative to the current proposal's spread, not the pooled (wider) one.
+        scale=np.std(space.to_normalized(record.samples), axis=0),
+        n_copies=settings.expand_factor * settings.n_samples)
+    new = draw_samples(space, mixture, settings.n_samples, rng)
     log.info("iteration %d: N=%d sigma=%.6g ESS=%.4f (target %.4f) components=%d converged=%s",
              record.iteration, record.n_samples, record.sigma, record.ess, record.ess_target,
              mixture.n_components, record.converged)
-    return IterationRecord(k, theta, log_proposal_density(space, mixture, theta), mixture,
+    return IterationRecord(k, new, log_proposal_density(space, mixture, new), mixture,
                            seed, random_state)
 
 
@@ -151,7 +179,7 @@ def filter_step(space, observations, settings, record, simulations=None, history
                 seed=None):
     """:func:`analyse` then :func:`propose`; returns ``(analysed_record, next_record)``."""
     done = analyse(space, observations, settings, record, simulations, history)
-    return done, propose(space, settings, done, seed)
+    return done, propose(space, settings, done, history, seed)
 
 
 class IterativeFilter:
@@ -219,7 +247,8 @@ class IterativeFilter:
             save(records[0])
         for k in range(int(n_iterations)):
             if k == len(records):  # interrupted between analysis and proposal
-                records.append(propose(self.space, self.settings, records[k - 1], self.seed))
+                records.append(propose(self.space, self.settings, records[k - 1],
+                                       records[:k - 1], self.seed))
                 save(records[k])
             rec = records[k]
             if rec.analysed:
@@ -230,7 +259,8 @@ class IterativeFilter:
             records[k] = analyse(self.space, self.observations, self.settings, rec,
                                  history=records[:k])
             save(records[k])
-            records.append(propose(self.space, self.settings, records[k], self.seed))
+            records.append(propose(self.space, self.settings, records[k], records[:k],
+                                   self.seed))
             save(records[k + 1])
         self.records = records
         return records

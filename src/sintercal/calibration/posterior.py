@@ -16,10 +16,9 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.special import logsumexp
 
 from .proposal import log_proposal_density
-from .weights import effective_sample_size, normalize_log_weights
+from .weights import logsumexp, effective_sample_size, normalize_log_weights
 
 
 class BoundPileUpWarning(UserWarning):
@@ -67,8 +66,8 @@ def weighted_quantiles(x, w, q) -> np.ndarray:
     return np.interp(q, cdf, xs)
 
 
-def deterministic_mixture_log_weights(space, samples, proposals, log_likelihood):
-    """Unnormalised log weights of pooled samples.
+def log_mixture_density(space, samples, proposals) -> np.ndarray:
+    """``log sum_k (N_k / N_tot) q_k(u_i)`` at the pooled samples (unit coordinates).
 
     Parameters
     ----------
@@ -77,14 +76,24 @@ def deterministic_mixture_log_weights(space, samples, proposals, log_likelihood)
         Physical samples of each iteration.
     proposals : list of (Mixture or None)
         The proposal that generated each iteration (None: uniform initial design).
-    log_likelihood : numpy.ndarray, shape (N_tot,)
-        Log-likelihood of the pooled samples at the common sigma (-inf for failed samples).
+
+    Because the uniform initial design is one of the components, ``1 / q_mix`` is bounded by
+    ``N_tot / N_0``: pooled weights never blow up in a proposal's thin tail.
     """
     theta = np.concatenate(samples)
     n_k = np.array([len(s) for s in samples], dtype=float)
     log_q = np.stack([log_proposal_density(space, q, theta) for q in proposals])
-    log_mix = logsumexp(log_q + np.log(n_k / n_k.sum())[:, None], axis=0)
-    return space.log_prior(theta) + log_likelihood - log_mix
+    return logsumexp(log_q + np.log(n_k / n_k.sum())[:, None], axis=0)
+
+
+def deterministic_mixture_log_weights(space, samples, proposals, log_likelihood):
+    """Unnormalised log weights ``log prior + log L - log q_mix`` of the pooled samples.
+
+    ``log_likelihood`` (N_tot,) is evaluated at the common sigma (-inf for failed samples).
+    """
+    theta = np.concatenate(samples)
+    return (space.log_prior(theta) + log_likelihood
+            - log_mixture_density(space, samples, proposals))
 
 
 def summarize(space, theta, log_w, log_target, pileup_edge=0.02, pileup_mass=0.25,

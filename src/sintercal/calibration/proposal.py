@@ -16,12 +16,13 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import logsumexp
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import BayesianGaussianMixture
 from threadpoolctl import threadpool_limits
 
 from sintercal.errors import ConfigError, InputError
+
+from .weights import logsumexp
 
 COVARIANCE_TYPES = ("full", "tied", "diag", "spherical")
 
@@ -99,7 +100,8 @@ def _full_covariances(gm, k, p):
 
 def fit_proposal(z, w, max_num_components=2, weight_concentration_prior=None,
                  covariance_type="full", n_init=1, random_state=0, covariance_floor=1e-2,
-                 expand_factor=10, max_iter=100, tol=1e-3, init_params="kmeans") -> Mixture:
+                 expand_factor=10, max_iter=100, tol=1e-3, init_params="kmeans",
+                 scale=None, n_copies=None) -> Mixture:
     """Fit the next proposal to weighted samples.
 
     Parameters
@@ -119,11 +121,21 @@ def fit_proposal(z, w, max_num_components=2, weight_concentration_prior=None,
     random_state : int
         Seed of the mixture fit (derived per iteration by the filter).
     covariance_floor : float
-        Minimum component variance relative to the current ensemble's variance, per dimension.
+        Minimum component variance relative to ``scale ** 2``, per dimension.
     expand_factor : int
-        Number of copies per sample and unit weight (GrainLearning's expansion).
-    max_iter, tol, init_params
+        Copies per sample and unit weight (GrainLearning's expansion): ``expand_factor * N``
+        copies in all, unless ``n_copies`` is given.
+    scale : array_like, shape (p,), optional
+        Reference spread per dimension (the filter passes the std of the current iteration's
+        samples, i.e. the current proposal's spread); default: std of the positive-weight rows.
+    n_copies : int, optional
+        Total number of expanded copies (the filter pools all iterations and passes
+        ``expand_factor * n_samples`` so the fit's cost does not grow with the iterations).
+    max_iter, init_params
         Passed to ``BayesianGaussianMixture``.
+    tol : float
+        EM convergence threshold on the variational lower bound *per expanded row* (passed as
+        ``tol * n_copies``).
 
     Returns
     -------
@@ -140,10 +152,13 @@ def fit_proposal(z, w, max_num_components=2, weight_concentration_prior=None,
     if int(max_num_components) < 1:
         raise ConfigError("must be >= 1", key="max_num_components", value=max_num_components)
     w = w / w.sum()
-    spread = np.std(z[w > 0] if np.sum(w > 0) > 1 else z, axis=0)
+    if scale is None:
+        spread = np.std(z[w > 0] if np.sum(w > 0) > 1 else z, axis=0)
+    else:
+        spread = np.asarray(scale, dtype=float)
     spread = np.where(spread > 0, spread, 1.0)
     center = w @ z
-    copies = apportion(w, expand_factor * n)
+    copies = apportion(w, expand_factor * n if n_copies is None else int(n_copies))
     distinct = int(np.sum(copies > 0))
     per_component = p + 1 if covariance_type in ("full", "tied") else 2
     # Each component needs enough support: p + 1 distinct points for a full covariance and twice
@@ -160,7 +175,10 @@ def fit_proposal(z, w, max_num_components=2, weight_concentration_prior=None,
         n_components=k, covariance_type=covariance_type, n_init=n_init,
         weight_concentration_prior=(1.0 / k if weight_concentration_prior is None
                                     else weight_concentration_prior),
-        reg_covar=covariance_floor, max_iter=max_iter, tol=tol, init_params=init_params,
+        # BGM's lower bound is a sum over rows, so an absolute tol tightens with the number of
+        # copies (GrainLearning: 1e-5 on ~800 rows, often 100 EM iterations); ``tol`` is per row
+        # here, like GaussianMixture's per-sample mean log-likelihood.
+        reg_covar=covariance_floor, max_iter=max_iter, tol=tol * len(x), init_params=init_params,
         random_state=random_state)
     # Single-threaded BLAS: bit-identical results whatever the core count, and ~10x faster than
     # oversubscribed threads on small matrices.

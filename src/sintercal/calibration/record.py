@@ -33,10 +33,12 @@ class IterationRecord:
         Sigma-free misfit (NaN: failed sample); ``n_data`` and ``log_det`` complete the likelihood.
     sigma, ess, ess_target, reachable
         Chosen noise multiplier, achieved ESS, its target, whether the target was reachable.
-    weights : numpy.ndarray or None, shape (N,)
-        Normalised importance weights of this iteration's samples (0 for failed ones).
+    weights : numpy.ndarray or None, shape (N_tot,)
+        Normalised deterministic-mixture importance weights of the samples of iterations
+        0..iteration pooled in iteration order (0 for failed samples); the next proposal is
+        fitted to them and the posterior summarises them.
     log_likelihood : numpy.ndarray or None, shape (N,)
-        At ``sigma``.
+        Of this iteration's samples at ``sigma``.
     posterior : PosteriorSummary or None
         Pooled deterministic-mixture posterior over iterations 0..iteration at ``sigma``.
     converged : bool or None

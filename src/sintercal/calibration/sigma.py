@@ -17,11 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import brentq
-from scipy.special import logsumexp
 
 from sintercal.errors import ConfigError
 
-from .weights import effective_sample_size, normalize_log_weights
+from .weights import logsumexp, effective_sample_size, normalize_log_weights
 
 
 @dataclass
@@ -43,11 +42,12 @@ class SigmaSolution:
     reachable: bool
 
 
-def log_ess(log_sigma, dchi2, base) -> np.ndarray:
-    """log of the normalised ESS for an array of ``log_sigma`` (vectorised over the grid)."""
+def log_ess(log_sigma, dchi2, base, n_ref=None) -> np.ndarray:
+    """log of ``ESS / n_ref`` for an array of ``log_sigma`` (vectorised over the grid)."""
     ls = np.atleast_1d(np.asarray(log_sigma, dtype=float))
     a = base[None, :] - 0.5 * dchi2[None, :] * np.exp(-ls)[:, None]
-    return 2 * logsumexp(a, axis=1) - logsumexp(2 * a, axis=1) - np.log(dchi2.size)
+    n_ref = dchi2.size if n_ref is None else n_ref
+    return 2 * logsumexp(a, axis=1) - logsumexp(2 * a, axis=1) - np.log(n_ref)
 
 
 def check_ess_target(ess_target):
@@ -57,7 +57,8 @@ def check_ess_target(ess_target):
                           value=ess_target)
 
 
-def solve_sigma(chi2, log_base=None, ess_target=0.3, points_per_decade=8) -> SigmaSolution:
+def solve_sigma(chi2, log_base=None, ess_target=0.3, n_ref=None,
+                points_per_decade=8) -> SigmaSolution:
     """Solve ``ESS(sigma) = ess_target`` on log sigma.
 
     Parameters
@@ -68,6 +69,9 @@ def solve_sigma(chi2, log_base=None, ess_target=0.3, points_per_decade=8) -> Sig
         ``log prior - log q`` per sample (default 0: no proposal correction).
     ess_target : float
         Target normalised ESS in (0, 1).
+    n_ref : int, optional
+        Normalisation of the ESS, ``ESS = 1 / (n_ref sum w^2)``; default N. The filter pools all
+        iterations' samples and normalises by the samples per iteration.
     points_per_decade : int
         Resolution of the bracketing scan.
 
@@ -87,7 +91,8 @@ def solve_sigma(chi2, log_base=None, ess_target=0.3, points_per_decade=8) -> Sig
     target = np.log(ess_target)
     gaps = dchi2[ok][dchi2[ok] > 0]
     if gaps.size == 0:  # all finite samples fit equally well: the ESS does not depend on sigma
-        ess = effective_sample_size(normalize_log_weights(base))
+        w = normalize_log_weights(base)
+        ess = effective_sample_size(w) * w.size / (w.size if n_ref is None else n_ref)
         warnings.warn("all samples have the same misfit; sigma is undetermined, using 1",
                       stacklevel=2)
         return SigmaSolution(1.0, ess, ess >= ess_target)
@@ -96,7 +101,7 @@ def solve_sigma(chi2, log_base=None, ess_target=0.3, points_per_decade=8) -> Sig
     lo, hi = np.log(gaps.min() / 100.0), np.log(gaps.max() * 1e3)
     n = max(int(np.ceil((hi - lo) / np.log(10) * points_per_decade)), 2) + 1
     grid = np.linspace(lo, hi, n)
-    le = log_ess(grid, dchi2, base)
+    le = log_ess(grid, dchi2, base, n_ref)
     above = np.flatnonzero(le >= target)
     if above.size == 0:
         k = int(np.argmax(le))
@@ -106,7 +111,7 @@ def solve_sigma(chi2, log_base=None, ess_target=0.3, points_per_decade=8) -> Sig
     k = int(above[0])
     if k == 0:  # already at/above target where only the best sample survives (ties)
         return SigmaSolution(float(np.exp(grid[0])), float(np.exp(le[0])), True)
-    f = lambda x: float(log_ess(x, dchi2, base)[0]) - target  # noqa: E731
+    f = lambda x: float(log_ess(x, dchi2, base, n_ref)[0]) - target  # noqa: E731
     root = brentq(f, grid[k - 1], grid[k], xtol=1e-12, rtol=1e-12)
-    ess = float(np.exp(log_ess(root, dchi2, base)[0]))
+    ess = float(np.exp(log_ess(root, dchi2, base, n_ref)[0]))
     return SigmaSolution(float(np.exp(root)), ess, True)

@@ -118,7 +118,8 @@ class ParameterSpace:
         """Unit coordinates ``u[N, p]`` -> physical ``theta[N, p]``."""
         u = self._check(u, "u")
         s = self._a + u * (self._b - self._a)
-        return np.where(self._log, np.exp(s), s)
+        s[:, self._log] = np.exp(s[:, self._log])
+        return s
 
     def to_normalized(self, theta) -> np.ndarray:
         """Physical ``theta`` -> normalised ``z = logit(u)`` (unbounded)."""

@@ -12,7 +12,8 @@ Layout (all arrays float64 unless noted)::
         simulations/<exp>/     attrs: name
             times [T_sim], curves [N, d, T_sim]
         analysis/              attrs: sigma, ess, ess_target, reachable, converged, n_data, log_det
-            chi2 [N], failed [N] (bool), log_likelihood [N], weights [N]
+            chi2 [N], failed [N] (bool), log_likelihood [N],
+            weights [N_tot]    pooled weights of iterations 0..NNN in iteration order
         posterior/             attrs: names, ess, n_total, at_bound
             mean, std, q05, q50, q95, best, mean_se, var_se [p]
 

@@ -3,7 +3,20 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import logsumexp
+
+
+def logsumexp(a, axis=-1, keepdims=False):
+    """``log(sum(exp(a)))`` along ``axis``, stable, -inf where every entry is -inf.
+
+    A plain-numpy version: scipy's array-API wrapper costs ~0.5 ms per call, which dominated the
+    filter's per-iteration overhead.
+    """
+    a = np.asarray(a, dtype=float)
+    m = np.max(a, axis=axis, keepdims=True)
+    m = np.where(np.isfinite(m), m, 0.0)
+    with np.errstate(divide="ignore"):
+        out = np.log(np.sum(np.exp(a - m), axis=axis, keepdims=True)) + m
+    return out if keepdims else np.squeeze(out, axis=axis)
 
 
 def normalize_log_weights(log_w) -> np.ndarray:
