@@ -1,0 +1,100 @@
+"""Configuration: every shipped file validates; bad files fail with file, key and value named."""
+
+import json
+import shutil
+
+import pytest
+import yaml
+
+from sintercal.config import load_case, load_material
+from sintercal.config.parameters import parameter_names
+from sintercal.errors import ConfigError
+
+CASES = ["pa12_isothermal", "pa12_e192", "ps_e19", "ps_e21", "ps_e23", "ps_e25", "ps_e27"]
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_shipped_cases_validate(repo_root, name):
+    case = load_case(repo_root / f"config/cases/{name}.yaml")
+    assert case["name"] == name
+    for exp in case["experiments"]:
+        assert "neck_ratio" in exp["data"]
+
+
+def test_materials_are_si(repo_root):
+    pa12, ps = load_material("pa12"), load_material("ps")
+    assert pa12["radius_m"] == 125e-6 and ps["radius_m"] == 60e-6
+    assert pa12["youngs_modulus_Pa"] == 1.65e9  # '1.65e9' in YAML is a float, not a string
+    assert pa12["melting_temperature_K"] == pytest.approx(453.15)
+
+
+def test_schema_enum_matches_registry(repo_root):
+    schema = json.loads((repo_root / "src/sintercal/schemas/case.schema.json").read_text())
+    assert schema["properties"]["fixed"]["propertyNames"]["enum"] == parameter_names()
+
+
+def test_initial_neck_follows_the_experiment(repo_root):
+    for name in CASES[1:]:
+        case = load_case(repo_root / f"config/cases/{name}.yaml")
+        first = case["experiments"][0]["data"]["neck_ratio"][1][0]
+        assert case["fixed"]["initial_neck_ratio"] == pytest.approx(first, abs=1e-9)
+
+
+@pytest.fixture
+def case_copy(repo_root, tmp_path):
+    """A writable copy of pa12_e192.yaml with its data next to it."""
+    data = tmp_path / "data"
+    shutil.copytree(repo_root / "data/experimental", data)
+    text = (repo_root / "config/cases/pa12_e192.yaml").read_text().replace("../../data/experimental", "data")
+    path = tmp_path / "pa12_e192.yaml"
+    path.write_text(text)
+    return path
+
+
+def _edit(path, fn):
+    doc = yaml.safe_load(path.read_text())
+    fn(doc)
+    path.write_text(yaml.safe_dump(doc))
+
+
+@pytest.mark.parametrize("edit, key, fragment", [
+    (lambda d: d["scene"].update(radius_mm=1.0), "scene.radius_mm", "unknown key"),
+    (lambda d: d["contact"].update(law="hertz"), "contact.law", "hertz"),
+    (lambda d: d["scene"].update(end_time_s=-1.0), "scene.end_time_s", "-1.0"),
+    (lambda d: d["fixed"].update(restitution=1.5), "fixed.restitution", "(0, 1]"),
+    (lambda d: d["fixed"].update(stiffnes=1e-3), "fixed", "stiffnes"),
+    (lambda d: d["parameters"][0].update(lower=1.0, upper=0.5), "parameters.0.lower", "lower < upper"),
+    (lambda d: d["parameters"][0].update(unit="1/Pa"), "parameters.0.unit", "1/(Pa s)"),
+    (lambda d: d["parameters"].append(dict(d["parameters"][0])), "parameters.7.name", "twice"),
+    (lambda d: d.update(material="pb"), "material", "unknown material"),
+])
+def test_bad_case_names_file_and_key(case_copy, edit, key, fragment):
+    _edit(case_copy, edit)
+    with pytest.raises(ConfigError) as err:
+        load_case(case_copy)
+    message = str(err.value)
+    assert str(case_copy) in message
+    assert key in message
+    assert fragment in message
+
+
+def test_missing_and_malformed_data_files(case_copy):
+    (case_copy.parent / "data/pa12_e192_neck.csv").unlink()
+    with pytest.raises(ConfigError, match="pa12_e192_neck.csv.*not found"):
+        load_case(case_copy)
+    (case_copy.parent / "data/pa12_e192_neck.csv").write_text("time_s,neck_ratio\n0.0,0.1\n0.5,abc\n")
+    with pytest.raises(ConfigError, match="non-numeric"):
+        load_case(case_copy)
+    (case_copy.parent / "data/pa12_e192_neck.csv").write_text("time_s,neck_ratio\n0.0,0.1\n0.5,0.2\n0.4,0.3\n")
+    with pytest.raises(ConfigError, match="increase strictly"):
+        load_case(case_copy)
+    (case_copy.parent / "data/pa12_e192_neck.csv").write_text("time_s,neck_ratio\n0.0,0.1\n0.5,nan\n")
+    with pytest.raises(ConfigError, match="non-finite"):
+        load_case(case_copy)
+
+
+def test_invalid_yaml(tmp_path):
+    bad = tmp_path / "x.yaml"
+    bad.write_text("name: [unclosed\n")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_case(bad)
