@@ -1,0 +1,80 @@
+"""Engine speed: pair-steps per second per core (batch of 80) and wall time of the isothermal run.
+
+Prints a table, writes ``benchmarks/out/engine.csv``. Usage: ``python benchmarks/engine.py``.
+MercuryDPM anchors (same machine kind, -O3, one core; issue 2): 1.3 M steps/s (isothermal),
+0.74 M steps/s (laser pair), 8.5 s per 11 053 031-step isothermal run.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from sintercal.config import load_case  # noqa: E402
+from sintercal.engine import build_scene, simulate  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+OUT = REPO / "benchmarks" / "out"
+MERCURY_STEPS_PER_S = {"isothermal": 1.3e6, "laser": 0.74e6}
+
+
+def _timed(fn, repeats=3):
+    fn()  # compile / warm
+    best = np.inf
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def main() -> None:
+    OUT.mkdir(parents=True, exist_ok=True)
+    rows = []
+    numba.set_num_threads(1)  # per-core figures
+    iso = load_case(REPO / "config/cases/pa12_isothermal.yaml")
+    scene = build_scene(iso)
+    refs = pd.read_csv(REPO / "tests/data/mercurydpm_neckgrowth/extra_samples.csv")
+    for _, r in refs.iterrows():  # one run per branch: adhesive, visco-elastic, viscous, cap
+        values = {"fluidity": r["fluidity_C1_per_Pa_s"], "separation_distance": r["separation_distance_delta_c_m"]}
+        wall = _timed(lambda: simulate(scene, values), repeats=2)
+        rows.append(dict(scene="isothermal", sample=f"ref {int(r['sample'])}", batch=1, threads=1,
+                         steps=scene.n_steps, wall_s=wall, steps_per_s_per_core=scene.n_steps / wall))
+    rng = np.random.default_rng(0)
+    batch = {"fluidity": 10 ** rng.uniform(-3, 2, 80), "separation_distance": 10 ** rng.uniform(-9, -3, 80)}
+    short = dict(iso, scene=dict(iso["scene"], end_time_s=2.0))
+    sc = build_scene(short)
+    wall = _timed(lambda: simulate(sc, batch), repeats=1)
+    rows.append(dict(scene="isothermal", sample="80 random (C1, delta_c), 2 s", batch=80, threads=1,
+                     steps=sc.n_steps * 80, wall_s=wall, steps_per_s_per_core=sc.n_steps * 80 / wall))
+    for name in ("pa12_e192", "ps_e23"):
+        case = load_case(REPO / f"config/cases/{name}.yaml")
+        lsc = build_scene(case, absorption=(0.0, 1.0, np.full(2, 0.47), np.full(2, 0.47)))
+        values = {p["model"]: np.exp(rng.uniform(np.log(p["lower"]), np.log(p["upper"]), 80))
+                  if p["scale"] == "log" else rng.uniform(p["lower"], p["upper"], 80) for p in case["parameters"]}
+        for threads in (1, 2):
+            numba.set_num_threads(threads)
+            wall = _timed(lambda: simulate(lsc, values), repeats=2)
+            rows.append(dict(scene=f"laser {name}", sample="80 from the box", batch=80, threads=threads,
+                             steps=lsc.n_steps * 80, wall_s=wall, steps_per_s_per_core=lsc.n_steps * 80 / wall / threads))
+        numba.set_num_threads(1)
+    frame = pd.DataFrame(rows)
+    frame["vs_mercurydpm"] = [r.steps_per_s_per_core / MERCURY_STEPS_PER_S["isothermal" if r.scene == "isothermal"
+                                                                            else "laser"] for r in frame.itertuples()]
+    frame.to_csv(OUT / "engine.csv", index=False)
+    with pd.option_context("display.width", 160, "display.max_columns", 20):
+        print(frame.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    print(f"\nwritten {OUT / 'engine.csv'}")
+
+
+if __name__ == "__main__":
+    main()
