@@ -83,10 +83,10 @@ def _credit(p, amount, centres, a, acc):
     """
     d0 = math.sqrt((p[0] - centres[0, 0]) ** 2 + (p[1] - centres[0, 1]) ** 2 + (p[2] - centres[0, 2]) ** 2) - a
     d1 = math.sqrt((p[0] - centres[1, 0]) ** 2 + (p[1] - centres[1, 1]) ** 2 + (p[2] - centres[1, 2]) ** 2) - a
-    if d0 < 0.0 and d1 < 0.0:
+    if (d0 < 0.0 and d1 < 0.0) or d0 == d1:  # lens, or coincident spheres (r = 1): equal split
         acc[P1] += 0.5 * amount
         acc[P2] += 0.5 * amount
-    elif d0 <= d1:
+    elif d0 < d1:
         acc[P1] += amount
     else:
         acc[P2] += amount
@@ -189,12 +189,12 @@ def _absorb_chord(e, mu, t_end, lo0, hi0, lo1, hi1, acc):
         amount = e * (math.exp(-mu * u) - math.exp(-mu * v))
         in0 = lo0 < m < hi0
         in1 = lo1 < m < hi1
-        if in0 and in1:
+        if in0 == in1:  # the lens (or round-off outside both chords): equal split
             acc[P1] += 0.5 * amount
             acc[P2] += 0.5 * amount
         elif in1:
             acc[P2] += amount
-        else:  # in0, or round-off at the neck: keep it in the ledger
+        else:
             acc[P1] += amount
 
 
@@ -248,37 +248,11 @@ def _spawn_air(stack, top, p, k, e, rem, thr, acc, diag):
 
 
 @njit(cache=True)
-def _surface_event(p, k, centres, a, sph, n_rel, from_inside, blend_h, kr, kt):
-    """Fresnel split at a point of sphere ``sph``; fills kr (reflected) and kt (transmitted).
-
-    Returns ``(R, tir)``; ``n_rel`` is the polymer's refractive index (air = 1). With
-    ``blend_h > 0`` (marching near the neck ridge) the normal is blended with the other sphere's as
-    the reference does: weight ``max(0, 1/2 − d_o/h)`` for the other sphere, ``d_o`` being the point's
-    distance outside it, so the ridge is smoothed over half a step; this numerical smoothing vanishes
-    as h → 0 and is never used by the exact method.
-    """
-    nrm = (p[0] - centres[sph, 0]) / a, (p[1] - centres[sph, 1]) / a, (p[2] - centres[sph, 2]) / a
-    nx, ny, nz = nrm  # outward
-    if blend_h > 0.0:
-        o = 1 - sph
-        d_o = math.sqrt((p[0] - centres[o, 0]) ** 2 + (p[1] - centres[o, 1]) ** 2
-                        + (p[2] - centres[o, 2]) ** 2)
-        w_o = max(0.0, 0.5 - (d_o - a) / blend_h)
-        if w_o > 0.0:
-            bx = (1.0 - w_o) * nx + w_o * (p[0] - centres[o, 0]) / d_o
-            by = (1.0 - w_o) * ny + w_o * (p[1] - centres[o, 1]) / d_o
-            bz = (1.0 - w_o) * nz + w_o * (p[2] - centres[o, 2]) / d_o
-            s = math.sqrt(bx * bx + by * by + bz * bz)
-            bx, by, bz = bx / s, by / s, bz / s
-            kb = bx * k[0] + by * k[1] + bz * k[2]
-            # keep the blended normal only if the ray still meets the surface from the right side
-            if (kb > 0.0) == from_inside and kb != 0.0:
-                nx, ny, nz = bx, by, bz
-    if from_inside:
-        nx, ny, nz = -nx, -ny, -nz  # face the incident (inner) side
-        n1, n2 = n_rel, 1.0
-    else:
-        n1, n2 = 1.0, n_rel
+def _split(k, nx, ny, nz, n1, n2, kr, kt):
+    """Fresnel split of unit ``k`` at a surface whose outward normal is (nx, ny, nz); ``n1`` is the
+    index on the incident side. Fills kr, kt; returns ``(R, tir)``."""
+    if k[0] * nx + k[1] * ny + k[2] * nz > 0.0:
+        nx, ny, nz = -nx, -ny, -nz  # face the incident side
     nrm = (nx, ny, nz)
     cos_i = -(k[0] * nx + k[1] * ny + k[2] * nz)
     cos_i = min(max(cos_i, 0.0), 1.0)
@@ -288,6 +262,42 @@ def _surface_event(p, k, centres, a, sph, n_rel, from_inside, blend_h, kr, kt):
     if not tir:
         _refract(k, nrm, cos_i, n1 / n2, cos_t, kt)
     return refl, tir
+
+
+@njit(cache=True)
+def _surface_event(p, k, centres, a, sph, n_rel, from_inside, blend_h, kr, kt):
+    """Fresnel split at a point of sphere ``sph``; fills kr (reflected) and kt (transmitted).
+
+    Returns ``(R, tir)``; ``n_rel`` is the polymer's refractive index (air = 1). With
+    ``blend_h > 0`` (marching near the neck ridge) the normal is blended with the other sphere's as
+    the reference does: weight ``max(0, 1/2 − d_o/h)`` for the other sphere, ``d_o`` being the point's
+    distance outside it, so the ridge is smoothed over half a step; this numerical smoothing vanishes
+    as h → 0 and is never used by the exact method. A blended normal is discarded where it would send
+    the reflected or transmitted ray to the wrong side of the true surface (the reference then runs
+    with an inconsistent medium flag).
+    """
+    n1, n2 = (n_rel, 1.0) if from_inside else (1.0, n_rel)
+    nx, ny, nz = (p[0] - centres[sph, 0]) / a, (p[1] - centres[sph, 1]) / a, (p[2] - centres[sph, 2]) / a
+    if blend_h > 0.0:
+        o = 1 - sph
+        d_o = math.sqrt((p[0] - centres[o, 0]) ** 2 + (p[1] - centres[o, 1]) ** 2
+                        + (p[2] - centres[o, 2]) ** 2)
+        w_o = max(0.0, 0.5 - (d_o - a) / blend_h)
+        if w_o > 0.0:
+            bx = (1.0 - w_o) * nx + w_o * (p[0] - centres[o, 0]) / d_o
+            by = (1.0 - w_o) * ny + w_o * (p[1] - centres[o, 1]) / d_o
+            bz = (1.0 - w_o) * nz + w_o * (p[2] - centres[o, 2]) / d_o
+            sb = math.sqrt(bx * bx + by * by + bz * bz)
+            bx, by, bz = bx / sb, by / sb, bz / sb
+            kb = bx * k[0] + by * k[1] + bz * k[2]
+            if kb != 0.0 and (kb > 0.0) == from_inside:  # met from the right side
+                refl, tir = _split(k, bx, by, bz, n1, n2, kr, kt)
+                # outward sense of the true surface: reflected stays, transmitted crosses
+                sr = kr[0] * nx + kr[1] * ny + kr[2] * nz
+                st = kt[0] * nx + kt[1] * ny + kt[2] * nz
+                if (sr < 0.0) == from_inside and (tir or (st > 0.0) == from_inside):
+                    return refl, tir
+    return _split(k, nx, ny, nz, n1, n2, kr, kt)
 
 
 @njit(cache=True)
