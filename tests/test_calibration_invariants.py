@@ -107,9 +107,13 @@ def test_one_sample_dominant_weights():
     theta = initial_samples(space, 40, 0)
     w = np.zeros(40)
     w[7] = 1.0
-    mix = fit_proposal(space.to_normalized(theta), w, max_num_components=2)
+    mix = fit_proposal(space.to_normalized(theta), w, max_num_components=2,
+                       defensive_fraction=0.0)
     assert mix.n_components == 1
     np.testing.assert_allclose(mix.means[0], space.to_normalized(theta[7:8])[0])
+    mix = fit_proposal(space.to_normalized(theta), w, max_num_components=2)  # default: defensive
+    np.testing.assert_allclose(mix.weights, [0.9, 0.1])
+    np.testing.assert_allclose(mix.covariances[1], 4.0 * mix.covariances[0])
     draws = draw_samples(space, mix, 40, np.random.default_rng(0))
     assert draws.shape == (40, 3) and np.all(space.inside(draws))
     # Through the step API: a tiny known sigma makes one sample dominate.
@@ -128,7 +132,10 @@ def test_few_distinct_points_fewer_components():
     theta = initial_samples(space, 40, 0)
     w = np.zeros(40)
     w[:5] = 0.2  # 5 distinct points < 2 * (p + 1): one full component only
-    assert fit_proposal(space.to_normalized(theta), w, max_num_components=3).n_components == 1
+    z = space.to_normalized(theta)
+    assert fit_proposal(z, w, max_num_components=3, defensive_fraction=0).n_components == 1
+    w = np.full(40, 1 / 40)  # 40 effective samples >= 2 * 2 * (p + 1): two components allowed
+    assert fit_proposal(z, w, max_num_components=2, defensive_fraction=0).n_components == 2
 
 
 def test_resume_identical_to_uninterrupted(tmp_path, toy_run):

@@ -166,13 +166,20 @@ def propose(space: ParameterSpace, settings: FilterSettings, record: IterationRe
         init_params=settings.init_params,
         # The floor is relative to the current proposal's spread, not the pooled (wider) one.
         scale=np.std(space.to_normalized(record.samples), axis=0),
-        n_copies=settings.expand_factor * settings.n_samples)
+        n_copies=settings.expand_factor * settings.n_samples,
+        defensive_fraction=settings.defensive_fraction,
+        defensive_scale=settings.defensive_scale)
     new = draw_samples(space, mixture, settings.n_samples, rng)
     log.info("iteration %d: N=%d sigma=%.6g ESS=%.4f (target %.4f) components=%d converged=%s",
              record.iteration, record.n_samples, record.sigma, record.ess, record.ess_target,
-             mixture.n_components, record.converged)
+             _n_fitted(mixture, settings), record.converged)
     return IterationRecord(k, new, log_proposal_density(space, mixture, new), mixture,
                            seed, random_state)
+
+
+def _n_fitted(mixture, settings):
+    """Fitted components, not counting their defensive copies."""
+    return mixture.n_components // 2 if settings.defensive_fraction > 0 else mixture.n_components
 
 
 def filter_step(space, observations, settings, record, simulations=None, history=(),

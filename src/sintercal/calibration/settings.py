@@ -38,6 +38,9 @@ class FilterSettings:
         Minimum component variance relative to the ensemble variance, per dimension.
     expand_factor : int
         Copies per sample and unit weight when fitting the mixture.
+    defensive_fraction, defensive_scale : float
+        Weight share and covariance factor of the widened copy of every fitted component
+        (defensive importance sampling; ``defensive_fraction=0`` disables it).
     max_iter, tol, init_params
         ``BayesianGaussianMixture`` fit controls.
     initial_design : {"halton", "sobol"}
@@ -59,6 +62,8 @@ class FilterSettings:
     n_init: int = 1
     covariance_floor: float = 1e-2
     expand_factor: int = 10
+    defensive_fraction: float = 0.1
+    defensive_scale: float = 4.0
     max_iter: int = 100
     tol: float = 1e-3
     init_params: str = "kmeans"
@@ -92,6 +97,12 @@ class FilterSettings:
             v = getattr(self, key)
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not v > 0:
                 raise ConfigError("must be a positive number", key=key, value=v)
+        if not (isinstance(self.defensive_fraction, (int, float))
+                and 0 <= self.defensive_fraction < 1):
+            raise ConfigError("must be in [0, 1)", key="defensive_fraction",
+                              value=self.defensive_fraction)
+        if not (isinstance(self.defensive_scale, (int, float)) and self.defensive_scale >= 1):
+            raise ConfigError("must be >= 1", key="defensive_scale", value=self.defensive_scale)
         if not 0 < self.pileup_edge < 0.5 or not 0 < self.pileup_mass < 1:
             raise ConfigError("pileup_edge must be in (0, 0.5) and pileup_mass in (0, 1)",
                               key="pileup_edge", value=(self.pileup_edge, self.pileup_mass))
