@@ -1,1 +1,10 @@
-"""sintercal.report"""
+"""sintercal.report: figures of a calibration run (matplotlib, Agg backend, PNG).
+
+Every figure is drawn from the CSV/HDF5 outputs of the pipeline, so it can be redrawn without
+rerunning anything; see :mod:`.plots`.
+"""
+
+from .plots import (plot_absorption, plot_corner, plot_iterations, plot_predictive,
+                    plot_summary)
+
+__all__ = ["plot_absorption", "plot_corner", "plot_iterations", "plot_predictive", "plot_summary"]

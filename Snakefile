@@ -1,0 +1,18 @@
+# sintercal: calibrate the pair DEM of laser sintering against experiments (see docs/workflow.md).
+# Thin entry point: configuration, rule files, targets.
+
+configfile: "config/config.yaml"
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/raytrace.smk"
+include: "workflow/rules/absorption.smk"
+include: "workflow/rules/dem.smk"
+include: "workflow/rules/calibrate.smk"
+include: "workflow/rules/report.smk"
+
+
+rule all:
+    input:
+        final_outputs(),
+    default_target: True

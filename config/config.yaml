@@ -1,0 +1,26 @@
+# Workflow configuration (schema: workflow/schemas/config.schema.yaml; every key: config/README.md).
+# Case physics, parameter boxes and data files are in config/cases/<case>.yaml.
+cases: [pa12_e192, ps_e19, ps_e21, ps_e23, ps_e25, ps_e27]
+case_dir: config/cases
+seed: 0
+iterations: 6                 # paper: 6
+batch_size: 80                # samples per dem_batch job; 80 = one job per iteration (job start-up dominates locally; use 10-20 on a cluster)
+temperature_observable: mean  # simulated pair temperature = mean of the two particles
+filter:                       # the paper's settings (shared/docs/calibration.md section 4)
+  n_samples: 80
+  ess_target: 0.3
+  max_num_components: 2
+  covariance_type: full
+  n_init: 1
+  weight_concentration_prior: null
+  cov_scale: max
+  sigma_tol: 0.001
+  mean_tol: 0.001
+  initial_design: halton
+raytrace:
+  r_min: 0.0
+  r_max: 0.5
+  n_points: 26
+  n_rays: null                # null: the case's absorption.rays
+  method: null                # null: the case's absorption.method
+plots: true

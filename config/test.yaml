@@ -1,0 +1,10 @@
+# Tiny overlay for tests and CI: snakemake --configfile config/test.yaml
+# (merged over config/config.yaml; lists are replaced, mappings merged).
+cases: [pa12_e192, ps_e19]
+iterations: 2
+batch_size: 4
+filter:
+  n_samples: 8
+raytrace:
+  n_points: 11
+  n_rays: 2000

@@ -1,0 +1,132 @@
+"""One DEM batch per HDF5 file (one writer per file), and gathering batches in order.
+
+Layout of ``batch_BBB.h5``::
+
+    /            attrs: case, iteration, batch, start, stop, n_samples, unit_system="SI"
+    params [n, p]        attrs: names, units
+    <experiment>/        attrs: wall_time_s
+        times_s [K]              attrs: unit="s"
+        neck_ratio [n, K]        attrs: unit="-"
+        temperature_K [n, 2, K]  attrs: unit="K"
+        pair_temperature_K [n, K] attrs: unit="K", mode
+        status [n] (int64)       0 ok, non-zero: failed sample (rows NaN)
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+_UNITS = {"times_s": "s", "neck_ratio": "-", "temperature_K": "K", "pair_temperature_K": "K",
+          "status": "-"}
+
+
+def batch_slices(n_samples: int, batch_size: int) -> list[slice]:
+    """Contiguous slices of ``batch_size`` rows covering ``n_samples`` (the last may be shorter)."""
+    if n_samples < 1 or batch_size < 1:
+        raise ValueError(f"n_samples and batch_size must be >= 1, got {n_samples}, {batch_size}")
+    return [slice(a, min(a + batch_size, n_samples)) for a in range(0, n_samples, batch_size)]
+
+
+def n_batches(n_samples: int, batch_size: int) -> int:
+    """Number of batch jobs of one iteration."""
+    return len(batch_slices(n_samples, batch_size))
+
+
+def write_batch(path, *, case: str, iteration: int, batch: int, rows: slice, samples: np.ndarray,
+                names, units, runs: dict, temperature_mode: str = "mean") -> None:
+    """Write one batch (``runs`` from :func:`sintercal.io.model.simulate_samples`)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with h5py.File(path, "w") as f:
+        f.attrs.update(case=case, iteration=int(iteration), batch=int(batch), start=int(rows.start),
+                       stop=int(rows.stop), n_samples=int(len(samples)), unit_system="SI")
+        ds = f.create_dataset("params", data=np.asarray(samples, dtype=float))
+        ds.attrs.update(names=list(names), units=list(units))
+        for exp, run in runs.items():
+            g = f.create_group(exp)
+            g.attrs["wall_time_s"] = float(run["wall_time_s"])
+            g.attrs["dt_s"] = float(run["dt_s"])
+            for key, unit in _UNITS.items():
+                d = g.create_dataset(key, data=run[key])
+                d.attrs["unit"] = unit
+            g["pair_temperature_K"].attrs["mode"] = temperature_mode
+
+
+def read_batches(paths) -> tuple[np.ndarray, dict]:
+    """Concatenate batch files in row order.
+
+    Returns
+    -------
+    samples : numpy.ndarray, shape (N, p)
+    runs : dict
+        As :func:`sintercal.io.model.simulate_samples`, with ``wall_time_s`` summed over batches.
+
+    Raises
+    ------
+    ValueError
+        When the batches do not tile ``0..N`` contiguously or disagree on the output times.
+    """
+    parts = []
+    for path in paths:
+        with h5py.File(path, "r") as f:
+            part = {"start": int(f.attrs["start"]), "stop": int(f.attrs["stop"]),
+                    "params": f["params"][()], "path": str(path), "runs": {}}
+            for exp in (k for k in f if isinstance(f[k], h5py.Group)):
+                g = f[exp]
+                part["runs"][exp] = {k: g[k][()] for k in _UNITS}
+                part["runs"][exp]["wall_time_s"] = float(g.attrs["wall_time_s"])
+                part["runs"][exp]["dt_s"] = float(g.attrs["dt_s"])
+            parts.append(part)
+    if not parts:
+        raise ValueError("no batch files to gather")
+    parts.sort(key=lambda p: p["start"])
+    expect = 0
+    for p in parts:
+        if p["start"] != expect:
+            raise ValueError(f"{p['path']}: batch starts at row {p['start']}, expected {expect}")
+        expect = p["stop"]
+    samples = np.concatenate([p["params"] for p in parts])
+    runs = {}
+    for exp in parts[0]["runs"]:
+        t = parts[0]["runs"][exp]["times_s"]
+        for p in parts[1:]:
+            if not np.array_equal(p["runs"][exp]["times_s"], t):
+                raise ValueError(f"{p['path']}: output times of {exp!r} differ from the first batch")
+        runs[exp] = {k: np.concatenate([p["runs"][exp][k] for p in parts]) for k in _UNITS
+                     if k != "times_s"}
+        runs[exp]["times_s"] = t
+        runs[exp]["dt_s"] = parts[0]["runs"][exp]["dt_s"]
+        runs[exp]["wall_time_s"] = float(sum(p["runs"][exp]["wall_time_s"] for p in parts))
+    return samples, runs
+
+
+def write_gathered(path, record, space, runs: dict) -> None:
+    """Write a simulated iteration: the calibration record plus the raw engine output under ``/dem``."""
+    from sintercal.calibration import write_record
+
+    path = Path(path)
+    if path.exists():
+        path.unlink()
+    write_record(path, record, space)
+    with h5py.File(path, "a") as f:
+        g = f.create_group("dem")
+        g.attrs["wall_time_s"] = float(sum(r["wall_time_s"] for r in runs.values()))
+        for exp, run in runs.items():
+            eg = g.create_group(exp)
+            eg.attrs["wall_time_s"] = float(run["wall_time_s"])
+            eg.attrs["dt_s"] = float(run["dt_s"])
+            for key, unit in _UNITS.items():
+                eg.create_dataset(key, data=run[key]).attrs["unit"] = unit
+
+
+def read_wall_times(paths) -> dict:
+    """``{iteration: summed DEM wall time [s]}`` of gathered files."""
+    out = {}
+    for path in paths:
+        with h5py.File(path, "r") as f:
+            for name, g in f["iterations"].items():
+                out[int(g.attrs["iteration"])] = float(f["dem"].attrs["wall_time_s"])
+    return out

@@ -1,0 +1,182 @@
+"""Figures: posterior predictive, weighted corner plot, sigma/ESS per iteration, absorption, summary.
+
+All functions take plain tables (pandas DataFrames as written by :mod:`sintercal.io.tables`) and an
+output path, and return the path. The backend is forced to Agg (no display needed).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+KELVIN = 273.15
+_LABELS = {"neck_ratio": "neck ratio a/R [-]", "temperature": "temperature [°C]"}
+
+
+def _save(fig, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _display(obs, values):
+    """Temperatures are stored in K and shown in °C (as the experiments)."""
+    return np.asarray(values, float) - KELVIN if obs == "temperature" else np.asarray(values, float)
+
+
+def _predictive_axes(ax, g, obs, title=None):
+    t = g["time_s"].to_numpy()
+    ax.fill_between(t, _display(obs, g["q05"]), _display(obs, g["q95"]), color="C0", alpha=0.3,
+                    label="posterior 5–95 %")
+    ax.plot(t, _display(obs, g["q50"]), color="C0", label="posterior median")
+    ax.plot(t, _display(obs, g["best"]), color="C3", lw=1, ls="--", label="best sample")
+    ax.plot(t, _display(obs, g["experiment"]), "k.", ms=3, label="experiment")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(_LABELS.get(obs, obs))
+    if obs == "temperature" and t.max() > 0 and t.min() >= 0 and t.max() / max(t[1], 1e-9) > 100:
+        ax.set_xscale("symlog", linthresh=max(t[1], 1e-4))
+    if title:
+        ax.set_title(title, fontsize=9)
+
+
+def plot_predictive(predictive: pd.DataFrame, path, title: str = "") -> Path:
+    """Neck ratio and temperature vs time: experiment, posterior median and 5–95 % band, best sample."""
+    groups = list(predictive.groupby(["dataset", "observable"], sort=True))
+    fig, axes = plt.subplots(1, len(groups), figsize=(5 * len(groups), 3.8), squeeze=False)
+    for ax, ((ds, obs), g) in zip(axes[0], groups):
+        _predictive_axes(ax, g, obs, f"{ds}: {obs}")
+    axes[0][0].legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_corner(samples: pd.DataFrame, names, path, weight_column: str = "posterior_weight",
+                log_scale=()) -> Path:
+    """Weighted corner plot of the pooled samples (marker size and colour ~ weight)."""
+    names = list(names)
+    w = samples[weight_column].to_numpy(float)
+    w = np.where(np.isfinite(w), w, 0.0)
+    order = np.argsort(w)
+    p = len(names)
+    fig, axes = plt.subplots(p, p, figsize=(1.9 * p + 1, 1.9 * p + 1), squeeze=False)
+    for i, yi in enumerate(names):
+        for j, xj in enumerate(names):
+            ax = axes[i][j]
+            if j > i:
+                ax.set_axis_off()
+                continue
+            x = samples[xj].to_numpy(float)
+            if i == j:
+                bins = (np.geomspace(x.min(), x.max(), 20) if xj in log_scale and x.min() > 0
+                        else 20)
+                ax.hist(x, bins=bins, weights=w, color="C0")
+                ax.set_yticks([])
+            else:
+                y = samples[yi].to_numpy(float)
+                ax.scatter(x[order], y[order], c=w[order], s=4 + 60 * w[order] / max(w.max(), 1e-300),
+                           cmap="viridis", lw=0)
+                if yi in log_scale:
+                    ax.set_yscale("log")
+            if xj in log_scale:
+                ax.set_xscale("log")
+            if i == p - 1:
+                ax.set_xlabel(xj, fontsize=8)
+            else:
+                ax.set_xticklabels([])
+            if j == 0 and i > 0:
+                ax.set_ylabel(yi, fontsize=8)
+            elif j > 0 and i != j:
+                ax.set_yticklabels([])
+            ax.tick_params(labelsize=6)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_iterations(iterations: pd.DataFrame, names, path) -> Path:
+    """σ (log scale) and ESS vs target per iteration, and each parameter's mean ± std."""
+    names = list(names)
+    ncols = 2 + len(names)
+    fig, axes = plt.subplots(1, ncols, figsize=(2.6 * ncols, 2.8), squeeze=False)
+    it = iterations["iteration"].to_numpy()
+    ax = axes[0][0]
+    ax.semilogy(it, iterations["sigma"], "o-")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("σ [-]")
+    ax = axes[0][1]
+    ax.plot(it, iterations["ess"], "o-", label="ESS")
+    ax.plot(it, iterations["ess_target"], "k--", label="target")
+    ax.set_ylim(0, 1)
+    ax.set_xlabel("iteration")
+    ax.legend(fontsize=7)
+    for ax, name in zip(axes[0][2:], names):
+        ax.errorbar(it, iterations[f"mean_{name}"], yerr=iterations[f"std_{name}"], fmt="o-",
+                    capsize=2)
+        ax.set_title(name, fontsize=8)
+        ax.set_xlabel("iteration")
+        ax.tick_params(labelsize=6)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_absorption(raytrace: pd.DataFrame, table: pd.DataFrame, path, title: str = "") -> Path:
+    """Absorbed fractions e1, e2 vs r = δ/(2R): traced points (± 2 SE) and the table the DEM uses."""
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    for k, c in ((1, "C0"), (2, "C1")):
+        ax.errorbar(raytrace["overlap_ratio"], raytrace[f"e_abs_particle{k}"],
+                    yerr=2 * raytrace[f"std_error_particle{k}"], fmt="o", ms=3, color=c,
+                    label=f"ray trace, particle {k}")
+        ax.plot(table["overlap_ratio"], table[f"e_abs_particle{k}"], "-", color=c,
+                label=f"table used, particle {k}")
+    ax.set_xlabel("r = δ/(2R) [-]")
+    ax.set_ylabel("absorbed fraction [-]")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_summary(table5: pd.DataFrame, predictives: dict, path) -> Path:
+    """One page across cases: neck-ratio predictive per case and the normalised posterior table.
+
+    Parameters
+    ----------
+    table5 : DataFrame
+        ``results/table5.csv``.
+    predictives : dict
+        ``{case: predictive DataFrame}``.
+    """
+    cases = list(predictives)
+    n = len(cases)
+    fig = plt.figure(figsize=(11, 3.0 * (n // 3 + 1) + 3.5))
+    ncol = 3
+    nrow = (n + ncol - 1) // ncol
+    gs = fig.add_gridspec(nrow + 1, ncol)
+    for k, case in enumerate(cases):
+        ax = fig.add_subplot(gs[k // ncol, k % ncol])
+        g = predictives[case]
+        g = g[g["observable"] == "neck_ratio"]
+        for _, gd in g.groupby("dataset"):
+            _predictive_axes(ax, gd, "neck_ratio", case)
+    ax = fig.add_subplot(gs[nrow, :])
+    params = list(dict.fromkeys(table5["parameter"]))
+    for k, case in enumerate(cases):
+        t = table5[table5["case"] == case].set_index("parameter")
+        xs = [params.index(p) + 0.8 * (k / max(n, 1) - 0.4) for p in t.index]
+        ax.errorbar(xs, t["q50"] / t["mean"].abs().clip(lower=1e-300),
+                    yerr=[(t["q50"] - t["q05"]) / t["mean"].abs().clip(lower=1e-300),
+                          (t["q95"] - t["q50"]) / t["mean"].abs().clip(lower=1e-300)],
+                    fmt="o", ms=3, capsize=2, label=case)
+    ax.set_xticks(range(len(params)), params, fontsize=8)
+    ax.set_ylabel("q50 / mean (5–95 %)")
+    ax.legend(fontsize=7, ncol=min(n, 6))
+    fig.tight_layout()
+    return _save(fig, path)

@@ -1,0 +1,131 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+title: sintercal workflow configuration
+description: >-
+  Global settings of the calibration pipeline (config/config.yaml plus --configfile overlays).
+  Case physics lives in config/cases/<case>.yaml and is validated by sintercal.config.load_case.
+type: object
+additionalProperties: false
+properties:
+  cases:
+    description: Names of the cases to calibrate; each is a file <case_dir>/<name>.yaml.
+    type: array
+    minItems: 1
+    uniqueItems: true
+    items: {type: string, pattern: "^[a-z0-9_]+$"}
+    default: [pa12_e192, ps_e19, ps_e21, ps_e23, ps_e25, ps_e27]
+  case_dir:
+    description: Directory of the case files, relative to the working directory.
+    type: string
+    default: config/cases
+  seed:
+    description: >-
+      Root seed. Every job's seed derives from it and (case, iteration, batch) through
+      numpy SeedSequence; same seed => identical results.
+    type: integer
+    minimum: 0
+    default: 0
+  iterations:
+    description: Number of filter iterations (paper 6); iterations 000 .. iterations-1 are simulated.
+    type: integer
+    minimum: 1
+    maximum: 999
+    default: 6
+  batch_size:
+    description: Samples per dem_batch job (one job per batch, never one per sample).
+    type: integer
+    minimum: 1
+    default: 20
+  temperature_observable:
+    description: How the simulated pair temperature is compared with the measured one.
+    enum: [mean, max, particle1, particle2]
+    default: mean
+  filter:
+    description: Settings of the iterative Bayesian filter (sintercal.calibration.FilterSettings).
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      n_samples:
+        description: Samples per iteration N (exactly N every iteration; paper 80).
+        type: integer
+        minimum: 2
+        default: 80
+      ess_target:
+        description: Target normalised effective sample size (paper 0.3).
+        type: number
+        exclusiveMinimum: 0
+        exclusiveMaximum: 1
+        default: 0.3
+      max_num_components:
+        description: Maximum number of Gaussian-mixture components of the proposal (paper 2).
+        type: integer
+        minimum: 1
+        default: 2
+      covariance_type:
+        description: Covariance of the mixture components (paper full).
+        enum: [full, tied, diag, spherical]
+        default: full
+      n_init:
+        description: Initialisations of the mixture fit.
+        type: integer
+        minimum: 1
+        default: 1
+      weight_concentration_prior:
+        description: Dirichlet concentration of the mixture weights; null means 1/K.
+        type: [number, "null"]
+        exclusiveMinimum: 0
+        default: null
+      cov_scale:
+        description: Covariance scaling S_t, max (scale with max, as the paper) or per_step.
+        enum: [max, per_step]
+        default: max
+      sigma_tol:
+        description: Converged when sigma falls below this.
+        type: number
+        exclusiveMinimum: 0
+        default: 0.001
+      mean_tol:
+        description: ... or when the posterior mean moves less than this (unit coordinates).
+        type: number
+        exclusiveMinimum: 0
+        default: 0.001
+      initial_design:
+        description: Scrambled quasi-random design of iteration 0.
+        enum: [halton, sobol]
+        default: halton
+  raytrace:
+    description: Ray tracing of the doublet on a uniform grid of r = delta/(2R).
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      r_min:
+        description: First grid point of r = delta/(2R) [-].
+        type: number
+        minimum: -1
+        maximum: 1
+        default: 0.0
+      r_max:
+        description: Last grid point of r [-] (beyond the largest overlap a pair reaches).
+        type: number
+        minimum: -1
+        maximum: 1
+        default: 0.5
+      n_points:
+        description: Number of grid points (uniform spacing, as the engine's table expects).
+        type: integer
+        minimum: 2
+        default: 26
+      n_rays:
+        description: Seed rays per grid point; null takes the case's absorption.rays.
+        type: [integer, "null"]
+        minimum: 1
+        default: null
+      method:
+        description: Tracer (exact union intersections or the reference's fixed-step marching); null takes the case's absorption.method.
+        enum: [exact, marching, null]
+        default: null
+  plots:
+    description: Draw the figures (PNG) under results/{case}/plots and results/summary.png.
+    type: boolean
+    default: true
