@@ -27,8 +27,8 @@ def run(args) -> int:
         plot_fit(args.plot, fit)
     if args.table6_csv:
         write_csv(args.table6_csv, table6_comparison(fit))
-    log.info("%s: breakpoint %.3f, degrees %s, RMS %.2e (LOO %.2e), max change on doubling %.4f",
-             material["name"], fit.r_break, fit.degrees, fit.rms_error, fit.cv_rms_error,
+    log.info("%s: knots %s, degrees %s, RMS %.2e (LOO %.2e), max change on doubling %.4f",
+             material["name"], fit.breakpoints.round(3).tolist(), fit.degrees.tolist(), fit.rms_error, fit.cv_rms_error,
              fit.meta["max_change_on_doubling"])
     return 0
 

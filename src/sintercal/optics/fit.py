@@ -1,19 +1,22 @@
 """Piecewise-polynomial fit of the absorbed fractions e_abs(r), r = δ/(2R), for use inside the DEM.
 
-Model, per particle::
+Model, per particle, with knots ``r_min = b_0 < b_1 < … < b_P = 1``::
 
-    e(r) = 0                                   r ≤ r_min = −R_L/R  (the beam misses)
-    e(r) = P_low((r − r_b)/(r_b − r_min))      r_min < r ≤ r_b     (P_low(−1) = 0 exactly)
-    e(r) = P_high((r − r_b)/(1 − r_b))         r_b < r ≤ 1         (P_low(0) = P_high(0): continuous)
-    e(r) = e(1)                                r > 1               (the coalesced plateau)
+    e(r) = 0                                        r ≤ r_min = −R_L/R  (the beam misses)
+    e(r) = c_i + Σ_j a_ij x_i^j,  x_i = (r − b_i)/(b_{i+1} − b_i)   b_i < r ≤ b_{i+1}
+    e(r) = e(1)                                     r > 1               (the coalesced plateau)
 
-clipped to [0, 1]. Degrees and the breakpoint r_b are chosen by leave-one-out cross-validation.
+with ``c_0 = 0`` (e = 0 exactly at the miss limit) and ``c_{i+1} = c_i + Σ_j a_ij`` (continuous at
+every knot), clipped to [0, 1]. The curve has a kink near contact (r ≈ 0) and, for PA12, a second
+one where it joins the plateau (r ≈ 0.45); the interior knots (one or two) and the degree of each
+piece are chosen by exact leave-one-out cross-validation, and the last piece may be constant.
 The geometry is mirror-symmetric (x → −x, the beam lies in the y–z plane), so p1 = p2 in expectation;
 the default fit uses the per-particle mean for both particles, halving the Monte-Carlo noise.
 """
 
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass, field
 
@@ -23,38 +26,36 @@ from ..errors import InputError
 
 #: Argument convention of every fit and table in sintercal.
 ARGUMENT = "overlap_ratio = delta/(2R) = 1 - L/(2R) (delta = 2R - L, L centre distance, R original radius)"
-DEGREES = tuple(range(1, 9))
+#: Candidate degrees of the first (rise), middle and last (plateau) pieces.
+DEGREES_FIRST = tuple(range(2, 9))
+DEGREES_MIDDLE = tuple(range(1, 9))
+DEGREES_LAST = tuple(range(0, 5))
 
 
-def _basis(x: np.ndarray, deg: int, low: bool) -> np.ndarray:
-    """Columns x^1..x^deg; on the low piece shifted by (−1)^j so that P_low(−1) = c0 − c0 = 0 (see below)."""
-    j = np.arange(1, deg + 1)
-    cols = x[:, None] ** j[None, :]
-    if low:
-        cols = cols - (-1.0) ** j[None, :]
-    return cols
+def _blocks(r: np.ndarray, knots: np.ndarray, max_degrees) -> list[np.ndarray]:
+    """Per piece i, the columns for its coefficients a_i1..a_i,dmax; continuity is built in.
 
-
-def _design(r, r_min, r_b, d_lo, d_hi):
-    """Design matrix for parameters (a_1..a_dlo, b_1..b_dhi) with c0 = −Σ a_j (−1)^j eliminated.
-
-    P_low(x) = c0 + Σ a_j x^j with P_low(−1) = 0 gives P_low(x) = Σ a_j (x^j − (−1)^j) and
-    P_high(x) = c0 + Σ b_j x^j = −Σ a_j (−1)^j + Σ b_j x^j.
+    A point in piece i sees x_i^j for its own piece and 1 (the full increment) for every earlier one.
     """
-    lo = r <= r_b
-    a = np.zeros((r.size, d_lo + d_hi))
-    xl = (r[lo] - r_b) / (r_b - r_min)
-    xh = (r[~lo] - r_b) / (1.0 - r_b)
-    a[lo, :d_lo] = _basis(xl, d_lo, True)
-    a[~lo, :d_lo] = -((-1.0) ** np.arange(1, d_lo + 1))[None, :]
-    a[~lo, d_lo:] = _basis(xh, d_hi, False)
-    return a
+    piece = np.clip(np.searchsorted(knots, r, side="left") - 1, 0, len(max_degrees) - 1)
+    out = []
+    for i, d in enumerate(max_degrees):
+        x = (r - knots[i]) / (knots[i + 1] - knots[i])
+        powers = x[:, None] ** np.arange(1, d + 1)[None, :]
+        out.append(np.where((piece == i)[:, None], powers, (piece > i)[:, None].astype(float)))
+    return out
+
+
+def _design(r: np.ndarray, knots: np.ndarray, degrees) -> np.ndarray:
+    """Design matrix for the coefficients a_ij (j ≥ 1) of all pieces (a constant piece adds none)."""
+    blocks = _blocks(r, knots, degrees)
+    return np.hstack([b[:, :d] for b, d in zip(blocks, degrees)])
 
 
 def _loo_rms(a: np.ndarray, y: np.ndarray) -> tuple[float, np.ndarray]:
     """Least squares with the exact leave-one-out residuals e_i/(1 − h_ii); returns (LOO RMS, coef)."""
     q, rr = np.linalg.qr(a)
-    coef = np.linalg.lstsq(rr, q.T @ y, rcond=None)[0]
+    coef = np.linalg.solve(rr, q.T @ y) if np.all(np.abs(np.diag(rr)) > 1e-12) else np.linalg.lstsq(a, y, rcond=None)[0]
     res = y - a @ coef
     h = np.einsum("ij,ij->i", q, q)
     if np.any(h > 1.0 - 1e-9):
@@ -62,11 +63,18 @@ def _loo_rms(a: np.ndarray, y: np.ndarray) -> tuple[float, np.ndarray]:
     return float(np.sqrt(np.mean((res / (1.0 - h)) ** 2))), coef
 
 
-def _coefficients(theta: np.ndarray, d_lo: int) -> tuple[np.ndarray, np.ndarray]:
-    """Full polynomial coefficients (ascending, including c0) of both pieces."""
-    a, b = theta[:d_lo], theta[d_lo:]
-    c0 = -np.sum(a * (-1.0) ** np.arange(1, d_lo + 1))
-    return np.concatenate(([c0], a)), np.concatenate(([c0], b))
+def _piece_coefficients(theta: np.ndarray, degrees) -> np.ndarray:
+    """(P, dmax+1) ascending coefficients per piece, constants from continuity, zero-padded."""
+    dmax = max(degrees)
+    out = np.zeros((len(degrees), dmax + 1))
+    c, k = 0.0, 0
+    for i, d in enumerate(degrees):
+        a = theta[k:k + d]
+        k += d
+        out[i, 0] = c
+        out[i, 1:d + 1] = a
+        c = c + a.sum()
+    return out
 
 
 @dataclass
@@ -77,13 +85,15 @@ class AbsorptionFit:
     ----------
     argument : str
         The argument convention (``δ/(2R)``; MercuryDPM's drivers used a/R by mistake).
-    r_min, r_break : float
-        Beam-miss limit −R_L/R (e = 0 at and below) and the breakpoint of the two pieces.
-    coef_low, coef_high : ndarray (2, ·)
-        Ascending coefficients of the low and high pieces for particle 1 (row 0) and 2 (row 1), in the
-        scaled variables of the module docstring.
+    knots : ndarray (P+1,)
+        ``r_min = −R_L/R``, the interior breakpoints, 1.0.
+    coef : ndarray (2, P, dmax+1)
+        Ascending coefficients of each piece in its local variable ``x_i ∈ [0, 1]`` for particle 1
+        (row 0) and particle 2 (row 1).
+    degrees : ndarray (P,) int
+        Degree of each piece.
     rms_error : float
-        RMS of the fit residuals against the traced curve (per particle, both particles pooled).
+        RMS of the fit residuals against the traced curve (both particles pooled).
     cv_rms_error : float
         Leave-one-out RMS error of the chosen model (its prediction error).
     max_abs_error : float
@@ -94,10 +104,9 @@ class AbsorptionFit:
         Scalars/strings: material, method, sampling, n_rays, seed, angle_deg, convergence.
     """
 
-    r_min: float
-    r_break: float
-    coef_low: np.ndarray
-    coef_high: np.ndarray
+    knots: np.ndarray
+    coef: np.ndarray
+    degrees: np.ndarray
     rms_error: float
     cv_rms_error: float
     max_abs_error: float
@@ -109,21 +118,30 @@ class AbsorptionFit:
     argument: str = ARGUMENT
 
     @property
+    def r_min(self) -> float:
+        """Beam-miss limit −R_L/R: e = 0 at and below it."""
+        return float(self.knots[0])
+
+    @property
     def r_max(self) -> float:
         return 1.0
 
     @property
-    def degrees(self) -> tuple[int, int]:
-        return self.coef_low.shape[1] - 1, self.coef_high.shape[1] - 1
+    def breakpoints(self) -> np.ndarray:
+        """Interior knots."""
+        return np.asarray(self.knots[1:-1])
 
     def _eval_one(self, r: np.ndarray, row: int) -> np.ndarray:
-        rb, r0 = self.r_break, self.r_min
         rc = np.minimum(r, 1.0)  # above full coalescence: the value at r = 1 (plateau)
         out = np.zeros_like(rc)
-        lo = (rc > r0) & (rc <= rb)
-        hi = rc > rb
-        out[lo] = np.polynomial.polynomial.polyval((rc[lo] - rb) / (rb - r0), self.coef_low[row])
-        out[hi] = np.polynomial.polynomial.polyval((rc[hi] - rb) / (1.0 - rb), self.coef_high[row])
+        live = rc > self.knots[0]
+        piece = np.clip(np.searchsorted(self.knots, rc[live], side="left") - 1, 0, len(self.degrees) - 1)
+        x = (rc[live] - self.knots[piece]) / (self.knots[piece + 1] - self.knots[piece])
+        c = self.coef[row][piece]  # (n, dmax+1)
+        val = c[:, -1]
+        for j in range(c.shape[1] - 2, -1, -1):  # Horner
+            val = val * x + c[:, j]
+        out[live] = val
         return np.clip(out, 0.0, 1.0)
 
     def evaluate(self, r) -> tuple[np.ndarray, np.ndarray]:
@@ -134,8 +152,9 @@ class AbsorptionFit:
         r = np.asarray(r, dtype=float)
         shape = r.shape
         flat = r.ravel()
-        e1, e2 = self._eval_one(flat, 0), self._eval_one(flat, 1)
         nan = np.isnan(flat)
+        safe = np.where(nan, -np.inf, flat)
+        e1, e2 = self._eval_one(safe, 0), self._eval_one(safe, 1)
         e1[nan] = e2[nan] = np.nan
         return e1.reshape(shape), e2.reshape(shape)
 
@@ -154,12 +173,11 @@ class AbsorptionFit:
 
     def to_dict(self) -> dict:
         """Plain arrays and scalars (HDF5-ready; no pickling)."""
-        d = {"argument": self.argument, "r_min": float(self.r_min), "r_break": float(self.r_break),
-             "coef_low": np.asarray(self.coef_low, float), "coef_high": np.asarray(self.coef_high, float),
-             "rms_error": float(self.rms_error), "cv_rms_error": float(self.cv_rms_error),
-             "max_abs_error": float(self.max_abs_error), "r_data": np.asarray(self.r_data, float),
-             "e1_data": np.asarray(self.e1_data, float), "e2_data": np.asarray(self.e2_data, float),
-             "std_error_data": np.asarray(self.std_error_data, float)}
+        d = {"argument": self.argument, "knots": np.asarray(self.knots, float), "coef": np.asarray(self.coef, float),
+             "degrees": np.asarray(self.degrees, np.int64), "rms_error": float(self.rms_error),
+             "cv_rms_error": float(self.cv_rms_error), "max_abs_error": float(self.max_abs_error),
+             "r_data": np.asarray(self.r_data, float), "e1_data": np.asarray(self.e1_data, float),
+             "e2_data": np.asarray(self.e2_data, float), "std_error_data": np.asarray(self.std_error_data, float)}
         for k, v in self.meta.items():
             d[f"meta_{k}"] = v
         return d
@@ -169,14 +187,14 @@ class AbsorptionFit:
         """Inverse of :meth:`to_dict` (also accepts values read back from HDF5)."""
         def scalar(v):
             v = v.item() if isinstance(v, np.ndarray) and v.ndim == 0 else v
+            if isinstance(v, np.generic):
+                v = v.item()
             return v.decode() if isinstance(v, bytes) else v
         try:
             meta = {k[5:]: scalar(v) for k, v in d.items() if k.startswith("meta_")}
-            return cls(r_min=float(scalar(d["r_min"])), r_break=float(scalar(d["r_break"])),
-                       coef_low=np.atleast_2d(np.asarray(d["coef_low"], float)),
-                       coef_high=np.atleast_2d(np.asarray(d["coef_high"], float)),
-                       rms_error=float(scalar(d["rms_error"])), cv_rms_error=float(scalar(d["cv_rms_error"])),
-                       max_abs_error=float(scalar(d["max_abs_error"])),
+            return cls(knots=np.asarray(d["knots"], float), coef=np.asarray(d["coef"], float),
+                       degrees=np.asarray(d["degrees"], np.int64), rms_error=float(scalar(d["rms_error"])),
+                       cv_rms_error=float(scalar(d["cv_rms_error"])), max_abs_error=float(scalar(d["max_abs_error"])),
                        r_data=np.asarray(d.get("r_data", []), float), e1_data=np.asarray(d.get("e1_data", []), float),
                        e2_data=np.asarray(d.get("e2_data", []), float),
                        std_error_data=np.asarray(d.get("std_error_data", []), float), meta=meta,
@@ -185,9 +203,18 @@ class AbsorptionFit:
             raise InputError(f"absorption fit dict is missing key {exc}") from None
 
 
+def _candidate_knots(r_min: float):
+    """Interior-knot sets: one knot near contact, optionally a second where the plateau begins."""
+    first = [0.5 * r_min, 0.25 * r_min, 0.0, 0.01, 0.02, 0.05]
+    second = [None, 0.3, 0.4, 0.45, 0.5, 0.6]
+    for b1 in first:
+        for b2 in second:
+            yield (b1,) if b2 is None else (b1, b2)
+
+
 def fit_absorption_curve(r, e1, e2, r_min: float, std_error=None, symmetric: bool = True,
-                         breakpoints=None, degrees=DEGREES, meta: dict | None = None) -> AbsorptionFit:
-    """Fit the two-piece polynomial to a traced curve; choose degrees and breakpoint by LOO CV.
+                         knot_sets=None, meta: dict | None = None) -> AbsorptionFit:
+    """Fit the continuous piecewise polynomial to a traced curve; choose knots and degrees by LOO CV.
 
     Parameters
     ----------
@@ -199,10 +226,8 @@ def fit_absorption_curve(r, e1, e2, r_min: float, std_error=None, symmetric: boo
         Standard error of the total at each point (stored only).
     symmetric : bool
         Fit the per-particle mean for both particles (the configuration is mirror-symmetric).
-    breakpoints : array_like, optional
-        Candidate breakpoints (default: r between r_min/2 and 0.3).
-    degrees : iterable of int
-        Candidate degrees of each piece.
+    knot_sets : iterable of tuples, optional
+        Candidate interior knots (default: one near contact, optionally one in 0.25–0.6).
     """
     r = np.asarray(r, float)
     e1, e2 = np.asarray(e1, float), np.asarray(e2, float)
@@ -210,44 +235,35 @@ def fit_absorption_curve(r, e1, e2, r_min: float, std_error=None, symmetric: boo
         raise InputError("r, e1 and e2 must be 1-D arrays of the same length")
     keep = r > r_min + 1e-12
     rk = r[keep]
-    targets = [(e1[keep] + e2[keep]) / 2.0] * 2 if symmetric else [e1[keep], e2[keep]]
-    if breakpoints is None:
-        breakpoints = np.unique(np.round(np.concatenate((np.linspace(0.5 * r_min, 0.0, 6),
-                                                          np.linspace(0.0, 0.3, 16))), 12))
+    targets = [(e1[keep] + e2[keep]) / 2.0] if symmetric else [e1[keep], e2[keep]]
     best = None
-    for rb in breakpoints:
-        n_lo = int(np.sum(rk <= rb))
-        n_hi = rk.size - n_lo
-        for d_lo in degrees:
-            if d_lo > n_lo - 1:
-                break
-            for d_hi in degrees:
-                if d_hi > n_hi - 1:
-                    break
-                a = _design(rk, r_min, rb, d_lo, d_hi)
-                cv = 0.0
-                thetas = []
-                for y in (targets[:1] if symmetric else targets):
-                    loo, th = _loo_rms(a, y)
-                    cv += loo**2
-                    thetas.append(th)
-                cv = np.sqrt(cv / len(thetas))
-                if best is None or cv < best[0]:
-                    best = (cv, rb, d_lo, d_hi, thetas)
+    for inner in (knot_sets if knot_sets is not None else _candidate_knots(r_min)):
+        knots = np.array([r_min, *inner, 1.0])
+        if np.any(np.diff(knots) <= 0):
+            continue
+        counts = np.histogram(rk, bins=knots)[0]
+        pools = [DEGREES_FIRST] + [DEGREES_MIDDLE] * (len(inner) - 1) + [DEGREES_LAST if len(inner) > 1 else DEGREES_MIDDLE]
+        blocks = _blocks(rk, knots, [max(p) for p in pools])
+        for degrees in itertools.product(*pools):
+            if any(d > n - 1 for d, n in zip(degrees, counts)) or sum(degrees) >= rk.size - 2:
+                continue
+            a = np.hstack([b[:, :d] for b, d in zip(blocks, degrees)])
+            cvs, thetas = zip(*(_loo_rms(a, y) for y in targets))
+            cv = float(np.sqrt(np.mean(np.square(cvs))))
+            if best is None or cv < best[0]:
+                best = (cv, knots, degrees, thetas)
     if best is None:
         raise InputError(f"too few points above r_min = {r_min} to fit e_abs(r): {rk.size}")
-    cv, rb, d_lo, d_hi, thetas = best
-    if symmetric:
-        thetas = thetas * 2
-    lows, highs = zip(*(_coefficients(th, d_lo) for th in thetas))
-    fit = AbsorptionFit(r_min=float(r_min), r_break=float(rb), coef_low=np.array(lows), coef_high=np.array(highs),
-                        rms_error=0.0, cv_rms_error=float(cv), max_abs_error=0.0, r_data=r, e1_data=e1, e2_data=e2,
+    cv, knots, degrees, thetas = best
+    coefs = [_piece_coefficients(th, degrees) for th in thetas]
+    coef = np.array(coefs * 2 if symmetric else coefs)
+    fit = AbsorptionFit(knots=knots, coef=coef, degrees=np.array(degrees, np.int64), rms_error=0.0,
+                        cv_rms_error=cv, max_abs_error=0.0, r_data=r, e1_data=e1, e2_data=e2,
                         std_error_data=(np.asarray(std_error, float) if std_error is not None else np.full(r.size, np.nan)),
                         meta=dict(meta or {}, symmetric=int(symmetric)))
-    res1, res2 = fit.residuals()
-    both = np.concatenate((res1, res2))
-    fit.rms_error = float(np.sqrt(np.mean(both**2)))
-    fit.max_abs_error = float(np.max(np.abs(both)))
+    res = np.concatenate(fit.residuals())
+    fit.rms_error = float(np.sqrt(np.mean(res**2)))
+    fit.max_abs_error = float(np.max(np.abs(res)))
     return fit
 
 

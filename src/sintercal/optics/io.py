@@ -111,10 +111,12 @@ def plot_fit(path: str | os.PathLike, fit: AbsorptionFit, title: str = "") -> No
     ax.plot(fit.r_data, fit.e1_data, "s", ms=3, mfc="none", label="traced particle 1")
     ax.plot(fit.r_data, fit.e2_data, "^", ms=3, mfc="none", label="traced particle 2")
     ax.plot(r_grid, f1, "-", lw=1, label="fit per particle")
-    ax.axvline(fit.r_break, color="0.7", ls=":", lw=1)
+    for b in fit.breakpoints:
+        ax.axvline(b, color="0.7", ls=":", lw=1)
     ax.set_ylabel("absorbed fraction e_abs")
-    ax.set_title(title or f"{fit.meta.get('material', '')} e_abs(δ/2R): breakpoint {fit.r_break:.3f}, "
-                 f"degrees {fit.degrees}, RMS {fit.rms_error:.1e}")
+    knots = ", ".join(f"{b:.2f}" for b in fit.breakpoints)
+    ax.set_title(title or f"{fit.meta.get('material', '')} e_abs(δ/2R): knots {knots}, "
+                 f"degrees {tuple(int(d) for d in fit.degrees)}, RMS {fit.rms_error:.1e}", fontsize=10)
     ax.legend(fontsize=8, loc="center right")
     axr.plot(fit.r_data, res1, "s", ms=3, mfc="none")
     axr.plot(fit.r_data, res2, "^", ms=3, mfc="none")
