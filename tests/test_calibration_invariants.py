@@ -177,3 +177,24 @@ def test_failed_samples_get_zero_weight_in_a_run():
         assert np.all(r.weights[np.isnan(pooled_chi2)] == 0)
         assert np.all(r.weights[~np.isnan(pooled_chi2)] > 0)
         assert np.isclose(r.weights.sum(), 1.0) and abs(r.ess - 0.3) <= 0.01
+
+
+def test_sigma_not_capped_by_previous_iteration(toy_run):
+    """sigma is solved afresh: a tiny previous sigma does not bound the next one (it may rise)."""
+    import dataclasses
+
+    from sintercal.calibration import FilterSettings
+    s = FilterSettings.from_dict(SETTINGS)
+    prev = dataclasses.replace(toy_run[0], sigma=1e-9)
+    fresh = dataclasses.replace(toy_run[1], sigma=None, posterior=None, weights=None)
+    again = analyse(toy.space(), toy.observations(), s, fresh, history=[prev])
+    assert again.sigma == toy_run[1].sigma and again.sigma > 1e3 * prev.sigma
+
+
+def test_one_info_line_per_iteration(caplog):
+    with caplog.at_level("INFO", logger="sintercal.calibration"):
+        _run(3)
+    lines = [r.getMessage() for r in caplog.records if r.name == "sintercal.calibration"]
+    assert len(lines) == 3
+    assert lines[1].startswith("iteration 1: N=40 sigma=")
+    assert "ESS=0.3000 (target 0.3000) components=" in lines[1] and "converged=" in lines[1]

@@ -1,4 +1,4 @@
-"""Reference checks of shared/docs/calibration.md §3 (GrainLearning 2.0.5's test values, recovery)."""
+"""Reference checks of shared/docs/calibration.md §3 (GrainLearning 2.0.5's values, recovery)."""
 
 import warnings
 

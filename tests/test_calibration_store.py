@@ -122,3 +122,24 @@ def test_settings_dict_and_yaml_symmetry():
     space = toy.space()
     assert ParameterSpace.from_dict(yaml.safe_load(yaml.safe_dump(space.to_dict()))).names == \
         space.names
+
+
+def test_tables(tmp_path, stored):
+    from sintercal.calibration import (column_name, iterations_table, posterior_table,
+                                       samples_table)
+    _, recs = stored
+    space = toy.space()
+    it = iterations_table(recs)
+    assert list(it.iteration) == [0, 1, 2] and np.allclose(it.ess, 0.3, atol=0.01)
+    assert it.sigma.tolist() == [r.sigma for r in recs[:3]]
+    post = posterior_table(space, recs[2])
+    assert list(post.parameter) == ["a", "b", "c"]
+    np.testing.assert_array_equal(post["q95"], recs[2].posterior.q95)
+    smp = samples_table(space, recs)
+    assert len(smp) == 90 and list(smp.columns[2:5]) == ["a_m", "b_s", "c_k"]
+    assert np.isclose(smp.weight.sum(), 1.0)
+    smp.to_csv(tmp_path / "samples.csv", index=False, float_format="%.17g")
+    back = __import__("pandas").read_csv(tmp_path / "samples.csv")
+    np.testing.assert_array_equal(back["b_s"].to_numpy(), smp["b_s"].to_numpy())
+    assert column_name("C1", "1/(Pa*s)") == "c1_1_per_pa_s"
+    assert column_name("h", "W/(m^2*K)") == "h_w_per_m2_k"

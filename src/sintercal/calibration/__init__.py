@@ -15,6 +15,7 @@ from .record import IterationRecord
 from .settings import FilterSettings
 from .sigma import SigmaSolution, solve_sigma
 from .space import Parameter, ParameterSpace, initial_samples
+from .tables import column_name, iterations_table, posterior_table, samples_table
 from .store import read_metadata, read_records, write_metadata, write_record
 from .weights import effective_sample_size, normalize_log_weights, sequential_weights
 
@@ -27,5 +28,5 @@ __all__ = [
     "interpolate_curves", "iteration_seeds", "log_likelihood_steps", "log_proposal_density",
     "normalize_log_weights", "propose", "read_metadata", "read_records", "sequential_weights",
     "solve_sigma", "start", "summarize", "unit_variances", "weighted_quantiles", "write_metadata",
-    "write_record",
+    "write_record", "column_name", "iterations_table", "posterior_table", "samples_table",
 ]

@@ -1,14 +1,14 @@
 """Gaussian likelihood in log space with GrainLearning's covariance choices.
 
 The covariance at time step t is ``Sigma_t = sigma * W~ * S_t`` with ``W~`` the diagonal inverse
-observable weights normalised to determinant 1 and ``S_t = diag(max_t y_j^2)`` (``cov_scale="max"``,
-what the paper's runs used) or ``diag(y_{j,t}^2)`` (``cov_scale="per_step"``). Because ``sigma`` is a
-scalar multiplier, the data enter only through the sigma-free misfit
+observable weights normalised to determinant 1 and ``S_t = diag(max_t y_j^2)``
+(``cov_scale="max"``, what the paper's runs used) or ``diag(y_{j,t}^2)`` (``"per_step"``).
+Because ``sigma`` is a scalar multiplier, the data enter only through the sigma-free misfit
 
     chi2_i = sum_{experiments, t, j} (x_{ijt} - y_{jt})^2 / (W~_j S_{jt}),
 
-and ``log L_i(sigma) = -chi2_i / (2 sigma) - n_data/2 log(2 pi sigma) - 1/2 sum log(W~ S)``. The sigma
-search therefore costs O(N) per evaluation and never touches the curves again.
+and ``log L_i(sigma) = -chi2_i / (2 sigma) - n_data/2 log(2 pi sigma) - 1/2 sum log(W~ S)``.
+The sigma search therefore costs O(N) per evaluation and never touches the curves again.
 """
 
 from __future__ import annotations
@@ -113,8 +113,8 @@ def interpolate_curves(sim_times, curves, times) -> np.ndarray:
     c = np.asarray(curves, dtype=float)
     t = np.asarray(times, dtype=float)
     if t[0] < st[0] or t[-1] > st[-1]:
-        raise InputError(f"observation times [{float(t[0])!r}, {float(t[-1])!r}] exceed the simulated range "
-                         f"[{float(st[0])!r}, {float(st[-1])!r}]; extend the simulation")
+        raise InputError(f"observation times [{float(t[0])!r}, {float(t[-1])!r}] exceed the "
+                         f"simulated range [{float(st[0])!r}, {float(st[-1])!r}]; extend the simulation")
     if st.size == 1:
         return np.repeat(c, t.size, axis=2)
     j = np.clip(np.searchsorted(st, t, side="right") - 1, 0, st.size - 2)

@@ -2,12 +2,13 @@
 
 The mixture is fitted with scikit-learn's ``BayesianGaussianMixture`` in normalised coordinates
 ``z = logit(u)`` (see :mod:`.space`), so draws are inside the bounds by construction. Like
-GrainLearning, the weighted samples are expanded into ``expand_factor * N`` copies, but the copies are
-apportioned exactly (largest remainder) instead of dropping every sample with ``w < 1/(10 N)``.
+GrainLearning, the weighted samples are expanded into ``expand_factor * N`` copies, but the copies
+are apportioned exactly (largest remainder) instead of dropping every sample with ``w < 1/(10 N)``.
 Before fitting the copies are standardised by the current ensemble's spread; the scalar
 ``reg_covar = covariance_floor`` then floors every component's variance at
 ``covariance_floor * spread^2``, so a single dominant sample yields a narrow Gaussian, not a crash.
-The result is kept as plain arrays (:class:`Mixture`), never as a pickled estimator.
+Each fitted component is paired with a widened defensive copy. The result is kept as plain arrays
+(:class:`Mixture`), never as a pickled estimator.
 """
 
 from __future__ import annotations
@@ -77,7 +78,7 @@ class Mixture:
 
 
 def apportion(w, total) -> np.ndarray:
-    """Integer copies ``c_i`` with ``sum c = total`` closest to ``total * w`` (largest remainder)."""
+    """Integer copies ``c_i``, ``sum c = total``, closest to ``total * w`` (largest remainder)."""
     x = np.asarray(w, dtype=float) * total
     c = np.floor(x).astype(int)
     rest = total - int(c.sum())
