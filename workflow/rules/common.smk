@@ -20,11 +20,13 @@ def _config_files():
     return " + ".join(files)
 
 
-try:
-    validate(config, "../schemas/config.schema.yaml", set_default=True)
-except WorkflowError as exc:
-    raise WorkflowError(f"invalid workflow configuration in {_config_files()} "
-                        f"(schema workflow/schemas/config.schema.yaml): {exc}") from None
+from sintercal.io.configcheck import config_errors  # noqa: E402
+
+_problems = config_errors(config, workflow.source_path("../schemas/config.schema.yaml"))
+if _problems:  # concise "key 'filter.n_sample': ..." lines before Snakemake's own validation
+    raise WorkflowError(f"invalid workflow configuration in {_config_files()}:\n  "
+                        + "\n  ".join(_problems))
+validate(config, "../schemas/config.schema.yaml", set_default=True)
 
 from sintercal.config import load_case  # noqa: E402
 from sintercal.errors import SintercalError  # noqa: E402
@@ -36,7 +38,7 @@ _known = sorted(p.stem for p in CASE_DIR.glob("*.yaml"))
 for _name in config["cases"]:
     if _name not in _known:
         raise WorkflowError(f"{_config_files()}: key 'cases': unknown case {_name!r}; no file "
-                            f"{CASE_DIR / (_name + '.yaml')}; known cases: {', '.join(_known)}")
+                            f"{CASE_DIR / f'{_name}.yaml'}; known cases: {', '.join(_known)}")
 
 
 def _load(name):
@@ -111,21 +113,3 @@ def final_outputs():
     if config["plots"]:
         out.append("results/summary.png")
     return out
-
-
-localrules:
-    warm_numba,
-
-
-rule warm_numba:
-    """Compile the engine and tracer kernels once (numba's on-disk cache), before any parallel job."""
-    input:
-        cases=[str(CASE_DIR / f"{c}.yaml") for c in CASES],
-    output:
-        NUMBA_WARM,
-    log:
-        "logs/warm_numba.log",
-    conda:
-        "../envs/sintercal.yaml"
-    script:
-        "../scripts/warm_numba.py"

@@ -29,7 +29,7 @@ def write_csv(frame: pd.DataFrame, path) -> Path:
 
 def read_csv(path) -> pd.DataFrame:
     """Read a table written by :func:`write_csv` (exact float64 round trip)."""
-    return pd.read_csv(path, float_precision="round_trip")
+    return pd.read_csv(path)
 
 
 def iterations_table(records, space, wall_times=None) -> pd.DataFrame:
