@@ -143,3 +143,15 @@ def test_tables(tmp_path, stored):
     np.testing.assert_array_equal(back["b_s"].to_numpy(), smp["b_s"].to_numpy())
     assert column_name("C1", "1/(Pa*s)") == "c1_1_per_pa_s"
     assert column_name("h", "W/(m^2*K)") == "h_w_per_m2_k"
+
+
+def test_posterior_predictive_band(stored):
+    from sintercal.calibration import posterior_predictive
+    _, recs = stored
+    band = posterior_predictive(toy.observations(), recs)["toy"]
+    assert band.shape == (3, 2, 25)
+    assert np.all(band[0] <= band[1]) and np.all(band[1] <= band[2])
+    y = toy.observations()["toy"].values
+    assert np.all((band[0] <= y) & (y <= band[2]))  # after 3 iterations the band covers the data
+    width = np.mean(band[2] - band[0], axis=1)
+    assert np.all(width < 0.35) and np.all(width > 0.05), width  # ... and is not vacuous

@@ -10,6 +10,7 @@ from .likelihood import (FailedSampleWarning, Misfit, compute_misfit, covariance
 from .observations import Experiment, Observations
 from .posterior import (BoundPileUpWarning, PosteriorSummary, deterministic_mixture_log_weights,
                         summarize, weighted_quantiles)
+from .predictive import posterior_predictive
 from .proposal import Mixture, draw_samples, fit_proposal, log_proposal_density
 from .record import IterationRecord
 from .settings import FilterSettings
@@ -29,4 +30,5 @@ __all__ = [
     "normalize_log_weights", "propose", "read_metadata", "read_records", "sequential_weights",
     "solve_sigma", "start", "summarize", "unit_variances", "weighted_quantiles", "write_metadata",
     "write_record", "column_name", "iterations_table", "posterior_table", "samples_table",
+    "posterior_predictive",
 ]

@@ -114,7 +114,8 @@ def interpolate_curves(sim_times, curves, times) -> np.ndarray:
     t = np.asarray(times, dtype=float)
     if t[0] < st[0] or t[-1] > st[-1]:
         raise InputError(f"observation times [{float(t[0])!r}, {float(t[-1])!r}] exceed the "
-                         f"simulated range [{float(st[0])!r}, {float(st[-1])!r}]; extend the simulation")
+                         f"simulated range [{float(st[0])!r}, {float(st[-1])!r}]; "
+                         "extend the simulation")
     if st.size == 1:
         return np.repeat(c, t.size, axis=2)
     j = np.clip(np.searchsorted(st, t, side="right") - 1, 0, st.size - 2)

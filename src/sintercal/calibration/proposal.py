@@ -19,11 +19,25 @@ from dataclasses import dataclass
 import numpy as np
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import BayesianGaussianMixture
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from sintercal.errors import ConfigError, InputError
 
 from .weights import logsumexp
+
+_CONTROLLER = []
+
+
+def _single_thread():
+    """Context pinning BLAS/OpenMP to one thread.
+
+    The controller is built once: ``threadpool_limits()`` rescans the loaded libraries on every
+    call (13 ms here, as much as the mixture fit itself).
+    """
+    if not _CONTROLLER:
+        _CONTROLLER.append(ThreadpoolController())
+    return _CONTROLLER[0].limit(limits=1)
+
 
 COVARIANCE_TYPES = ("full", "tied", "diag", "spherical")
 
@@ -191,7 +205,7 @@ def fit_proposal(z, w, max_num_components=2, weight_concentration_prior=None,
         random_state=random_state)
     # Single-threaded BLAS: bit-identical results whatever the core count, and ~10x faster than
     # oversubscribed threads on small matrices.
-    with threadpool_limits(1), warnings.catch_warnings():
+    with _single_thread(), warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
         gm.fit(x)
     keep = gm.weights_ > 1e-3  # the Dirichlet prior empties surplus components
