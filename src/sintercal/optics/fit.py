@@ -205,8 +205,8 @@ class AbsorptionFit:
 
 def _candidate_knots(r_min: float):
     """Interior-knot sets: one knot near contact, optionally a second where the plateau begins."""
-    first = [0.5 * r_min, 0.25 * r_min, 0.0, 0.01, 0.02, 0.05]
-    second = [None, 0.3, 0.4, 0.45, 0.5, 0.6]
+    first = [0.5 * r_min, 0.25 * r_min, 0.0, 0.005, 0.0075, 0.01, 0.02, 0.05]
+    second = [None, 0.3, 0.45, 0.6]
     for b1 in first:
         for b2 in second:
             yield (b1,) if b2 is None else (b1, b2)

@@ -27,9 +27,11 @@ def default_overlap_grid(r_min: float) -> np.ndarray:
         Beam-miss limit ``−R_L/R`` (e = 0 at and below it).
     """
     lo = np.linspace(r_min, 0.0, 15)
-    mid = np.linspace(0.0, 0.2, 11)[1:]
+    # the total jumps by ~0.03 (PA12) within r < 0.008 once a neck exists: resolve that corner
+    near = np.array([0.0025, 0.005, 0.0075, 0.01, 0.015])
+    mid = np.linspace(0.02, 0.2, 10)
     hi = np.linspace(0.2, 1.0, 17)[1:]
-    return np.concatenate((lo, mid, hi))
+    return np.concatenate((lo, near, mid, hi))
 
 
 @dataclass
