@@ -139,3 +139,13 @@ def test_interpolation_onto_experiment_times():
         warnings.simplefilter("error")  # a clean batch emits no warning
         m = compute_misfit(toy.observations(), sims, 6)
     assert m.n_data == 50 and np.all(np.isfinite(m.chi2))
+
+
+def test_incomplete_history_refused():
+    from sintercal.calibration import IterativeFilter
+    f = IterativeFilter(toy.space(), toy.observations(), {"n_samples": 12}, seed=0)
+    recs = f.run(toy.model, 3)
+    s = FilterSettings(n_samples=12)
+    with pytest.raises(InputError, match=r"0\.\.2 as history, got \[0\]"):
+        analyse(toy.space(), toy.observations(), s, recs[3], toy.model(recs[3].samples),
+                history=[recs[0]])

@@ -125,3 +125,15 @@ def test_log_likelihood_finite_for_tiny_sigma():
         w = normalize_log_weights(m.log_likelihood(sigma))
         assert np.all(np.isfinite(w)) and w.sum() == pytest.approx(1.0)
     assert w[0] == pytest.approx(1.0)
+
+
+def test_bound_pile_up_warns():
+    """Truth a = 0.2 outside the box [0.21, 1]: the posterior piles against the lower bound."""
+    from sintercal.calibration import BoundPileUpWarning
+    _, obs, model = _regression()
+    space = ParameterSpace([Parameter("a", 0.21, 1.0), Parameter("b", 0.1, 10.0)])
+    f = IterativeFilter(space, obs, {"n_samples": 20, "max_num_components": 1}, seed=0)
+    with pytest.warns(BoundPileUpWarning, match=r"\['a'\]"):
+        f.run(model, 5)
+    assert f.posterior.at_bound == ("a",)
+    assert space.to_unit(f.posterior.best[None])[0, 0] < 0.02  # within pileup_edge of 0.21

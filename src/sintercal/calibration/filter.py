@@ -65,7 +65,12 @@ def _check_samples(space, record):
 
 def _pooled(record, history):
     """The analysed iterations before ``record`` plus ``record`` itself, in iteration order."""
-    past = [h for h in history if h.analysed and h.iteration < record.iteration]
+    past = sorted((h for h in history if h.analysed and h.iteration < record.iteration),
+                  key=lambda h: h.iteration)
+    if [h.iteration for h in past] != list(range(record.iteration)):
+        raise InputError(f"iteration {record.iteration} needs the analysed iterations "
+                         f"0..{record.iteration - 1} as history, got "
+                         f"{[h.iteration for h in past]}")
     return past + [record]
 
 
