@@ -34,26 +34,37 @@ METHODS = ("exact", "marching")
 
 
 def timing(optics: dict) -> list[dict]:
-    """ms per 10 000-ray evaluation (random sampling, as the reference) on 25 overlaps."""
+    """ms per 10 000-ray evaluation (random sampling, as the reference) on 25 overlaps.
+
+    Wall time (``TraceResult.seconds``) and this process's CPU time, which is what one idle core
+    would take when the machine is shared (the load average is printed alongside).
+    """
     rows = []
     for m in MATERIALS:
         grid = np.linspace(optics[m].miss_overlap_ratio, 1.0, 25)
         for method in METHODS:
             trace_doublet(0.0, optics[m], 100, method=method)  # compile / warm
-            ms = np.array([trace_doublet(r, optics[m], 10_000, seed=1, method=method).seconds for r in grid]) * 1e3
-            rows.append({"material": m, "method": method, "ms_median": float(np.median(ms)),
-                         "ms_mean": float(ms.mean()), "ms_max": float(ms.max())})
+            wall, cpu = [], []
+            for r in grid:
+                c0 = time.process_time()
+                wall.append(trace_doublet(r, optics[m], 10_000, seed=1, method=method).seconds * 1e3)
+                cpu.append((time.process_time() - c0) * 1e3)
+            wall, cpu = np.array(wall), np.array(cpu)
+            rows.append({"material": m, "method": method, "wall_ms_median": float(np.median(wall)),
+                         "wall_ms_max": float(wall.max()), "cpu_ms_median": float(np.median(cpu)),
+                         "cpu_ms_max": float(cpu.max())})
     return rows
 
 
 def full_sweep(optics: dict) -> list[dict]:
     rows = []
     for method in METHODS:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for m in MATERIALS:
             for r in np.linspace(optics[m].miss_overlap_ratio, 1.0, 25):
                 trace_doublet(r, optics[m], 10_000, seed=2, method=method)
-        rows.append({"method": method, "evaluations": 50, "rays": 10_000, "seconds": time.perf_counter() - t0})
+        rows.append({"method": method, "evaluations": 50, "rays": 10_000,
+                     "wall_seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0})
     return rows
 
 
@@ -136,11 +147,13 @@ def save(name: str, rows: list[dict]) -> None:
 
 def main() -> None:
     OUT.mkdir(parents=True, exist_ok=True)
+    print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     optics = {m: DoubletOptics.from_material(load_material(m)) for m in MATERIALS}
     for name, fn in (("optics_timing.csv", timing), ("optics_sweep.csv", full_sweep),
                      ("optics_reference.csv", reference), ("optics_convergence.csv", convergence)):
         rows = fn(optics)
         save(name, rows)
+        print(f"load average now: {os.getloadavg()[0]:.2f}")
         show(name, rows)
         if name == "optics_convergence.csv":
             plot(rows, OUT / "optics_convergence.png")
@@ -148,9 +161,10 @@ def main() -> None:
             for m in MATERIALS:
                 d = [abs(r["marching_delta"]) for r in rows if r["material"] == m]
                 print(f"  {m}: max |marching (+air cut-off) - reference| = {max(d):.4f}")
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     fit = absorption_fit_for_material(load_material("ps"), n_rays=10_000, seed=0)
-    print(f"\nPS absorption_fit_for_material: {time.perf_counter() - t0:.2f} s (sweep {fit.meta['sweep_seconds']:.2f} s), "
+    print(f"\nPS absorption_fit_for_material: {time.perf_counter() - t0:.2f} s wall, "
+          f"{time.process_time() - c0:.2f} s CPU (sweep {fit.meta['sweep_seconds']:.2f} s wall), "
           f"knots {fit.breakpoints.round(3).tolist()}, degrees {fit.degrees.tolist()}, RMS {fit.rms_error:.2e}")
     t6 = table6_comparison(fit)
     write_csv(OUT / "optics_table6.csv", t6)
