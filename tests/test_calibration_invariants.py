@@ -198,3 +198,18 @@ def test_one_info_line_per_iteration(caplog):
     assert len(lines) == 3
     assert lines[1].startswith("iteration 1: N=40 sigma=")
     assert "ESS=0.3000 (target 0.3000) components=" in lines[1] and "converged=" in lines[1]
+
+
+def test_bit_identical_across_processes_and_thread_counts():
+    import os
+    import subprocess
+    here = Path(__file__).parent / "data" / "calibration"
+    code = f"import sys; sys.path.insert(0, {str(here)!r}); import toy; print(toy.run_digest())"
+    digests = set()
+    for threads in ("1", "2"):
+        env = dict(os.environ, OMP_NUM_THREADS=threads, OPENBLAS_NUM_THREADS=threads,
+                   MKL_NUM_THREADS=threads)
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                             text=True, check=True)
+        digests.add(out.stdout.strip())
+    assert digests == {toy.run_digest()}

@@ -49,3 +49,17 @@ def assert_identical(ra, rb):
             assert a.sigma == b.sigma and a.ess == b.ess and a.converged == b.converged
             assert np.array_equal(a.weights, b.weights)
             assert np.array_equal(a.posterior.mean, b.posterior.mean)
+
+
+def run_digest(n_iter=2, seed=0, n_samples=20):
+    """SHA-256 of every array a toy run produces (for cross-process reproducibility checks)."""
+    import hashlib
+
+    from sintercal.calibration import IterativeFilter
+    f = IterativeFilter(space(), observations(), {"n_samples": n_samples}, seed=seed)
+    h = hashlib.sha256()
+    for r in f.run(model, n_iter):
+        for a in (r.samples, r.log_proposal, r.weights, r.sigma):
+            if a is not None:
+                h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    return h.hexdigest()
