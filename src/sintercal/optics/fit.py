@@ -46,12 +46,6 @@ def _blocks(r: np.ndarray, knots: np.ndarray, max_degrees) -> list[np.ndarray]:
     return out
 
 
-def _design(r: np.ndarray, knots: np.ndarray, degrees) -> np.ndarray:
-    """Design matrix for the coefficients a_ij (j ≥ 1) of all pieces (a constant piece adds none)."""
-    blocks = _blocks(r, knots, degrees)
-    return np.hstack([b[:, :d] for b, d in zip(blocks, degrees)])
-
-
 def _loo_rms(a: np.ndarray, y: np.ndarray) -> tuple[float, np.ndarray]:
     """Least squares with the exact leave-one-out residuals e_i/(1 − h_ii); returns (LOO RMS, coef)."""
     q, rr = np.linalg.qr(a)
