@@ -3,7 +3,8 @@
 Problem size of the paper's runs: N = 80 samples, p = 5 parameters, d = 2 observables (neck ratio,
 temperature), T = 142 observation times, 2-component full-covariance mixture; single-threaded BLAS.
 Each iteration is timed in its parts: analyse (misfit, sigma solve, pooled posterior), propose
-(mixture fit, drawing N samples), and the HDF5 write of both records.
+(mixture fit, drawing N samples), and the HDF5 write of both records; wall time and, because the
+development machine is shared, the process CPU time of the same spans (``*_cpu_ms``).
 
 Usage::
 
@@ -77,18 +78,19 @@ def one_run(seed, n_iter, store):
     try:
         for k in range(n_iter):
             rec.simulations = model(rec.samples)          # the model: not timed
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             done = analyse(SPACE, obs, settings, rec, history=history)
             t1 = time.perf_counter()
             nxt = propose(SPACE, settings, done, history)
-            t2 = time.perf_counter()
+            c2, t2 = time.process_time(), time.perf_counter()
             write_record(store, done, SPACE)
             write_record(store, nxt, SPACE)
-            t3 = time.perf_counter()
+            c3, t3 = time.process_time(), time.perf_counter()
             rows.append(dict(seed=seed, iteration=k, analyse_ms=1e3 * (t1 - t0),
                              mixture_fit_ms=1e3 * fit_time[-1],
                              propose_ms=1e3 * (t2 - t1), store_ms=1e3 * (t3 - t2),
                              total_ms=1e3 * (t3 - t0), compute_ms=1e3 * (t2 - t0),
+                             compute_cpu_ms=1e3 * (c2 - c0), total_cpu_ms=1e3 * (c3 - c0),
                              sigma=done.sigma, ess=done.ess,
                              components=nxt.proposal.n_components))
             history.append(done)
@@ -113,9 +115,11 @@ def main():
     df = pd.DataFrame(rows)
     OUT.mkdir(exist_ok=True)
     df.to_csv(OUT / "filter.csv", index=False, float_format="%.17g")
-    cols = ["analyse_ms", "mixture_fit_ms", "propose_ms", "store_ms", "compute_ms", "total_ms"]
+    cols = ["analyse_ms", "mixture_fit_ms", "propose_ms", "store_ms", "compute_ms", "total_ms",
+            "compute_cpu_ms", "total_cpu_ms"]
     table = df.groupby("iteration")[cols].median()
-    print(f"N={N} p={P} d={D} T={T}, single-threaded, median over {args.runs} runs (ms)")
+    print(f"N={N} p={P} d={D} T={T}, single-threaded, median over {args.runs} runs (ms); "
+          f"load average {os.getloadavg()[0]:.2f} (wall times grow with load, CPU times less)")
     print(table.round(2).to_string())
     print("\nall iterations: median / max (ms)")
     print(pd.DataFrame({"median": df[cols].median(), "max": df[cols].max()}).round(2).to_string())
