@@ -18,9 +18,9 @@ filter:                       # the paper's settings (shared/docs/calibration.md
   mean_tol: 0.001
   initial_design: halton
 raytrace:
-  r_min: 0.0
-  r_max: 0.5
-  n_points: 26
   n_rays: null                # null: the case's absorption.rays
   method: null                # null: the case's absorption.method
+  sampling: sobol
+  check_convergence: true
+  table_points: 2001          # uniform r table handed to the DEM
 plots: true

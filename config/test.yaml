@@ -6,5 +6,5 @@ batch_size: 4
 filter:
   n_samples: 8
 raytrace:
-  n_points: 11
-  n_rays: 2000
+  n_rays: 1000
+  check_convergence: false

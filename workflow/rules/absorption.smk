@@ -7,8 +7,7 @@ rule absorption_fit:
         h5="results/{case}/absorption_fit.h5",
         csv="results/{case}/absorption_fit.csv",
     params:
-        raytrace=config["raytrace"],
-        seed=config["seed"],
+        table_points=config["raytrace"]["table_points"],
     log:
         "logs/absorption_fit/{case}.log",
     benchmark:

@@ -94,30 +94,15 @@ properties:
         enum: [halton, sobol]
         default: halton
   raytrace:
-    description: Ray tracing of the doublet on a uniform grid of r = delta/(2R).
+    description: >-
+      Ray tracing of the doublet (sintercal.optics.sweep_absorption over the optics' default overlap
+      grid, dense near contact) and the table the DEM interpolates.
     type: object
     additionalProperties: false
     default: {}
     properties:
-      r_min:
-        description: First grid point of r = delta/(2R) [-].
-        type: number
-        minimum: -1
-        maximum: 1
-        default: 0.0
-      r_max:
-        description: Last grid point of r [-] (beyond the largest overlap a pair reaches).
-        type: number
-        minimum: -1
-        maximum: 1
-        default: 0.5
-      n_points:
-        description: Number of grid points (uniform spacing, as the engine's table expects).
-        type: integer
-        minimum: 2
-        default: 26
       n_rays:
-        description: Seed rays per grid point; null takes the case's absorption.rays.
+        description: Seed rays per overlap ratio; null takes the case's absorption.rays.
         type: [integer, "null"]
         minimum: 1
         default: null
@@ -125,6 +110,19 @@ properties:
         description: Tracer (exact union intersections or the reference's fixed-step marching); null takes the case's absorption.method.
         enum: [exact, marching, null]
         default: null
+      sampling:
+        description: Beam sampling, scrambled sobol or uniform random points.
+        enum: [sobol, random]
+        default: sobol
+      check_convergence:
+        description: Repeat every point with twice the rays and warn when the curve changes by more than the optics tolerance.
+        type: boolean
+        default: true
+      table_points:
+        description: Points of the uniform r = delta/(2R) table tabulated from the fit for the DEM.
+        type: integer
+        minimum: 2
+        default: 2001
   plots:
     description: Draw the figures (PNG) under results/{case}/plots and results/summary.png.
     type: boolean

@@ -130,3 +130,17 @@ def read_wall_times(paths) -> dict:
             for name, g in f["iterations"].items():
                 out[int(g.attrs["iteration"])] = float(f["dem"].attrs["wall_time_s"])
     return out
+
+
+def read_samples(path) -> tuple[int, np.ndarray]:
+    """``(iteration, samples[N, p])`` of a one-iteration store file, read with h5py only.
+
+    Avoids importing :mod:`sintercal.calibration` (and scikit-learn) in DEM jobs; the layout is
+    the calibration store's ``/iterations/NNN/params``.
+    """
+    with h5py.File(path, "r") as f:
+        groups = list(f["iterations"].values()) if "iterations" in f else []
+        if len(groups) != 1:
+            raise ValueError(f"{path}: expected exactly one iteration group, found {len(groups)}")
+        g = groups[0]
+        return int(g.attrs["iteration"]), g["params"][()]

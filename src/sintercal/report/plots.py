@@ -128,11 +128,12 @@ def plot_iterations(iterations: pd.DataFrame, names, path) -> Path:
 
 
 def plot_absorption(raytrace: pd.DataFrame, table: pd.DataFrame, path, title: str = "") -> Path:
-    """Absorbed fractions e1, e2 vs r = δ/(2R): traced points (± 2 SE) and the table the DEM uses."""
+    """Absorbed fractions e1, e2 vs r = δ/(2R): traced points (± 2 SE of the total) and the table
+    the DEM uses (the fit, tabulated)."""
     fig, ax = plt.subplots(figsize=(5, 3.6))
     for k, c in ((1, "C0"), (2, "C1")):
         ax.errorbar(raytrace["overlap_ratio"], raytrace[f"e_abs_particle{k}"],
-                    yerr=2 * raytrace[f"std_error_particle{k}"], fmt="o", ms=3, color=c,
+                    yerr=2 * raytrace["std_error"], fmt="o", ms=3, color=c,
                     label=f"ray trace, particle {k}")
         ax.plot(table["overlap_ratio"], table[f"e_abs_particle{k}"], "-", color=c,
                 label=f"table used, particle {k}")

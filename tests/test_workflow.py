@@ -1,0 +1,213 @@
+"""The Snakemake workflow: lint, dry runs, bad input at parse time, one tiny real run and a rerun.
+
+The real run (config/test.yaml: 2 cases, 2 iterations, 8 samples) happens in a temporary copy of
+the repository so that results/ of the checkout are untouched.
+"""
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+COPY = ("Snakefile", "workflow", "config", "data", "profiles")
+SNAKEMAKE = [sys.executable, "-m", "snakemake"]
+
+
+def _env():
+    env = dict(os.environ)
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        env[var] = "1"
+    return env
+
+
+def snakemake(*args, cwd=REPO, timeout=600):
+    return subprocess.run(SNAKEMAKE + list(args), cwd=cwd, capture_output=True, text=True,
+                          env=_env(), timeout=timeout)
+
+
+def copy_repo(dst: Path) -> Path:
+    for name in COPY:
+        src = REPO / name
+        if src.is_dir():
+            shutil.copytree(src, dst / name, ignore=shutil.ignore_patterns("__pycache__"))
+        else:
+            shutil.copy2(src, dst / name)
+    return dst
+
+
+# ---------------------------------------------------------------- library glue (fast)
+
+def test_job_seeds_are_deterministic_and_distinct():
+    from sintercal.io.seeds import case_seed, job_seed
+
+    assert job_seed(0, "ps_e19", "dem", 1, 2) == job_seed(0, "ps_e19", "dem", 1, 2)
+    seeds = {job_seed(0, c, "dem", i, b) for c in ("pa12_e192", "ps_e19") for i in range(3)
+             for b in range(3)}
+    assert len(seeds) == 18
+    assert case_seed(0, "ps_e19") != case_seed(1, "ps_e19")
+    with pytest.raises(ValueError, match="stream"):
+        job_seed(0, "ps_e19", "nope")
+
+
+def test_batch_slices_tile_the_samples():
+    from sintercal.io.batch import batch_slices
+
+    rows = batch_slices(10, 4)
+    assert [(s.start, s.stop) for s in rows] == [(0, 4), (4, 8), (8, 10)]
+    assert len(batch_slices(80, 80)) == 1
+
+
+def test_csv_round_trips_float64(tmp_path):
+    from sintercal.io.tables import read_csv, write_csv
+
+    x = np.random.default_rng(0).normal(size=50) * 10.0 ** np.arange(-25, 25)
+    write_csv(pd.DataFrame({"value_s": x}), tmp_path / "t.csv")
+    assert np.array_equal(read_csv(tmp_path / "t.csv")["value_s"].to_numpy(), x)
+    assert (tmp_path / "t.csv").read_text().splitlines()[0] == "value_s"  # no index column
+
+
+def test_config_errors_name_the_key():
+    from sintercal.io.configcheck import config_errors
+
+    schema = REPO / "workflow/schemas/config.schema.yaml"
+    assert config_errors({"cases": ["ps_e19"]}, schema) == []
+    msg = config_errors({"filter": {"n_sample": 3}}, schema)
+    assert len(msg) == 1 and "filter.n_sample" in msg[0]
+
+
+# ---------------------------------------------------------------- parse time
+
+def test_lint():
+    res = snakemake("--lint")
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "good condition" in res.stdout + res.stderr
+
+
+def test_dry_run_default_config():
+    res = snakemake("-n")
+    out = res.stdout + res.stderr
+    assert res.returncode == 0, out
+    for rule in ("warm_numba", "raytrace", "absorption_fit", "sample", "dem_batch", "gather",
+                 "filter", "propose", "posterior", "summarize", "plots", "summary_plot"):
+        assert rule in out
+    # 6 cases x 6 iterations; the default batch_size (80) gives one dem_batch job per iteration
+    assert re.search(r"^dem_batch\s+36$", out, re.M), out
+
+
+def test_schema_has_description_and_default_everywhere():
+    import yaml
+
+    schema = yaml.safe_load((REPO / "workflow/schemas/config.schema.yaml").read_text())
+    assert schema["$schema"].endswith("2020-12/schema")
+
+    def walk(node, path):
+        assert node.get("additionalProperties") is False, path
+        for key, sub in node["properties"].items():
+            assert "description" in sub and "default" in sub, f"{path}.{key}"
+            if sub.get("type") == "object":
+                walk(sub, f"{path}.{key}")
+
+    walk(schema, "config")
+    readme = (REPO / "config/README.md").read_text()
+    for key in schema["properties"]:
+        assert f"`{key}" in readme, f"config/README.md does not document {key}"
+
+
+@pytest.mark.parametrize("edit, expect", [
+    (("iterations: 6", "itrations: 6"), ["config/config.yaml", "key 'itrations'"]),
+    (("  n_samples: 80", "  n_sample: 80"), ["config/config.yaml", "key 'filter.n_sample'"]),
+    (("cases: [pa12_e192, ps_e19,", "cases: [pa12_e192, ps_e91,"),
+     ["config/config.yaml", "key 'cases'", "ps_e91"]),
+])
+def test_bad_config_fails_dry_run_naming_file_and_key(tmp_path, edit, expect):
+    root = copy_repo(tmp_path)
+    cfg = root / "config/config.yaml"
+    text = cfg.read_text()
+    assert edit[0] in text
+    cfg.write_text(text.replace(edit[0], edit[1]))
+    res = snakemake("-n", cwd=root)
+    out = res.stdout + res.stderr
+    assert res.returncode != 0
+    for piece in expect:
+        assert piece in out, out
+
+
+def test_typo_in_case_file_fails_dry_run_naming_file_and_key(tmp_path):
+    root = copy_repo(tmp_path)
+    case = root / "config/cases/ps_e19.yaml"
+    case.write_text(case.read_text().replace("end_time_s:", "end_tme_s:"))
+    res = snakemake("-n", cwd=root)
+    out = res.stdout + res.stderr
+    assert res.returncode != 0
+    assert "ps_e19.yaml" in out and "end_tme_s" in out, out
+
+
+# ---------------------------------------------------------------- real runs
+
+CASE_FILES = ("calibration.h5", "iterations.csv", "posterior_summary.csv", "predictive.csv",
+              "samples.csv", "rmse.csv", "plots/predictive.png", "plots/corner.png",
+              "plots/iterations.png", "plots/absorption.png")
+
+
+@pytest.mark.slow
+def test_tiny_real_run_and_rerun(tmp_path):
+    import h5py
+    import yaml
+
+    root = copy_repo(tmp_path)
+    res = snakemake("--configfile", "config/test.yaml", "--cores", "2", cwd=root)
+    assert res.returncode == 0, res.stdout[-4000:] + res.stderr[-4000:]
+    test_cfg = yaml.safe_load((root / "config/test.yaml").read_text())
+    n, iterations = test_cfg["filter"]["n_samples"], test_cfg["iterations"]
+    for case in test_cfg["cases"]:
+        d = root / "results" / case
+        for name in CASE_FILES:
+            assert (d / name).is_file(), f"missing {d / name}"
+        it = pd.read_csv(d / "iterations.csv")
+        for col in ("iteration", "n_samples", "sigma", "ess", "ess_target", "n_components",
+                    "converged"):
+            assert col in it.columns
+        assert it["iteration"].tolist() == list(range(iterations))
+        assert (it["n_samples"] == n).all()
+        assert np.all(np.abs(it["ess"] - it["ess_target"]) <= 0.01)
+        pred = pd.read_csv(d / "predictive.csv")
+        assert list(pred.columns[:7]) == ["observable", "time_s", "experiment", "best", "q05",
+                                          "q50", "q95"]
+        assert set(pred["observable"]) == {"neck_ratio", "temperature"}
+        assert np.all(pred["q05"] <= pred["q50"] + 1e-12) and np.all(pred["q50"] <= pred["q95"] + 1e-12)
+        post = pd.read_csv(d / "posterior_summary.csv")
+        assert len(post) == len(yaml.safe_load((root / f"config/cases/{case}.yaml").read_text())
+                                ["parameters"])
+        with h5py.File(d / "calibration.h5", "r") as f:
+            assert f.attrs["unit_system"] == "SI"
+            assert {"raytrace", "absorption_fit", "experiment", "iterations", "posterior"} <= set(f)
+            assert len(f["iterations"]) == iterations
+    t5 = pd.read_csv(root / "results/table5.csv")
+    assert list(t5.columns) == ["case", "material", "energy_uJ", "parameter", "unit", "mean",
+                                "std", "q05", "q50", "q95", "best"]
+    assert set(t5["case"]) == set(test_cfg["cases"])
+    assert (root / "results/summary.png").is_file()
+
+    again = snakemake("--configfile", "config/test.yaml", "--cores", "2", cwd=root)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert "Nothing to be done" in again.stdout + again.stderr
+
+
+@pytest.mark.slow
+def test_cluster_generic_profile_runs_jobs_locally(tmp_path):
+    root = copy_repo(tmp_path)
+    # targets first: --configfile takes several values
+    res = snakemake("results/ps_e19/iterations/000/samples.h5", "results/ps_e19/absorption_fit.csv",
+                    "--workflow-profile", "profiles/local-cluster", "--configfile",
+                    "config/test.yaml", cwd=root, timeout=400)
+    assert res.returncode == 0, res.stdout[-4000:] + res.stderr[-4000:]
+    assert (root / "results/ps_e19/absorption_fit.csv").is_file()
+    assert (root / "results/ps_e19/iterations/000/samples.h5").is_file()
+    assert any((root / "logs/local-cluster").iterdir())
