@@ -17,7 +17,7 @@ def run(args) -> int:
 
     material = load_material(args.material)
     fit = absorption_fit_for_material(material, n_rays=args.rays, seed=args.seed, method=args.method,
-                                      angle_deg=args.angle, sampling=args.sampling or "sobol")
+                                      angle_deg=args.angle, sampling=args.sampling)
     table = fit.tabulate(args.table_points)
     if args.out_h5:
         write_hdf5(args.out_h5, fit, table)
@@ -36,7 +36,7 @@ def run(args) -> int:
 def register(subparsers) -> None:
     p = subparsers.add_parser("absorption-fit", help="sweep and fit the absorbed fraction e_abs(δ/2R)",
                               description=__doc__.splitlines()[0])
-    add_optics_arguments(p, rays_default=10_000)
+    add_optics_arguments(p, rays_default=10_000, sampling_default="sobol")
     p.add_argument("--out-h5", help="HDF5 with /curve, /fit and /table")
     p.add_argument("--out-csv", help="CSV of the traced curve, fit and residuals")
     p.add_argument("--plot", help="PNG of curve + fit")

@@ -23,7 +23,7 @@ def parse_overlaps(text: str) -> list[float]:
     return vals
 
 
-def add_optics_arguments(p: argparse.ArgumentParser, rays_default: int | None) -> None:
+def add_optics_arguments(p: argparse.ArgumentParser, rays_default: int | None, sampling_default: str) -> None:
     """Options shared with ``absorption-fit``."""
     p.add_argument("--material", required=True, help="material name in config/materials (pa12, ps) or YAML path")
     p.add_argument("--rays", type=int, default=rays_default, required=rays_default is None,
@@ -33,7 +33,9 @@ def add_optics_arguments(p: argparse.ArgumentParser, rays_default: int | None) -
                    help="exact union intersection (default) or the reference's step marching")
     p.add_argument("--angle", type=float, default=None,
                    help="beam angle from the downward bed normal, degrees (default: material, 30)")
-    p.add_argument("--sampling", choices=("random", "sobol"), default=None, help="beam-disc sampling")
+    p.add_argument("--sampling", choices=("random", "sobol"), default=sampling_default,
+                   help=f"beam-disc sampling: uniform random (as the reference) or scrambled Sobol "
+                        f"(default {sampling_default})")
 
 
 def run(args) -> int:
@@ -43,7 +45,7 @@ def run(args) -> int:
 
     overlaps = parse_overlaps(args.overlap)
     optics = DoubletOptics.from_material(load_material(args.material), angle_deg=args.angle)
-    rows = [trace_doublet(r, optics, args.rays, args.seed, args.method, args.sampling or "random",
+    rows = [trace_doublet(r, optics, args.rays, args.seed, args.method, args.sampling,
                           args.step_fraction).row() for r in overlaps]
     write_csv(args.out, {c: [row[c] for row in rows] for c in COLUMNS})
     log.info("wrote %d rows to %s", len(rows), args.out)
@@ -53,7 +55,7 @@ def run(args) -> int:
 def register(subparsers) -> None:
     p = subparsers.add_parser("raytrace", help="trace the laser through a particle doublet",
                               description=__doc__.splitlines()[0])
-    add_optics_arguments(p, rays_default=None)
+    add_optics_arguments(p, rays_default=None, sampling_default="random")
     p.add_argument("--overlap", required=True, help="comma-separated overlap ratios r = δ/(2R) in [-1, 1]")
     p.add_argument("--step-fraction", type=float, default=0.1, help="marching step / enlarged diameter")
     p.add_argument("--out", required=True, help="output CSV")
