@@ -170,3 +170,33 @@ def test_bad_rays_method_and_material(pa12):
         load_material("pa6")
     with pytest.raises(InputError, match="optics"):
         DoubletOptics.from_material({"radius_m": 1e-4})
+
+
+def test_surface_event_at_the_critical_angle():
+    n = 1.5997
+    centres = np.array([[0.0, 0.0, 0.0], [5.0, 0.0, 0.0]])
+    theta_c = math.asin(1.0 / n)
+    p = np.array([0.0, 0.0, 1.0])  # on sphere 0, outward normal +z
+    k = np.array([math.sin(theta_c), 0.0, math.cos(theta_c)])
+    kr, kt = np.full(3, np.nan), np.full(3, np.nan)
+    refl, tir = kernels._surface_event(p, k, centres, 1.0, 0, n, True, 0.0, kr, kt)
+    assert refl == pytest.approx(1.0, abs=1e-6) and np.all(np.isfinite(kr))
+    assert np.linalg.norm(kr) == pytest.approx(1.0) and kr[2] < 0  # reflected back inside
+    if not tir:  # a hair below θc: transmitted grazing along the surface, still finite
+        assert np.all(np.isfinite(kt)) and abs(kt[2]) < 1e-4
+
+
+def test_exit_through_the_neck_ridge_is_the_union_boundary():
+    """Leaving the lens where both spheres overlap, the exit is the farther sphere exit."""
+    centres = np.array([[-0.5, 0.0, 0.0], [0.5, 0.0, 0.0]])
+    p = np.zeros(3)  # centre of the lens
+    k = np.array([1.0, 0.0, 0.0])
+    t_exit, sph, lo0, hi0, lo1, hi1 = kernels._union_exit(p, k, centres, 1.0, 1e-9)
+    assert sph == 1 and t_exit == pytest.approx(1.5)  # sphere 0 ends at 0.5 (internal), sphere 1 at 1.5
+    assert hi0 == pytest.approx(0.5)
+    # absorption along it is credited half-half in the lens, then to sphere 1 alone
+    acc = np.zeros(kernels.N_OUT)
+    kernels._absorb_chord(1.0, 1.0, t_exit, lo0, hi0, lo1, hi1, acc)
+    lens = 1 - math.exp(-0.5)
+    assert acc[kernels.P1] == pytest.approx(lens / 2) and acc[kernels.P2] == pytest.approx(lens / 2 + math.exp(-0.5)
+                                                                                            - math.exp(-1.5))
