@@ -10,7 +10,8 @@ import pytest
 import yaml
 
 from sintercal.calibration import (FilterSettings, IterativeFilter, ParameterSpace, analyse,
-                                   propose, read_metadata, read_records, start, write_record)
+                                   filter_step, propose, read_metadata, read_records, start,
+                                   write_record)
 from sintercal.errors import ConfigError
 
 sys.path.insert(0, str(Path(__file__).parent / "data" / "calibration"))
@@ -110,6 +111,10 @@ def test_step_api_one_file_per_job(tmp_path, stored):
         write_record(tmp_path / f"samples_{k + 1:03d}.h5", nxt, space)
     files = [tmp_path / f"filter_{j:03d}.h5" for j in range(3)] + [tmp_path / "samples_003.h5"]
     _assert_identical(recs, read_records(files))
+    # filter_step = analyse + propose in one call, from plain arrays
+    first = start(space, settings, seed=7)
+    done, nxt = filter_step(space, obs, settings, first, toy.model(first.samples), history=[])
+    _assert_identical(recs[:2], [done, nxt])
 
 
 def test_settings_dict_and_yaml_symmetry():
