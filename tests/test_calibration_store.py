@@ -114,7 +114,8 @@ def test_step_api_one_file_per_job(tmp_path, stored):
     # filter_step = analyse + propose in one call, from plain arrays
     first = start(space, settings, seed=7)
     done, nxt = filter_step(space, obs, settings, first, toy.model(first.samples), history=[])
-    _assert_identical(recs[:2], [done, nxt])
+    _assert_identical(recs[:1], [done])
+    assert np.array_equal(nxt.samples, recs[1].samples) and not nxt.analysed
 
 
 def test_settings_dict_and_yaml_symmetry():
