@@ -24,7 +24,7 @@ def test_fit_is_accurate_and_converged(fits):
         assert fit.cv_rms_error < 0.004
         assert fit.meta["sweep_seconds"] < 60  # generous; the benchmark measures speed
         assert "delta/(2R)" in fit.argument
-        assert len(fit.knots) in (3, 4) and fit.knots[-1] == 1.0 and np.all(fit.degrees <= 8)
+        assert 3 <= len(fit.knots) <= 5 and fit.knots[-1] == 1.0 and np.all(fit.degrees <= 8)
 
 
 def test_fit_respects_miss_limit_and_plateau(fits):
@@ -47,7 +47,7 @@ def test_fit_respects_miss_limit_and_plateau(fits):
 @pytest.mark.parametrize("material", ["pa12", "ps"])
 def test_fit_between_grid_points(fits, material):
     """Against fresh traces off the sweep grid: within 0.002 in the total, except in the corner just
-    after contact (0 < r < 0.008, where the total jumps by 0.03 for PA12), within 0.01."""
+    after contact (0 < r < 0.008, where the total jumps by 0.03 for PA12), within 0.004."""
     from sintercal.optics import DoubletOptics, trace_doublet
 
     optics = DoubletOptics.from_material(load_material(material))
@@ -55,7 +55,7 @@ def test_fit_between_grid_points(fits, material):
     for r in (0.9 * optics.miss_overlap_ratio, -0.05, 0.001, 0.004, 0.006, 0.0125, 0.11, 0.33, 0.47, 0.77):
         traced = trace_doublet(r, optics, 20_000, seed=77, sampling="sobol").e_abs_total
         e1, e2 = fit.evaluate(r)
-        tol = 0.01 if 0 < r < 0.008 else 0.002
+        tol = 0.004 if 0 < r < 0.008 else 0.002
         assert abs(traced - (e1 + e2)) < tol, (material, r, traced, e1 + e2)
 
 

@@ -7,9 +7,10 @@ Model, per particle, with knots ``r_min = b_0 < b_1 < … < b_P = 1``::
     e(r) = e(1)                                     r > 1               (the coalesced plateau)
 
 with ``c_0 = 0`` (e = 0 exactly at the miss limit) and ``c_{i+1} = c_i + Σ_j a_ij`` (continuous at
-every knot), clipped to [0, 1]. The curve has a kink near contact (r ≈ 0) and, for PA12, a second
-one where it joins the plateau (r ≈ 0.45); the interior knots (one or two) and the degree of each
-piece are chosen by exact leave-one-out cross-validation, and the last piece may be constant.
+every knot), clipped to [0, 1]. The curve bends sharply at contact (the PA12 total climbs by 0.03
+within 0 < r < 0.008) and, for PA12, again where it joins the plateau (r ≈ 0.45); the interior knots
+(one to three, from :func:`_candidate_knots`) and the degree of each piece are chosen by exact
+leave-one-out cross-validation, and the last piece may be constant.
 The geometry is mirror-symmetric (x → −x, the beam lies in the y–z plane), so p1 = p2 in expectation;
 the default fit uses the per-particle mean for both particles, halving the Monte-Carlo noise.
 """
@@ -198,12 +199,14 @@ class AbsorptionFit:
 
 
 def _candidate_knots(r_min: float):
-    """Interior-knot sets: one knot near contact, optionally a second where the plateau begins."""
-    first = [0.5 * r_min, 0.25 * r_min, 0.0, 0.005, 0.0075, 0.01, 0.02, 0.05]
-    second = [None, 0.3, 0.45, 0.6]
-    for b1 in first:
-        for b2 in second:
+    """Interior-knot sets: a knot near contact, optionally one where the plateau begins; or knots at
+    contact and at the end of the steep rise just after it (0 < r < 0.01), optionally the plateau's."""
+    for b1 in (0.5 * r_min, 0.25 * r_min, 0.0, 0.005, 0.0075, 0.01, 0.02, 0.05):
+        for b2 in (None, 0.3, 0.45, 0.6):
             yield (b1,) if b2 is None else (b1, b2)
+    for corner in (0.005, 0.0075, 0.01):
+        yield (0.0, corner)
+        yield (0.0, corner, 0.45)
 
 
 def fit_absorption_curve(r, e1, e2, r_min: float, std_error=None, symmetric: bool = True,
@@ -221,7 +224,7 @@ def fit_absorption_curve(r, e1, e2, r_min: float, std_error=None, symmetric: boo
     symmetric : bool
         Fit the per-particle mean for both particles (the configuration is mirror-symmetric).
     knot_sets : iterable of tuples, optional
-        Candidate interior knots (default: one near contact, optionally one in 0.25–0.6).
+        Candidate interior knots (default :func:`_candidate_knots`).
     """
     r = np.asarray(r, float)
     e1, e2 = np.asarray(e1, float), np.asarray(e2, float)

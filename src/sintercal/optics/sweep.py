@@ -28,7 +28,7 @@ def default_overlap_grid(r_min: float) -> np.ndarray:
     """
     lo = np.linspace(r_min, 0.0, 15)
     # the total jumps by ~0.03 (PA12) within r < 0.008 once a neck exists: resolve that corner
-    near = np.array([0.0025, 0.005, 0.0075, 0.01, 0.015])
+    near = np.array([0.00125, 0.0025, 0.00375, 0.005, 0.00625, 0.0075, 0.01, 0.015])
     mid = np.linspace(0.02, 0.2, 10)
     hi = np.linspace(0.2, 1.0, 17)[1:]
     return np.concatenate((lo, near, mid, hi))
