@@ -152,8 +152,8 @@ def test_typo_in_case_file_fails_dry_run_naming_file_and_key(tmp_path):
 # ---------------------------------------------------------------- real runs
 
 CASE_FILES = ("calibration.h5", "iterations.csv", "posterior_summary.csv", "predictive.csv",
-              "samples.csv", "rmse.csv", "plots/predictive.png", "plots/corner.png",
-              "plots/iterations.png", "plots/absorption.png")
+              "samples.csv", "rmse.csv", "correlation.csv", "plots/predictive.png",
+              "plots/corner.png", "plots/iterations.png", "plots/absorption.png")
 
 
 @pytest.mark.slow

@@ -51,6 +51,7 @@ rule posterior:
         predictive="results/{case}/predictive.csv",
         samples="results/{case}/samples.csv",
         rmse="results/{case}/rmse.csv",
+        correlation="results/{case}/correlation.csv",
     params:
         filter=config["filter"],
         root_seed=root_seed,

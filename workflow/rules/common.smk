@@ -101,7 +101,7 @@ def history(wildcards):
 def case_outputs(case):
     out = [f"results/{case}/{name}" for name in ("calibration.h5", "iterations.csv",
                                                  "posterior_summary.csv", "predictive.csv",
-                                                 "samples.csv", "rmse.csv")]
+                                                 "samples.csv", "rmse.csv", "correlation.csv")]
     if config["plots"]:
         out += [f"results/{case}/plots/{name}.png" for name in ("predictive", "corner",
                                                                 "iterations", "absorption")]

@@ -38,7 +38,7 @@ rule plots:
 rule summary_plot:
     """One page across cases."""
     input:
-        table5="results/table5.csv",
+        posteriors=expand("results/{case}/posterior_summary.csv", case=CASES),
         predictive=expand("results/{case}/predictive.csv", case=CASES),
     output:
         "results/summary.png",

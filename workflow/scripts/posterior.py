@@ -8,8 +8,8 @@ from sintercal.calibration import read_records  # noqa: E402
 from sintercal.config import load_case  # noqa: E402
 from sintercal.io.batch import read_wall_times  # noqa: E402
 from sintercal.io.model import observations_from_case, settings_from_config, space_from_case  # noqa: E402
-from sintercal.io.results import (pooled_posterior, predictive_table, rmse_table,  # noqa: E402
-                                  write_calibration)
+from sintercal.io.results import (correlation_table, pooled_posterior,  # noqa: E402
+                                  predictive_table, rmse_table, write_calibration)
 from sintercal.io.tables import (iterations_table, posterior_table, samples_table,  # noqa: E402
                                  write_csv)
 
@@ -29,6 +29,7 @@ write_csv(posterior_table(space, records[-1].posterior), smk.output.posterior)
 write_csv(samples_table(space, records, pooled["weights"]), smk.output.samples)
 predictive = predictive_table(observations, pooled)
 write_csv(predictive, smk.output.predictive)
+write_csv(correlation_table(space, pooled), smk.output.correlation)
 rmse = rmse_table(predictive)
 write_csv(rmse, smk.output.rmse)
 for row in rmse.itertuples():

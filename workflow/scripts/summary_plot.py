@@ -7,6 +7,6 @@ log = start_job(smk)
 from sintercal.io.tables import read_csv  # noqa: E402
 from sintercal.report import plot_summary  # noqa: E402
 
-plot_summary(read_csv(smk.input.table5),
+plot_summary({c: read_csv(p) for c, p in zip(smk.params.cases, smk.input.posteriors)},
              {c: read_csv(p) for c, p in zip(smk.params.cases, smk.input.predictive)},
              smk.output[0])

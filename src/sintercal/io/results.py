@@ -166,3 +166,27 @@ def write_calibration(path, *, case: dict, workflow_config: dict, seed: int, roo
         pg.create_dataset("samples", data=pooled["theta"])
         pg.create_dataset("weights", data=pooled["weights"])
     return path
+
+
+def correlation_table(space, pooled) -> pd.DataFrame:
+    """Weighted posterior correlation matrix of the parameters (tidy: one row per pair).
+
+    Log-scale parameters are correlated in ``log(theta)``, linear ones in ``theta`` -- the
+    coordinates in which the prior is uniform. ``|correlation|`` near 1 flags parameters the data
+    only constrain in combination (e.g. fluidity x surface tension).
+    """
+    theta = np.asarray(pooled["theta"], dtype=float)
+    x = np.where(np.asarray(space.scales) == "log", np.log(theta), theta)
+    w = np.asarray(pooled["weights"], dtype=float)
+    ok = np.all(np.isfinite(x), axis=1) & (w > 0)
+    x, w = x[ok], w[ok] / w[ok].sum()
+    dev = x - w @ x
+    cov = (w[:, None] * dev).T @ dev
+    sd = np.sqrt(np.diag(cov))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        corr = cov / np.outer(sd, sd)
+    rows = [{"parameter_1": a, "parameter_2": b, "correlation": float(corr[i, j]),
+             "coordinates": ("log" if space.scales[i] == "log" else "linear") + "/" +
+                            ("log" if space.scales[j] == "log" else "linear")}
+            for i, a in enumerate(space.names) for j, b in enumerate(space.names) if j > i]
+    return pd.DataFrame(rows)

@@ -145,21 +145,34 @@ def plot_absorption(raytrace: pd.DataFrame, table: pd.DataFrame, path, title: st
     return _save(fig, path)
 
 
-def plot_summary(table5: pd.DataFrame, predictives: dict, path) -> Path:
-    """One page across cases: neck-ratio predictive per case and the normalised posterior table.
+def _unit(values, lower, upper, scale):
+    v, lo, hi = (np.asarray(a, float) for a in (values, lower, upper))
+    log = np.asarray(scale) == "log"
+    out = (v - lo) / (hi - lo)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out_log = (np.log(v) - np.log(lo)) / (np.log(hi) - np.log(lo))
+    return np.where(log, out_log, out)
+
+
+def plot_summary(posteriors: dict, predictives: dict, path) -> Path:
+    """One page across cases: neck-ratio predictive per case, and every posterior in its box.
 
     Parameters
     ----------
-    table5 : DataFrame
-        ``results/table5.csv``.
+    posteriors : dict
+        ``{case: posterior_summary DataFrame}`` (needs lower, upper, scale, q05, q50, q95, best).
     predictives : dict
         ``{case: predictive DataFrame}``.
+
+    The lower panel shows q05–q95 and the median of each parameter in unit coordinates of its
+    calibration box (log-scaled where the parameter is): a bar spanning the box means the data do
+    not pin the parameter down.
     """
     cases = list(predictives)
     n = len(cases)
-    fig = plt.figure(figsize=(11, 3.0 * (n // 3 + 1) + 3.5))
     ncol = 3
     nrow = (n + ncol - 1) // ncol
+    fig = plt.figure(figsize=(11, 3.0 * nrow + 3.5))
     gs = fig.add_gridspec(nrow + 1, ncol)
     for k, case in enumerate(cases):
         ax = fig.add_subplot(gs[k // ncol, k % ncol])
@@ -168,16 +181,17 @@ def plot_summary(table5: pd.DataFrame, predictives: dict, path) -> Path:
         for _, gd in g.groupby("dataset"):
             _predictive_axes(ax, gd, "neck_ratio", case)
     ax = fig.add_subplot(gs[nrow, :])
-    params = list(dict.fromkeys(table5["parameter"]))
+    params = list(dict.fromkeys(p for t in posteriors.values() for p in t["parameter"]))
     for k, case in enumerate(cases):
-        t = table5[table5["case"] == case].set_index("parameter")
-        xs = [params.index(p) + 0.8 * (k / max(n, 1) - 0.4) for p in t.index]
-        ax.errorbar(xs, t["q50"] / t["mean"].abs().clip(lower=1e-300),
-                    yerr=[(t["q50"] - t["q05"]) / t["mean"].abs().clip(lower=1e-300),
-                          (t["q95"] - t["q50"]) / t["mean"].abs().clip(lower=1e-300)],
-                    fmt="o", ms=3, capsize=2, label=case)
+        t = posteriors[case]
+        xs = np.array([params.index(p) for p in t["parameter"]]) + 0.8 * ((k + 0.5) / n - 0.5)
+        args = (t["lower"], t["upper"], t["scale"])
+        q05, q50, q95 = (_unit(t[c], *args) for c in ("q05", "q50", "q95"))
+        ax.errorbar(xs, q50, yerr=[q50 - q05, q95 - q50], fmt="o", ms=3, capsize=2, label=case)
+        ax.plot(xs, _unit(t["best"], *args), "x", color="k", ms=4)
     ax.set_xticks(range(len(params)), params, fontsize=8)
-    ax.set_ylabel("q50 / mean (5–95 %)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_ylabel("position in box (median, 5–95 %; x = best)")
     ax.legend(fontsize=7, ncol=min(n, 6))
     fig.tight_layout()
     return _save(fig, path)
