@@ -114,7 +114,7 @@ def plot_fit(path: str | os.PathLike, fit: AbsorptionFit, title: str = "") -> No
     for b in fit.breakpoints:
         ax.axvline(b, color="0.7", ls=":", lw=1)
     ax.set_ylabel("absorbed fraction e_abs")
-    knots = ", ".join(f"{b:.2f}" for b in fit.breakpoints)
+    knots = ", ".join(f"{b:.3g}" for b in fit.breakpoints)
     ax.set_title(title or f"{fit.meta.get('material', '')} e_abs(δ/2R): knots {knots}, "
                  f"degrees {tuple(int(d) for d in fit.degrees)}, RMS {fit.rms_error:.1e}", fontsize=10)
     ax.legend(fontsize=8, loc="center right")
