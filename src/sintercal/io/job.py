@@ -24,7 +24,8 @@ def single_threaded_blas() -> None:
 def start_job(smk, name: str = "sintercal") -> logging.Logger:
     """Configure a job from its ``snakemake`` object.
 
-    * logging (INFO) and warnings go to ``smk.log[0]`` (if the rule has a log) and to stderr;
+    * logging (INFO), warnings and an uncaught exception's traceback go to ``smk.log[0]`` (if the
+      rule has a log) and to stderr;
     * numba uses ``smk.threads`` threads.
 
     Returns
@@ -46,5 +47,10 @@ def start_job(smk, name: str = "sintercal") -> logging.Logger:
     except (ImportError, ValueError):
         pass
     log = logging.getLogger(name)
+
+    def _log_uncaught(kind, value, tb):  # the traceback also lands in the job's log file
+        log.critical("job failed: %s: %s", kind.__name__, value, exc_info=(kind, value, tb))
+
+    sys.excepthook = _log_uncaught
     log.info("rule %s, wildcards %s, threads %s", smk.rule, dict(smk.wildcards), smk.threads)
     return log
