@@ -121,8 +121,11 @@ def main():
     print(f"N={N} p={P} d={D} T={T}, single-threaded, median over {args.runs} runs (ms); "
           f"load average {os.getloadavg()[0]:.2f} (wall times grow with load, CPU times less)")
     print(table.round(2).to_string())
-    print("\nall iterations: median / max (ms)")
-    print(pd.DataFrame({"median": df[cols].median(), "max": df[cols].max()}).round(2).to_string())
+    print("\nall iterations (ms): median, max, and the slowest iteration's best run (the least "
+          "load-disturbed estimate of the worst case)")
+    best_of_runs = df.groupby("iteration")[cols].min().max()
+    print(pd.DataFrame({"median": df[cols].median(), "max": df[cols].max(),
+                        "worst_iteration_best_run": best_of_runs}).round(2).to_string())
     print(f"ESS range: {df.ess.min():.4f} .. {df.ess.max():.4f} (target 0.3)")
     import matplotlib
     matplotlib.use("Agg")
