@@ -149,3 +149,19 @@ def test_incomplete_history_refused():
     with pytest.raises(InputError, match=r"0\.\.2 as history, got \[0\]"):
         analyse(toy.space(), toy.observations(), s, recs[3], toy.model(recs[3].samples),
                 history=[recs[0]])
+
+
+def test_experiments_calibrated_jointly_add():
+    """Two experiments with their own times and weights: misfits (log-likelihoods) add."""
+    theta, sims = _batch()
+    e1 = toy.observations()["toy"]
+    e2 = Experiment("toy_late", np.linspace(5.0, 9.0, 9), ("length_m", "temperature_K"),
+                    e1.values[:, -9:], inverse_weights=[3.0, 1.0])
+    both = {"toy": sims["toy"], "toy_late": sims["toy"]}
+    m12 = compute_misfit(Observations([e1, e2]), both, 6)
+    m1 = compute_misfit(Observations(e1), both, 6)
+    m2 = compute_misfit(Observations(e2), both, 6)
+    np.testing.assert_allclose(m12.chi2, m1.chi2 + m2.chi2, rtol=1e-13)
+    assert m12.n_data == m1.n_data + m2.n_data == 68
+    np.testing.assert_allclose(m12.log_likelihood(0.01),
+                               m1.log_likelihood(0.01) + m2.log_likelihood(0.01), rtol=1e-12)
