@@ -73,5 +73,5 @@ class IterationRecord:
 
     @property
     def n_components(self) -> int:
-        """Components of the generating proposal (0 for the initial design)."""
+        """Gaussians of the generating proposal, defensive copies included (0: initial design)."""
         return 0 if self.proposal is None else self.proposal.n_components
