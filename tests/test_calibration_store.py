@@ -138,6 +138,10 @@ def test_tables(tmp_path, stored):
     it = iterations_table(recs)
     assert list(it.iteration) == [0, 1, 2] and np.allclose(it.ess, 0.3, atol=0.01)
     assert it.sigma.tolist() == [r.sigma for r in recs[:3]]
+    assert list(it.columns) == ["iteration", "n_samples", "n_failed", "sigma", "ess",
+                                "ess_target", "ess_reachable", "proposal_gaussians",
+                                "converged", "root_seed", "random_state"]
+    assert it.converged.tolist() == [r.converged for r in recs[:3]]
     post = posterior_table(space, recs[2])
     assert list(post.parameter) == ["a", "b", "c"]
     np.testing.assert_array_equal(post["q95"], recs[2].posterior.q95)

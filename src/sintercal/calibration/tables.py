@@ -29,7 +29,8 @@ def iterations_table(records) -> pd.DataFrame:
         rows.append({"iteration": r.iteration, "n_samples": r.n_samples,
                      "n_failed": int(np.sum(~np.isfinite(r.chi2))), "sigma": r.sigma,
                      "ess": r.ess, "ess_target": r.ess_target, "ess_reachable": r.reachable,
-                     "proposal_gaussians": r.n_components,  # incl. defensive copies "converged": r.converged,
+                     # Gaussians of the generating proposal, defensive copies included
+                     "proposal_gaussians": r.n_components, "converged": r.converged,
                      "root_seed": r.root_seed, "random_state": r.random_state})
     return pd.DataFrame(rows)
 
