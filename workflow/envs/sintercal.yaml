@@ -1,4 +1,6 @@
-# Software stack of every rule (used with --software-deployment-method conda).
+# Software stack of every rule (used with --software-deployment-method conda; UNTESTED here: no
+# conda on the build machine, and the editable install below assumes pip resolves ../.. from
+# this file). Without conda the rules use the current Python environment (pip install -e .).
 channels: [conda-forge]
 dependencies:
   - python>=3.11
