@@ -221,3 +221,16 @@ def test_unphysical_inputs_are_refused(cases, values, match):
     scene = build_scene(cases["ps_e19"], absorption=CONSTANT_ABSORPTION)
     with pytest.raises(InputError, match=match):
         simulate(scene, values)
+
+
+@pytest.mark.parametrize("name", ["pa12_e192", "ps_e19", "ps_e27"])
+def test_output_steps_bracket_every_measured_time(cases, name):
+    scene = build_scene(cases[name], absorption=CONSTANT_ABSORPTION)
+    t = scene.times_s
+    for times, _ in cases[name]["experiments"][0]["data"].values():
+        k = np.searchsorted(t, times)  # first output at or after each measured time
+        assert np.all(k < len(t)), "a measured time lies beyond the last output"
+        assert np.all(t[k] - times < scene.dt * (1 + 1e-12))
+        before = np.maximum(k - 1, 0)
+        on_step = np.abs(t[k] - times) <= 1e-12 * np.maximum(times, 1.0)
+        assert np.all(on_step | (times - t[before] < scene.dt * (1 + 1e-12)))

@@ -199,7 +199,10 @@ def compute_misfit(observations, simulations, n_samples, cov_scale="max",
         st, c = _validate_batch(exp, *simulations[exp.name], n_samples)
         failed |= ~np.all(np.isfinite(c), axis=(1, 2))
         x = interpolate_curves(st, c, exp.times)
-        var = unit_variances(exp.values, exp.inverse_weights, cov_scale, per_step_floor).T
+        if exp.weight == 0.0:
+            continue  # a dropped series still has to be simulated sanely (checked above)
+        # a series weight w divides its variances: chi2 scales by w, log det by -size log w
+        var = unit_variances(exp.values, exp.inverse_weights, cov_scale, per_step_floor).T / exp.weight
         with np.errstate(invalid="ignore"):
             chi2 += np.sum((x - exp.values[None]) ** 2 / var[None], axis=(1, 2))
         n_data += var.size

@@ -26,6 +26,11 @@ class Experiment:
     inverse_weights : array_like, shape (d,), optional
         GrainLearning's ``inv_obs_weight``: a larger value means a less trusted observable. Only the
         ratios matter (normalised to determinant 1). Default: all ones.
+    weight : float, optional
+        Weight of the whole series in a joint calibration (default 1): its chi-square is multiplied
+        by ``weight`` (its variances divided by it), so 0 drops it. Unlike ``inverse_weights`` this
+        is not normalised away, which is what series on different time grids (neck ratio and
+        temperature of one experiment) need.
     """
 
     name: str
@@ -33,6 +38,7 @@ class Experiment:
     observables: tuple
     values: np.ndarray
     inverse_weights: np.ndarray = field(default=None)
+    weight: float = 1.0
 
     def __post_init__(self):
         where = f"experiment {self.name!r}"
@@ -61,7 +67,10 @@ class Experiment:
         w = np.ones(d) if self.inverse_weights is None else np.asarray(self.inverse_weights, float)
         if w.shape != (d,) or not np.all(np.isfinite(w) & (w > 0)):
             raise InputError(f"{where}: inverse_weights must be {d} positive numbers, got {w!r}")
-        self.times, self.values, self.inverse_weights = t, y, w
+        weight = float(self.weight)
+        if not (np.isfinite(weight) and weight >= 0):
+            raise InputError(f"{where}: weight must be a finite number >= 0, got {self.weight!r}")
+        self.times, self.values, self.inverse_weights, self.weight = t, y, w, weight
 
     @property
     def n_observables(self) -> int:
@@ -74,11 +83,12 @@ class Experiment:
     def to_dict(self) -> dict:
         return {"name": self.name, "times": self.times.tolist(),
                 "observables": list(self.observables), "values": self.values.tolist(),
-                "inverse_weights": self.inverse_weights.tolist()}
+                "inverse_weights": self.inverse_weights.tolist(), "weight": self.weight}
 
     @classmethod
     def from_dict(cls, d: dict) -> "Experiment":
-        return cls(d["name"], d["times"], d["observables"], d["values"], d.get("inverse_weights"))
+        return cls(d["name"], d["times"], d["observables"], d["values"], d.get("inverse_weights"),
+                   d.get("weight", 1.0))
 
 
 class Observations:

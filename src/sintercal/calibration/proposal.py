@@ -17,8 +17,6 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from sklearn.exceptions import ConvergenceWarning
-from sklearn.mixture import BayesianGaussianMixture
 from threadpoolctl import ThreadpoolController
 
 from sintercal.errors import ConfigError, InputError
@@ -194,6 +192,10 @@ def fit_proposal(z, w, max_num_components=2, weight_concentration_prior=None,
         return _defensive(np.ones(1), z[i][None], np.diag(covariance_floor * spread ** 2)[None],
                           defensive_fraction, defensive_scale)
     x = (np.repeat(z, copies, axis=0) - center) / spread
+    # imported here: scikit-learn costs seconds to import, and most pipeline jobs never fit a mixture
+    from sklearn.exceptions import ConvergenceWarning
+    from sklearn.mixture import BayesianGaussianMixture
+
     gm = BayesianGaussianMixture(
         n_components=k, covariance_type=covariance_type, n_init=n_init,
         weight_concentration_prior=(1.0 / k if weight_concentration_prior is None

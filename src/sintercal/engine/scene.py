@@ -200,6 +200,14 @@ def _check_stability(P: np.ndarray, dt: float, scene: PairScene) -> None:
                              f"scale {float(np.min(tau)):.3e} s; lower integration.max_time_step_s")
 
 
+def step_count(end_time_s: float, dt: float) -> int:
+    """Steps of a run: MercuryDPM's accumulated-time loop count, so that n_steps * dt >= end_time_s."""
+    n_steps = int(count_steps(end_time_s, dt))
+    if n_steps * dt < end_time_s:  # the accumulated sum reached end_time_s, the product may fall short
+        n_steps += 1
+    return n_steps
+
+
 def _max_over_box(case: dict, model_name: str, base_value: float) -> float:
     uppers = [p["upper"] for p in case["parameters"] if p["model"] == model_name]
     return max([base_value, *uppers])
@@ -227,9 +235,10 @@ def _output_steps(case: dict, experiment: dict | None, dt: float, n_steps: int) 
     elif out["mode"] == "uniform" or experiment is None or not experiment["data"]:
         steps = np.rint(np.linspace(0.0, n_steps, out["n_times"]))
     else:
-        times = np.concatenate([t for t, _ in experiment["data"].values()])
-        steps = np.rint(np.clip(times, 0.0, None) / dt)
-        steps = np.r_[0, np.clip(steps, 0, n_steps)]
+        # the steps just below and above every measured time: linear interpolation onto the data's
+        # own times is then O(dt^2) and never extrapolates (n_steps * dt >= end_time_s)
+        times = np.concatenate([t for t, _ in experiment["data"].values()]) / dt
+        steps = np.r_[0, np.clip(np.floor(times), 0, n_steps), np.clip(np.ceil(times), 0, n_steps)]
     return np.unique(steps.astype(np.int64))
 
 
@@ -279,7 +288,7 @@ def build_scene(case: dict, experiment: str | None = None, absorption: tuple | N
     pulse = float(laser["pulse_duration_s"]) if laser else 0.0
     dt = _time_step(case, mass, base, pulse)
     end = float(scene_cfg["end_time_s"])
-    n_steps = int(count_steps(end, dt))
+    n_steps = step_count(end, dt)
     if absorption is None:
         src = case["absorption"]
         if laser is None or energy == 0.0:

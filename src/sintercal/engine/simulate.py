@@ -89,10 +89,10 @@ def simulate(scene: PairScene, values: dict | None = None, n: int | None = None,
     if dt is not None and dt != scene.dt:
         from dataclasses import replace
 
-        from .integrator import count_steps
+        from .scene import step_count
 
         ratio = scene.dt / dt
-        scene = replace(scene, dt=float(dt), n_steps=int(count_steps(scene.end_time_s, dt)),
+        scene = replace(scene, dt=float(dt), n_steps=step_count(scene.end_time_s, dt),
                         out_steps=np.rint(scene.out_steps * ratio).astype(np.int64))
     P = scene.matrix(values, n)
     if law == "mercurydpm" and scene.heat and scene.laser_energy_J > 0:

@@ -35,9 +35,9 @@ def space_from_case(case: dict):
 def observations_from_case(case: dict):
     """:class:`~sintercal.calibration.Observations`: one series per (experiment, observable).
 
-    The case's per-observable ``weights`` are passed as ``inverse_weights = 1/weight``; note that
-    :mod:`sintercal.calibration` normalises inverse weights *within* one series (det = 1), so with one
-    observable per series they do not change the likelihood (see docs/workflow.md, "Known gaps").
+    The case's per-observable ``weights`` become each series' ``weight`` (its chi-square is
+    multiplied by it; 0 drops the series), which is not normalised away, unlike inverse weights
+    within one series.
     """
     from sintercal.calibration import Experiment, Observations
 
@@ -49,7 +49,7 @@ def observations_from_case(case: dict):
             w = float(weights.get(observable, 1.0))
             series.append(Experiment(dataset_name(exp["name"], observable), times, (name,),
                                      np.asarray(values, dtype=float) + offset,
-                                     inverse_weights=[1.0 / w]))
+                                     weight=w))
     return Observations(series)
 
 
@@ -124,21 +124,14 @@ def to_simulations(case: dict, runs: dict) -> dict:
 
     Returns ``{dataset: (times_s[K], curves[N, 1, K])}`` for every measured (experiment, observable).
 
-    The engine writes its output at the time step nearest to each measured time, so the last
-    output can fall up to one step ``dt`` short of the last measured time; the last simulated value
-    is then held over that fraction of a step (never more) so the likelihood needs no
-    extrapolation.
+    The engine records the steps just below and above every measured time, so linear
+    interpolation onto the data's times never extrapolates.
     """
     sims = {}
     for exp in case["experiments"]:
         run = runs[exp["name"]]
         for observable, (times, _) in exp["data"].items():
             curve = run["neck_ratio"] if observable == "neck_ratio" else run["pair_temperature_K"]
-            t = np.asarray(run["times_s"], dtype=float)
-            c = curve[:, None, :]
-            t_end = float(np.max(times))
-            if t_end > t[-1] and t_end - t[-1] <= float(run["dt_s"]) * (1 + 1e-9):
-                t = np.r_[t, t_end]
-                c = np.concatenate([c, c[..., -1:]], axis=2)
-            sims[dataset_name(exp["name"], observable)] = (t, c)
+            sims[dataset_name(exp["name"], observable)] = (np.asarray(run["times_s"], dtype=float),
+                                                           curve[:, None, :])
     return sims
