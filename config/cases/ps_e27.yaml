@@ -25,8 +25,13 @@ fixed:
   sinter_adhesion_ratio: 1.0e-3     # f_s = 1e-3 k1, pull f_s D (PS driver; replaces delta_a = 1 mm, model.md 3)
   # separation_distance defaults to R/4 (Table 4; a length, not 1/m)
   initial_neck_ratio: 0.23578        # a/R at t = 0: the first measured point
-parameters:                         # Table 3 box, widened where Table 5 lies outside it
-  - {name: fluidity, unit: 1/(Pa s), lower: 1.0e-03, upper: 1.0e+02, scale: log}            # C1
+# Note on C1: the MercuryDPM sinter rates are dimensionally inconsistent (f_n/f_s is a length), so C1
+# is an effective parameter; best-fit searches (neck + temperature) ended at C1 = 30 (PA12) and
+# 0.06-130 (PS E19-E25), far above Table 3's 0.1, so the upper bound is widened -- but only as far as
+# the dynamic model stays converged in dt over the whole box (halving dt moves a/R < 1e-3; tested):
+# beyond it samples coalesce fully (a/R -> 1.255) and ring after the plastic cap.
+parameters:                         # Table 3 box, widened where the fits need it
+  - {name: fluidity, unit: 1/(Pa s), lower: 1.0e-03, upper: 2.0e+02, scale: log}            # C1 (see note)
   - {name: surface_tension, unit: N/m, lower: 0.01, upper: 0.06, scale: linear}    # gamma
   - {name: stiffness, unit: N/m, lower: 1.0e-5, upper: 3.0e-3, scale: log}         # k1
   - {name: convection, unit: W/(m^2 K), lower: 100.0, upper: 1000.0, scale: linear}  # h (Table 5 k_conv)

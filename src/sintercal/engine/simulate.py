@@ -92,8 +92,9 @@ def simulate(scene: PairScene, values: dict | None = None, n: int | None = None,
         from .scene import step_count
 
         ratio = scene.dt / dt
-        scene = replace(scene, dt=float(dt), n_steps=step_count(scene.end_time_s, dt),
-                        out_steps=np.rint(scene.out_steps * ratio).astype(np.int64))
+        out_steps = np.rint(scene.out_steps * ratio).astype(np.int64)
+        scene = replace(scene, dt=float(dt), n_steps=max(step_count(scene.end_time_s, dt), int(out_steps[-1])),
+                        out_steps=out_steps)
     P = scene.matrix(values, n)
     if law == "mercurydpm" and scene.heat and scene.laser_energy_J > 0:
         log.warning("case %s: the explicit mercurydpm delta_p update is stiff at large C1 and is not converged "
