@@ -98,3 +98,19 @@ def test_invalid_yaml(tmp_path):
     bad.write_text("name: [unclosed\n")
     with pytest.raises(ConfigError, match="not valid YAML"):
         load_case(bad)
+
+
+def test_joint_ps_case_gives_each_experiment_its_energy_neck_and_c1(repo_root):
+    from sintercal.engine import build_scene, model_values
+
+    case = load_case(repo_root / "config/cases/ps_joint.yaml")
+    table = (0.0, 1.0, [0.4, 0.4], [0.4, 0.4])
+    values = {p["name"]: float(i + 1) for i, p in enumerate(case["parameters"])}
+    for energy, exp in zip((19, 21, 23, 25, 27), case["experiments"]):
+        scene = build_scene(case, experiment=exp["name"], absorption=table)
+        assert scene.laser_energy_J == pytest.approx(energy * 1e-6)
+        first = exp["data"]["neck_ratio"][1][0]
+        assert scene.base["initial_neck_ratio"] == pytest.approx(first)
+        mapped = model_values(case, values, exp["name"])
+        assert mapped["fluidity"] == values[f"fluidity_e{energy}"]  # its own C1 only
+        assert mapped["surface_tension"] == values["surface_tension"]  # shared
