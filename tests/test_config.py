@@ -61,6 +61,8 @@ def _edit(path, fn):
     (lambda d: d["scene"].update(radius_mm=1.0), "scene.radius_mm", "unknown key"),
     (lambda d: d["contact"].update(law="hertz"), "contact.law", "hertz"),
     (lambda d: d["scene"].update(end_time_s=-1.0), "scene.end_time_s", "-1.0"),
+    (lambda d: d["scene"].update(radius_m=0.0), "scene.radius_m", "0.0"),
+    (lambda d: d["fixed"].update(stiffness=-1e-3), "fixed.stiffness", "non-negative"),
     (lambda d: d["fixed"].update(restitution=1.5), "fixed.restitution", "(0, 1]"),
     (lambda d: d["fixed"].update(stiffnes=1e-3), "fixed", "stiffnes"),
     (lambda d: d["parameters"][0].update(lower=1.0, upper=0.5), "parameters.0.lower", "lower < upper"),
