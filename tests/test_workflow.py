@@ -1,6 +1,6 @@
 """The Snakemake workflow: lint, dry runs, bad input at parse time, one tiny real run and a rerun.
 
-The real run (config/test.yaml: 2 cases, 2 iterations, 8 samples) happens in a temporary copy of
+The real run (config/test.yaml: 2 cases, 3 iterations, 8 samples) happens in a temporary copy of
 the repository so that results/ of the checkout are untouched.
 """
 

@@ -21,6 +21,7 @@ rule propose:
     input:
         case=case_file,
         analysed=previous_analysed,
+        history=propose_history,
     output:
         "results/{case}/iterations/{iteration}/samples.h5",
     wildcard_constraints:

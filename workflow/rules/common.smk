@@ -98,6 +98,11 @@ def history(wildcards):
     return [iteration_file(wildcards.case, j, "analysed.h5") for j in range(int(wildcards.iteration))]
 
 
+def propose_history(wildcards):
+    """propose of iteration i needs the iterations pooled by i-1's filter: 0 .. i-2."""
+    return [iteration_file(wildcards.case, j, "analysed.h5") for j in range(int(wildcards.iteration) - 1)]
+
+
 def case_outputs(case):
     out = [f"results/{case}/{name}" for name in ("calibration.h5", "iterations.csv",
                                                  "posterior_summary.csv", "predictive.csv",

@@ -11,7 +11,8 @@ from sintercal.io.model import settings_from_config, space_from_case  # noqa: E4
 case = load_case(smk.input.case)
 space = space_from_case(case)
 (previous,) = read_records(smk.input.analysed)
-record = propose(space, settings_from_config(smk.params.filter), previous,
+history = read_records(list(smk.input.history)) if smk.input.history else []
+record = propose(space, settings_from_config(smk.params.filter), previous, history=history,
                  seed=smk.params.root_seed)
 if record.iteration != int(smk.wildcards.iteration):
     raise ValueError(f"{smk.input.analysed}: holds iteration {previous.iteration}, expected "
