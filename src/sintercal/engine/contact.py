@@ -70,16 +70,16 @@ def frenkel_pokluda_gain(delta, r_eff, fluidity, gamma):
     s = tan_t * c
     one_c = 1.0 + c
     two_c = 2.0 - c
-    cb_one = np.cbrt(one_c)  # fractional powers from two cube roots instead of five pow calls
-    cb_two = np.cbrt(two_c)
-    two_c_5_3 = two_c * cb_two * cb_two
+    # Every fractional power below is a power of W = cbrt((1+c)^2 (2-c)) times rational factors:
+    # (2-c)^(5/3) (1+c)^(4/3) = (1+c)^2 (2-c)^2 / W, [4/((1+c)^2 (2-c))]^(2/3) = cbrt(16) / W^2,
+    # (1+c)^(7/3) (2-c)^(5/3) = (1+c)^3 (2-c)^2 / W -- one cube root instead of five pow calls.
+    w = np.cbrt(one_c * one_c * two_c)
+    prod2 = one_c * two_c
+    prod2 *= prod2
     q = 0.5 * tan_t - (s / 6.0) * ((2.0 * two_c + one_c) / one_c) * two_c
-    theta_dot = (8.0 * fluidity * gamma / r_eff) * TWO_POW_MINUS_FIVE_THIRDS * s * c / (
-        q * q * two_c_5_3 * one_c * cb_one)
-    shape_2_3 = CBRT_16 / (cb_one * cb_one * cb_two) ** 2  # [4 / ((1+c)^2 (2-c))]^(2/3)
-    term1 = 2.0 * r_eff * shape_2_3 * s * c * theta_dot
-    term2 = 4.0 * TWO_POW_ONE_THIRD * s * s * s * (1.0 - c) * theta_dot / (
-        one_c * one_c * cb_one * two_c_5_3)
+    theta_dot = (8.0 * fluidity * gamma / r_eff) * TWO_POW_MINUS_FIVE_THIRDS * s * c * w / (q * q * prod2)
+    term1 = 2.0 * r_eff * CBRT_16 / (w * w) * s * c * theta_dot
+    term2 = 4.0 * TWO_POW_ONE_THIRD * s * s * s * (1.0 - c) * theta_dot * w / (prod2 * one_c)
     return 2.0 * r_eff * (term1 + term2)
 
 
