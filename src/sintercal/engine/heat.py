@@ -51,6 +51,6 @@ def softened_stiffness(k1, temperature, t_melt, t_var):
 @njit(cache=True, inline="always")
 def relaxation_factor(z):
     """phi(z) = (1 - exp(-z)) / z: the exponential-Euler factor for a relaxation over z = lam dt / (m c_p)."""
-    if z < 1e-8:
-        return 1.0 - 0.5 * z
+    if z < 1e-2:  # Taylor series; truncation error z^5/720 < 1.4e-13 (no transcendental call)
+        return 1.0 - z * (0.5 - z * (1.0 / 6.0 - z * (1.0 / 24.0 - z * (1.0 / 120.0))))
     return -math.expm1(-z) / z
