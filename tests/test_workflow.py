@@ -211,3 +211,48 @@ def test_cluster_generic_profile_runs_jobs_locally(tmp_path):
     assert (root / "results/ps_e19/absorption_fit.csv").is_file()
     assert (root / "results/ps_e19/iterations/000/samples.h5").is_file()
     assert any((root / "logs/local-cluster").iterdir())
+
+
+def _tables(root: Path, case: str) -> dict:
+    """The result tables of a case, without wall-clock columns."""
+    out = {}
+    for name in ("posterior_summary.csv", "predictive.csv", "iterations.csv", "samples.csv"):
+        frame = pd.read_csv(root / "results" / case / name)
+        out[name] = frame.drop(columns=[c for c in frame.columns if "wall" in c or "seconds" in c])
+    out["table5.csv"] = pd.read_csv(root / "results/table5.csv")
+    return out
+
+
+@pytest.mark.slow
+def test_sigkill_mid_iteration_then_resume_equals_uninterrupted_run_on_other_core_count(tmp_path):
+    import signal
+    import time
+
+    args = ("--configfile", "config/test.yaml", "--config", "cases=[ps_e19]")
+    (tmp_path / "reference").mkdir()
+    (tmp_path / "killed").mkdir()
+    reference = copy_repo(tmp_path / "reference")
+    res = snakemake(*args, "--cores", "1", cwd=reference)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+
+    root = copy_repo(tmp_path / "killed")
+    proc = subprocess.Popen(SNAKEMAKE + list(args) + ["--cores", "2"], cwd=root, env=_env(),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    marker = root / "results/ps_e19/iterations/001/simulated.h5"
+    deadline = time.time() + 300
+    while not marker.exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.2)
+    assert proc.poll() is None, "the run finished before it could be interrupted"
+    os.killpg(proc.pid, signal.SIGKILL)  # the whole job tree, mid-iteration 1
+    proc.wait()
+    finished = root / "results/ps_e19/iterations/000/analysed.h5"
+    stamp = finished.stat().st_mtime_ns
+    assert not (root / "results/table5.csv").exists()
+    unlock = snakemake(*args, "--unlock", cwd=root)  # a killed run leaves its lock behind
+    assert unlock.returncode == 0, unlock.stderr[-2000:]
+    resumed = snakemake(*args, "--cores", "2", cwd=root)
+    assert resumed.returncode == 0, resumed.stdout[-3000:] + resumed.stderr[-3000:]
+    assert finished.stat().st_mtime_ns == stamp, "finished work was redone"
+    expect, got = _tables(reference, "ps_e19"), _tables(root, "ps_e19")
+    for name in expect:
+        pd.testing.assert_frame_equal(got[name], expect[name], check_exact=True, obj=name)
