@@ -256,3 +256,24 @@ def test_sigkill_mid_iteration_then_resume_equals_uninterrupted_run_on_other_cor
     expect, got = _tables(reference, "ps_e19"), _tables(root, "ps_e19")
     for name in expect:
         pd.testing.assert_frame_equal(got[name], expect[name], check_exact=True, obj=name)
+
+
+@pytest.mark.slow
+def test_failing_dem_batch_fails_its_job_readably_and_keeps_other_results(tmp_path):
+    import yaml
+
+    root = copy_repo(tmp_path)
+    # a case whose time step exceeds the explicit stability limit: refused inside dem_batch
+    doc = yaml.safe_load((root / "config/cases/ps_e19.yaml").read_text())
+    doc["name"] = "ps_bad_dt"
+    doc["integration"]["time_step_s"] = 5e-3
+    (root / "config/cases/ps_bad_dt.yaml").write_text(yaml.safe_dump(doc))
+    res = snakemake("--configfile", "config/test.yaml", "--config", "cases=[ps_e19,ps_bad_dt]",
+                    "iterations=1", "--cores", "2", "--keep-going", cwd=root)
+    assert res.returncode != 0
+    logs = list((root / "logs/dem_batch/ps_bad_dt").glob("*.log"))
+    assert logs, "the failing batch wrote no log"
+    text = "\n".join(p.read_text() for p in logs)
+    assert "stability limit" in text and "ps_bad_dt" in text and "Traceback" in text
+    assert (root / "results/ps_e19/posterior_summary.csv").is_file()  # the other case finished
+    assert not list((root / "results/ps_bad_dt/iterations/000").glob("batch_*.h5"))
