@@ -277,3 +277,19 @@ def test_failing_dem_batch_fails_its_job_readably_and_keeps_other_results(tmp_pa
     assert "stability limit" in text and "ps_bad_dt" in text and "Traceback" in text
     assert (root / "results/ps_e19/posterior_summary.csv").is_file()  # the other case finished
     assert not list((root / "results/ps_bad_dt/iterations/000").glob("batch_*.h5"))
+
+
+def test_table5_energy_of_joint_case_parameters():
+    from sintercal.config import load_case
+    from sintercal.io.tables import table5_rows
+
+    case = load_case(REPO / "config/cases/ps_joint.yaml")
+    names = [p["name"] for p in case["parameters"]]
+    post = pd.DataFrame({"parameter": names, "unit": "-", "mean": 1.0, "std": 0.1, "q05": 0.9,
+                         "q50": 1.0, "q95": 1.1, "best": 1.0})
+    rows = table5_rows(case, post).set_index("parameter")["energy_uJ"]
+    assert rows["fluidity_e19"] == pytest.approx(19.0) and rows["fluidity_e27"] == pytest.approx(27.0)
+    assert np.isnan(rows["surface_tension"])  # shared by all five energies
+    one = load_case(REPO / "config/cases/ps_e23.yaml")
+    post1 = post.iloc[[5]].copy()
+    assert table5_rows(one, post1)["energy_uJ"].iloc[0] == pytest.approx(23.0)

@@ -97,12 +97,28 @@ def samples_table(space, records, pooled_weights=None) -> pd.DataFrame:
     return out
 
 
-def table5_rows(case: dict, posterior: pd.DataFrame) -> pd.DataFrame:
-    """Table-5 rows of one case from its ``posterior_summary.csv`` frame."""
+def _experiment_energies_uJ(case: dict) -> dict:
     laser = case["scene"].get("laser") or {}
-    energy = float(laser.get("energy_J", 0.0)) * 1e6
+    base = float(laser.get("energy_J", 0.0)) * 1e6
+    return {e["name"]: float(e.get("scene", {}).get("laser_energy_J", base * 1e-6)) * 1e6
+            for e in case["experiments"]} or {None: base}
+
+
+def table5_rows(case: dict, posterior: pd.DataFrame) -> pd.DataFrame:
+    """Table-5 rows of one case from its ``posterior_summary.csv`` frame.
+
+    ``energy_uJ`` is the laser energy of the experiments a parameter applies to; in a joint case a
+    parameter shared by experiments of different energies gets NaN (written as an empty field).
+    """
+    energies = _experiment_energies_uJ(case)
+    applies = {p["name"]: p.get("experiments") or list(energies) for p in case["parameters"]}
+
+    def energy(name):
+        values = {energies[e] for e in applies.get(name, list(energies)) if e in energies}
+        return values.pop() if len(values) == 1 else np.nan
+
     out = posterior[["parameter", "unit", "mean", "std", "q05", "q50", "q95", "best"]].copy()
-    out.insert(0, "energy_uJ", energy)
+    out.insert(0, "energy_uJ", [energy(n) for n in out["parameter"]])
     out.insert(0, "material", case["material"]["name"])
     out.insert(0, "case", case["name"])
     return out[TABLE5_COLUMNS]
