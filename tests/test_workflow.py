@@ -91,7 +91,7 @@ def test_lint():
 
 
 def test_dry_run_default_config():
-    res = snakemake("-n")
+    res = snakemake("-n", "--forceall")  # the whole DAG, whatever results/ already holds
     out = res.stdout + res.stderr
     assert res.returncode == 0, out
     for rule in ("warm_numba", "raytrace", "absorption_fit", "sample", "dem_batch", "gather",
