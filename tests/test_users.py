@@ -250,6 +250,20 @@ def test_predictive_table_is_in_degc_with_the_model_grid():
     assert rmse["rmse_q50"].iloc[0] == pytest.approx(0.5, rel=1e-9)
 
 
+def test_predictive_table_names_the_best_samples_stage_at_each_time():
+    from sintercal.engine.layout import REGIME_VISCOELASTIC, REGIME_VISCOUS
+    from sintercal.problem import case_predictive_table
+
+    observations, pooled, sim_t = _pooled_toy()
+    codes = np.where(sim_t < 0.5 - 1e-9, REGIME_VISCOELASTIC, REGIME_VISCOUS)
+    table = case_predictive_table(observations, pooled, {"toy": (sim_t, codes)})
+    data, model = table[table["grid"] == "data"], table[table["grid"] == "model"]
+    # a measured time on an output row takes that row's stage; between rows, the earlier row's
+    assert data["regime"].tolist() == ["visco-elastic", "visco-elastic", "viscous", "viscous"]
+    expected = np.where(model["time_s"].to_numpy() < 0.5 - 1e-9, "visco-elastic", "viscous")
+    assert model["regime"].tolist() == expected.tolist()
+
+
 # ------------------------------------------------------------- figures
 
 
@@ -319,6 +333,14 @@ def test_predictive_plot_draws_the_model_on_its_grid_with_a_clean_log_axis(figur
     plot_predictive(kelvin, tmp_path / "k.png")
     again = next(line for line in figures[1].axes[1].get_lines() if line.get_label() == "posterior median")
     np.testing.assert_allclose(again.get_ydata(), median.get_ydata(), rtol=1e-12)
+    # the best sample's stages: one strip span per run of equal stage, one legend entry each
+    staged = table.copy()
+    staged["regime"] = np.where(staged["time_s"] < 1.0, "visco-elastic", "viscous")
+    plot_predictive(staged, tmp_path / "s.png")
+    neck_staged = figures[2].axes[0]
+    strips = [c for c in neck_staged.collections if c.get_label().startswith("stage: ")]
+    assert [c.get_label() for c in strips] == ["stage: visco-elastic (best sample)",
+                                               "stage: viscous (best sample)"]
     # a slow rise (PS: peak at the end of a 0.8 s pulse of a 2.5 s record) stays on a linear axis
     t = np.linspace(0, 2.5, 300)
     assert not needs_log_time(t, np.where(t < 0.8, t, 0.8 * np.exp(-(t - 0.8))))

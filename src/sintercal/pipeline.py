@@ -203,7 +203,7 @@ def write_case_outputs(case, space, obs, settings, store, out, *, workflow_confi
     from sintercal.io.netcdf import write_inference_data
     from sintercal.io.results import write_calibration
     from sintercal.io.tables import read_csv, write_csv
-    from sintercal.problem import case_predictive_table, case_rmse_table
+    from sintercal.problem import BatchModel, best_sample_regimes, case_predictive_table, case_rmse_table
 
     import tempfile
 
@@ -213,6 +213,7 @@ def write_case_outputs(case, space, obs, settings, store, out, *, workflow_confi
     records = [r for r in store.read() if r.analysed]
     last = records[-1]
     pool = pooled(records)
+    model = BatchModel(case, absorption_path, workflow_config.get("temperature_observable", "mean"))
     tmp = tempfile.TemporaryDirectory()
     absorption_csv = Path(absorption_path).with_suffix(".csv")
     if not uses_traced_absorption(case):  # the table this case's engine used (zeros, or its constants)
@@ -226,7 +227,9 @@ def write_case_outputs(case, space, obs, settings, store, out, *, workflow_confi
     write_csv(iterations_table(records, read_wall_times_of_store(store.path)), out["iterations"])
     write_csv(posterior_table(space, last), out["posterior"])
     write_csv(samples_table(space, records), out["samples"])
-    predictive = case_predictive_table(obs, pool)
+    # the stages of the best sample, rerun once (the store keeps the observables only)
+    regimes = best_sample_regimes(model, pool)
+    predictive = case_predictive_table(obs, pool, regimes)
     write_csv(predictive, out["predictive"])
     write_csv(correlation_table(space, pool), out["correlation"])
     rmse = case_rmse_table(predictive)
@@ -257,3 +260,53 @@ def write_case_outputs(case, space, obs, settings, store, out, *, workflow_confi
         plot_absorption(read_csv(Path(raytrace_path).with_suffix(".csv")),
                         read_csv(absorption_csv), plots["absorption"], title=case["name"])
     tmp.cleanup()
+
+
+# ---------------------------------------------------------------------- hold-out, comparison
+
+def predict_holdout(case_path, samples_csv, absorption_path, out_csv, plot_path=None,
+                    temperature_mode="mean", seed=0):
+    """``results/{case}/holdout.csv`` (and its figure): the held-out experiment of a case
+    predicted from the pooled posterior samples of its ``samples.csv``."""
+    from sintercal.calibration import column_name
+    from sintercal.config import load_case
+    from sintercal.io.tables import read_csv, write_csv
+    from sintercal.problem import case_rmse_table, holdout_table
+
+    case = load_case(case_path)
+    samples = read_csv(samples_csv)
+    theta = samples[[column_name(p["name"], p["unit"]) for p in case["parameters"]]].to_numpy(float)
+    table = holdout_table(case, theta, samples["weight"].to_numpy(float),
+                          samples["log_likelihood"].to_numpy(float), absorption_path,
+                          temperature_mode, seed=seed)
+    write_csv(table, out_csv)
+    for row in case_rmse_table(table).itertuples():
+        log.info("%s: held-out %s %s predicted with RMSE %.4g %s (posterior median); %.0f %% of "
+                 "the %d points inside the 90 %% band (%d distinct posterior draws)", case["name"],
+                 row.series, row.observable, row.rmse_q50, row.unit, 100 * row.inside_90,
+                 row.n_points, table["n_draws"].iloc[0])
+    if plot_path:
+        from sintercal.report import plot_predictive
+
+        plot_predictive(table, plot_path, title=f"{case['name']}: {table['holdout'].iloc[0]} "
+                        "predicted from the other experiments' posterior")
+    return table
+
+
+def write_model_comparison(case_paths, evidence_paths, predictive_paths, holdout_paths, out_csv):
+    """``results/model_comparison.csv`` of the run's cases (:mod:`sintercal.comparison`)."""
+    from sintercal.comparison import model_comparison_table
+    from sintercal.config import load_case
+    from sintercal.io.tables import read_csv, write_csv
+
+    cases = {c["name"]: c for c in map(load_case, case_paths)}
+    by_case = lambda paths: {Path(p).parent.name: read_csv(p) for p in paths}  # noqa: E731
+    table = model_comparison_table(cases, by_case(evidence_paths), by_case(predictive_paths),
+                                   by_case(holdout_paths))
+    write_csv(table, out_csv)
+    for row in table.itertuples():
+        log.info("%s (%s, %d parameters): log Z %.2f +- %.2f, neck RMSE %.4f, temperature RMSE "
+                 "%.3g K, hold-out neck RMSE %.4g", row.case, row.model, row.n_parameters,
+                 row.log_evidence, row.mc_error, row.neck_rmse, row.temperature_rmse_K,
+                 row.holdout_rmse)
+    return table

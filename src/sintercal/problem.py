@@ -152,8 +152,9 @@ def simulate_samples(case: dict, samples: np.ndarray, scene_by_experiment: dict,
     -------
     dict
         ``{experiment: {"times_s", "neck_ratio" [N, K], "temperature_K" [N, 2, K],
-        "pair_temperature_K" [N, K], "status" [N], "handover_s" [N], "lag" [N], "wall_time_s",
-        "dt_s", "fidelity"}}``; ``handover_s`` is when each sample went quasi-static (0: throughout,
+        "pair_temperature_K" [N, K], "regime" [N, K], "status" [N], "handover_s" [N], "lag" [N],
+        "wall_time_s", "dt_s", "fidelity"}}`` (``regime``: the sintering stage of every output row,
+        :data:`sintercal.engine.layout.REGIME_NAMES`); ``handover_s`` is when each sample went quasi-static (0: throughout,
         inf: never) and ``lag`` the validity number of its quasi-static part (NaN: none).
     """
     from sintercal.engine import simulate
@@ -177,6 +178,7 @@ def simulate_samples(case: dict, samples: np.ndarray, scene_by_experiment: dict,
                          "pair_temperature_K": pair_temperature(np.asarray(res.temperature_K,
                                                                            dtype=float),
                                                                 temperature_mode),
+                         "regime": np.asarray(res.regime, dtype=np.int64),
                          "status": np.asarray(res.status, dtype=np.int64),
                          "handover_s": np.asarray(res.handover_s, dtype=float),
                          "lag": np.asarray(res.lag, dtype=float),
@@ -243,13 +245,46 @@ class BatchModel:
 REPORT_UNITS = {"neck_ratio": ("neck_ratio", "-", 0.0), "temperature_K": ("temperature", "degC", -KELVIN)}
 
 
-def case_predictive_table(observations, pool):
+def best_sample_regimes(model: BatchModel, pool) -> dict:
+    """The sintering stage of the pooled best sample on the engine's output grid.
+
+    Parameters
+    ----------
+    model : BatchModel
+        The case's batch model.
+    pool : dict
+        :func:`sintercal.calibration.pooled` of the case's records.
+
+    Returns
+    -------
+    dict
+        ``{experiment: (times_s[K], regime[K])}`` with the REGIME_* codes of
+        :data:`sintercal.engine.layout.REGIME_NAMES`.
+    """
+    theta = np.asarray(pool["theta"], dtype=float)[[pool["best_index"]]]
+    return {name: (run["times_s"], run["regime"][0]) for name, run in model.runs(theta).items()}
+
+
+def regime_at(times_s, regime, at_s) -> np.ndarray:
+    """The regime names at times ``at_s``: the output row at or just before each (a row's stage
+    holds until the next row)."""
+    from sintercal.engine.layout import REGIME_NAMES
+
+    times_s = np.asarray(times_s, dtype=float)
+    rows = np.clip(np.searchsorted(times_s, np.asarray(at_s, dtype=float) * (1 + 1e-12), side="right") - 1,
+                   0, len(times_s) - 1)
+    return np.array([REGIME_NAMES[int(c)] for c in np.asarray(regime)[rows]], dtype=object)
+
+
+def case_predictive_table(observations, pool, regimes: dict | None = None):
     """The posterior-predictive table of :func:`sintercal.calibration.predictive_table` in the
     data files' units (temperatures in degC), with the experiment each series belongs to.
 
     Columns: ``dataset`` (the case's experiment), ``series``, ``observable``, ``grid``
     (``data``: the measured times; ``model``: the engine's output grid), ``time_s``,
-    ``experiment`` (the measured value), ``best``, ``q05``, ``q50``, ``q95``, ``unit``.
+    ``experiment`` (the measured value), ``best``, ``q05``, ``q50``, ``q95``, ``unit`` and, given
+    ``regimes`` (:func:`best_sample_regimes`), ``regime``: the best sample's sintering stage at the
+    row's time.
     """
     from sintercal.calibration import predictive_table
 
@@ -261,6 +296,11 @@ def case_predictive_table(observations, pool):
     table["unit"] = table["observable"].map(lambda o: REPORT_UNITS[o][1])
     table["observable"] = name
     table.insert(0, "dataset", table["series"].str.split(".").str[0])
+    if regimes is not None:
+        table["regime"] = ""
+        for dataset, rows in table.groupby("dataset").groups.items():
+            times, codes = regimes[dataset]
+            table.loc[rows, "regime"] = regime_at(times, codes, table.loc[rows, "time_s"])
     return table
 
 
@@ -272,4 +312,77 @@ def case_rmse_table(predictive):
     table = rmse_table(predictive)
     table["unit"] = table["unit"].replace({"degC": "K"})
     table.insert(0, "dataset", table["series"].str.split(".").str[0])
+    return table
+
+
+# ------------------------------------------------------------------------------------ hold-out
+
+def holdout_case(case: dict) -> dict | None:
+    """The case as it predicts its held-out experiment (that experiment alone), or None for a case
+    without ``holdout``."""
+    exp = case.get("holdout_experiment")
+    if exp is None:
+        return None
+    return {**case, "experiments": [exp], "holdout": None, "holdout_experiment": None}
+
+
+def laser_energy_J(case: dict, experiment: dict) -> float:
+    """The laser energy [J] of one experiment of a case (its own ``scene.laser_energy_J``, else
+    the case's ``scene.laser.energy_J``; 0 without a laser)."""
+    own = experiment.get("scene", {}).get("laser_energy_J")
+    if own is not None:
+        return float(own)
+    return float((case["scene"].get("laser") or {}).get("energy_J", 0.0))
+
+
+#: equal-weight posterior draws a hold-out prediction simulates (at most; repeated draws once)
+HOLDOUT_DRAWS = 400
+
+
+def holdout_table(case: dict, theta, weights, log_likelihood, absorption=None,
+                  temperature_mode: str = "mean", seed: int = 0, n_draws: int = HOLDOUT_DRAWS):
+    """Posterior prediction of a case's held-out experiment.
+
+    Parameters
+    ----------
+    case : dict
+        A loaded case with ``holdout``.
+    theta : ndarray[N, p]
+        The pooled posterior samples (columns: the case's parameters, SI).
+    weights : ndarray[N]
+        Their posterior weights.
+    log_likelihood : ndarray[N]
+        Their log-likelihoods on the calibrated experiments (the best one is drawn as ``best``).
+    absorption, temperature_mode
+        As :class:`BatchModel`.
+    seed : int
+        Seed of the systematic resampling of ``n_draws`` equal-weight draws.
+
+    Returns
+    -------
+    pandas.DataFrame
+        :func:`case_predictive_table` of the held-out experiment (its measured times and the
+        model's grid; q05/q50/q95 over the draws, ``best`` the calibration's best sample) with
+        ``energy_uJ`` [uJ], ``holdout`` (the experiment's name) and ``n_draws`` (distinct samples
+        simulated).
+    """
+    from sintercal.calibration.summary import resample_equal_weights
+
+    predict = holdout_case(case)
+    if predict is None:
+        raise ValueError(f"case {case['name']!r} has no holdout")
+    theta = np.asarray(theta, dtype=float)
+    w = np.where(np.isfinite(weights), np.asarray(weights, dtype=float), 0.0)
+    draws = resample_equal_weights(w / w.sum(), n_draws, np.random.default_rng(seed))
+    unique, counts = np.unique(draws, return_counts=True)
+    ll = np.where(np.isfinite(log_likelihood), log_likelihood, -np.inf)
+    rows = np.r_[int(np.argmax(ll)), unique]
+    model = BatchModel(predict, absorption, temperature_mode)
+    pool = {"weights": np.r_[0.0, counts.astype(float)], "best_index": 0, "curves": model(theta[rows])}
+    regimes = {name: (run["times_s"], run["regime"][0]) for name, run in model.last_runs.items()}
+    table = case_predictive_table(observations_from_case(predict), pool, regimes)
+    exp = predict["experiments"][0]
+    table.insert(1, "energy_uJ", laser_energy_J(case, exp) * 1e6)
+    table["holdout"] = exp["name"]
+    table["n_draws"] = len(unique)
     return table

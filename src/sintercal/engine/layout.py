@@ -59,6 +59,9 @@ REGIME_ADHESIVE = 1    # below the JKR radius: no growth
 REGIME_VISCOELASTIC = 2
 REGIME_VISCOUS = 3     # Frenkel-Pokluda
 REGIME_CAP = 4         # plastic overlap at its cap delta*
+#: the names tables and figures use for the REGIME_* codes
+REGIME_NAMES = {REGIME_NONE: "no contact", REGIME_ADHESIVE: "adhesive", REGIME_VISCOELASTIC: "visco-elastic",
+                REGIME_VISCOUS: "viscous", REGIME_CAP: "cap"}
 
 # per-sample status of the kernels
 STATUS_OK = 0

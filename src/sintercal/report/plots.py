@@ -23,6 +23,11 @@ _LABELS = {"neck_ratio": "neck ratio a/R [-]", "temperature": "temperature [°C]
 #: A curve whose largest excursion from its start lies in this first fraction of the plotted time
 #: span (a short pulse's temperature peak) is drawn on a log time axis.
 LOG_TIME_FRACTION = 0.02
+#: colours of the sintering stages in the strip under each predictive panel
+REGIME_COLOURS = {"no contact": "0.85", "adhesive": "C7", "visco-elastic": "C1", "viscous": "C2",
+                  "cap": "C4"}
+#: height of that strip, as a fraction of the axes
+REGIME_STRIP = 0.04
 
 
 def _save(fig, path) -> Path:
@@ -98,8 +103,36 @@ def _predictive_axes(ax, g, obs, title=None):
     ax.set_ylabel(_LABELS.get(obs, obs))
     if log and len(t):
         _log_time_axis(ax, float(t.min()), float(max(t.max(), data["time_s"].max() if len(data) else 0)))
+    if "regime" in model and len(t):
+        _regime_strip(ax, t, model["regime"].fillna("").astype(str).to_numpy())
     if title:
         ax.set_title(title, fontsize=9)
+
+
+def regime_spans(t, regime):
+    """``[(stage, t_start, t_end)]``: the runs of equal stage along the output rows (each row's
+    stage holds until the next row)."""
+    spans = []
+    for i, name in enumerate(regime):
+        end = t[i + 1] if i + 1 < len(t) else t[i]
+        if spans and spans[-1][0] == name:
+            spans[-1][2] = end
+        else:
+            spans.append([name, t[i], end])
+    return [tuple(s) for s in spans]
+
+
+def _regime_strip(ax, t, regime) -> None:
+    """The best sample's sintering stage as a coloured strip along the bottom of the axes."""
+    strip = ax.get_xaxis_transform()  # x in data, y in axes fraction
+    seen = set()
+    for name, t0, t1 in regime_spans(np.asarray(t, float), regime):
+        if not name:
+            continue
+        ax.fill_between([t0, t1], 0.0, REGIME_STRIP, transform=strip, lw=0,
+                        color=REGIME_COLOURS.get(name, "k"),
+                        label=None if name in seen else f"stage: {name} (best sample)")
+        seen.add(name)
 
 
 def plot_predictive(predictive: pd.DataFrame, path, title: str = "") -> Path:
