@@ -107,9 +107,10 @@ def test_dry_run_default_config():
     out = res.stdout + res.stderr
     assert res.returncode == 0, out
     # one job per case runs its whole filter; two materials (PA12, PS) -> two absorption jobs;
-    # three kernel groups to warm
+    # three kernel groups to warm; Table 5 and the model comparison across the cases
     assert _job_counts(out) == {"warm_numba": "3", "absorption": "2", "calibrate": "6",
-                                "summarize": "1", "all": "1", "total": "13"}, out
+                                "summarize": "1", "model_comparison": "1", "all": "1",
+                                "total": "14"}, out
 
 
 def test_dry_run_split_iterations_become_batch_jobs():
@@ -230,6 +231,11 @@ def test_tiny_real_run_rerun_and_moved_project(tmp_path):
             assert col in pred.columns
         assert set(pred["observable"]) == {"neck_ratio", "temperature"}
         assert set(pred["unit"]) == {"-", "degC"}
+        # every row names the best sample's sintering stage; the paper law's laser pairs sinter
+        # visco-elastically (docs/model.md)
+        from sintercal.engine.layout import REGIME_NAMES
+        assert set(pred["regime"]) <= set(REGIME_NAMES.values())
+        assert "visco-elastic" in set(pred["regime"])
         temps = pred[pred["observable"] == "temperature"]  # degC like the data files
         assert 20 < temps["experiment"].min() < 300
         assert np.all(pred["q05"] <= pred["q50"] + 1e-12) and np.all(pred["q50"] <= pred["q95"] + 1e-12)
@@ -268,6 +274,48 @@ def test_tiny_real_run_rerun_and_moved_project(tmp_path):
     shutil.move(root, moved)  # a finished project moved elsewhere is still complete
     dry = snakemake(*TINY, "-n", cwd=moved)
     assert dry.returncode == 0 and "Nothing to be done" in dry.stdout + dry.stderr, dry.stdout[-3000:]
+
+
+def test_holdout_case_predicts_its_left_out_energy_and_lands_in_the_comparison(tmp_path):
+    """A leave-one-out case (``extends`` + ``holdout``) calibrates on four PS energies, predicts the
+    fifth in holdout.csv, and model_comparison.csv pools that prediction under the base case."""
+    from sintercal.config import load_case
+
+    root = copy_repo(tmp_path / "project")
+    overlay = root / "config/holdout_test.yaml"
+    overlay.write_text("cases: [ps_joint_kinetic, ps_joint_kinetic_without_e23]\niterations: 2\n"
+                       "filter: {n_samples: 8, posterior_ess: 8}\nplots: false\n")
+    res = snakemake("--configfile", "config/test.yaml", str(overlay), "--cores", "2", cwd=root)
+    assert res.returncode == 0, res.stdout[-4000:] + res.stderr[-4000:]
+    held = pd.read_csv(root / "results/ps_joint_kinetic_without_e23/holdout.csv")
+    assert list(held.columns[:2]) == ["dataset", "energy_uJ"]
+    assert {"time_s", "experiment", "q05", "q50", "q95", "regime"} <= set(held.columns)
+    assert set(held["dataset"]) == {"ps_e23"} and np.allclose(held["energy_uJ"], 23.0, rtol=1e-12)
+    neck = held[(held["observable"] == "neck_ratio") & (held["grid"] == "data")]
+    case = load_case(root / "config/cases/ps_joint_kinetic.yaml")
+    times, values = next(e for e in case["experiments"] if e["name"] == "ps_e23")["data"]["neck_ratio"]
+    np.testing.assert_allclose(neck["time_s"], times, rtol=1e-11)
+    np.testing.assert_allclose(neck["experiment"], values, rtol=1e-11)
+    # the calibration never saw ps_e23: its predictive table holds the other four energies only
+    pred = pd.read_csv(root / "results/ps_joint_kinetic_without_e23/predictive.csv")
+    assert set(pred["dataset"]) == {"ps_e19", "ps_e21", "ps_e25", "ps_e27"}
+    cmp = pd.read_csv(root / "results/model_comparison.csv").set_index("case")
+    assert list(cmp.columns[:5]) == ["model", "n_parameters", "n_experiments", "log_evidence", "mc_error"]
+    assert cmp.loc["ps_joint_kinetic", "n_experiments"] == 5
+    assert cmp.loc["ps_joint_kinetic_without_e23", "n_experiments"] == 4
+    rmse = float(np.sqrt(np.mean((neck["q50"] - neck["experiment"]) ** 2)))
+    for name in cmp.index:
+        assert cmp.loc[name, "holdout_rmse"] == pytest.approx(rmse, rel=1e-9)
+        assert cmp.loc[name, "model"] == "kinetic" and cmp.loc[name, "holdout_experiments"] == "ps_e23"
+
+
+def test_comparison_overlay_lists_both_models_and_every_holdout():
+    res = snakemake("-n", "--forceall", "--configfile", "config/comparison.yaml")
+    out = res.stdout + res.stderr
+    assert res.returncode == 0, out
+    counts = _job_counts(out)
+    assert counts["holdout"] == "5" and counts["model_comparison"] == "1"
+    assert counts["calibrate"] == str(2 + 2 * 5 + 2 + 5)  # PA12 x2 laws, PS 5 energies x2, joints, holdouts
 
 
 @pytest.mark.slow

@@ -118,7 +118,9 @@ def case_data(wildcards):
     """The measured series of a case, relative to the working directory (inputs, so that editing
     the data reruns the calibration; relative, so that a moved project is still complete)."""
     case = CASES[wildcards.case]
-    return sorted(os.path.relpath(e[obs]) for e in case["experiments"] for obs in e["data"])
+    experiments = case["experiments"] + [e for e in [case["holdout_experiment"]] if e]
+    files = [os.path.relpath(e[obs]) for e in experiments for obs in e["data"]]
+    return sorted(files + [os.path.relpath(f) for f in case["source_files"][1:]])  # + extended cases
 
 
 def root_seed(wildcards):
@@ -185,8 +187,20 @@ def case_outputs(case):
     return out
 
 
+HOLDOUT_CASES = [name for name, case in CASES.items() if case["holdout_experiment"]]
+
+
+def holdout_outputs(case):
+    out = [f"results/{case}/holdout.csv"]
+    if config["plots"]:
+        out.append(f"results/{case}/plots/holdout.png")
+    return out
+
+
 def final_outputs():
     out = [o for case in CASES for o in case_outputs(case)] + ["results/table5.csv"]
+    out += [o for case in HOLDOUT_CASES for o in holdout_outputs(case)]
+    out.append("results/model_comparison.csv")
     if config["plots"]:
         out.append("results/summary.png")
     return out

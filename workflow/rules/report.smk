@@ -16,3 +16,42 @@ rule summarize:
         "logs/summarize.log",
     script:
         "../scripts/summarize.py"
+
+
+rule holdout:
+    """A hold-out case's left-out experiment predicted from its posterior (5-95 % band)."""
+    input:
+        case=case_file,
+        data=case_data,
+        samples="results/{case}/samples.csv",
+        absorption=absorption_table,
+        warm=ENGINE_WARM,
+    output:
+        table=report("results/{case}/holdout.csv", caption="../report/holdout.rst",
+                     category="Hold-out", labels={"case": "{case}", "table": "hold-out"}),
+        **({"plot": report("results/{case}/plots/holdout.png", caption="../report/holdout.rst",
+                           category="Hold-out", labels={"case": "{case}", "figure": "hold-out"})}
+           if config["plots"] else {}),
+    params:
+        temperature_observable=config["temperature_observable"],
+        seed=root_seed,
+    log:
+        "logs/holdout/{case}.log",
+    script:
+        "../scripts/holdout.py"
+
+
+rule model_comparison:
+    """Log evidence, fit RMSE and hold-out RMSE of every case, one row each."""
+    input:
+        cases=[CASE_DIR / f"{c}.yaml" for c in CASES],
+        evidence=expand("results/{case}/evidence.csv", case=CASES),
+        predictive=expand("results/{case}/predictive.csv", case=CASES),
+        holdout=expand("results/{case}/holdout.csv", case=HOLDOUT_CASES),
+    output:
+        report("results/model_comparison.csv", caption="../report/model_comparison.rst",
+               category="Summary", labels={"table": "model comparison"}),
+    log:
+        "logs/model_comparison.log",
+    script:
+        "../scripts/model_comparison.py"

@@ -81,6 +81,62 @@ def traced_material(case: dict) -> dict:
     return material
 
 
+def read_case_mapping(path: Path, _chain: tuple = ()) -> tuple[dict, list]:
+    """A case file's mapping, merged over the case it ``extends`` (its top-level keys replace the
+    base's; the base's relative data and material paths stay relative to the base file), and the
+    case files read (this one first, then its bases).
+
+    Raises
+    ------
+    ConfigError
+        Naming the file and ``extends`` for a missing base file or a cycle.
+    """
+    raw = load_yaml(path)
+    base_name = raw.get("extends")
+    if base_name is None:
+        return raw, [str(path)]
+    file = str(path)
+    if not isinstance(base_name, str) or not base_name.endswith((".yaml", ".yml")):
+        raise ConfigError("must be the path of a case file (.yaml), relative to this one", file=file,
+                          key="extends", value=base_name)
+    base_path = path.parent / base_name
+    chain = (*_chain, path.resolve())
+    if base_path.resolve() in chain:
+        raise ConfigError("cases extend each other in a cycle", file=file, key="extends", value=base_name)
+    if not base_path.is_file():
+        raise ConfigError(f"case file not found: {base_path}", file=file, key="extends", value=base_name)
+    base, files = read_case_mapping(base_path, chain)
+    for exp in base.get("experiments") or []:
+        for observable in ("neck_ratio", "temperature"):
+            if isinstance(exp, dict) and isinstance(exp.get(observable), str):
+                exp[observable] = str((base_path.parent / exp[observable]).resolve())
+    if isinstance(base.get("material"), str) and is_path(base["material"]):
+        base["material"] = str((base_path.parent / base["material"]).resolve())
+    base.pop("extends", None)
+    return {**base, **{k: v for k, v in raw.items() if k != "extends"}}, [str(path), *files]
+
+
+def _split_holdout(case: dict, file: str) -> None:
+    """Move the experiment named by ``holdout`` out of ``experiments`` into
+    ``holdout_experiment``: calibrated on the others, predicted from their posterior."""
+    name = case.get("holdout")
+    if name is None:
+        case["holdout_experiment"] = None
+        return
+    names = [e["name"] for e in case["experiments"]]
+    if name not in names:
+        raise ConfigError(f"unknown experiment; known: {names}", file=file, key="holdout", value=name)
+    if len(names) < 2:
+        raise ConfigError("a hold-out needs at least one other experiment to calibrate on", file=file,
+                          key="holdout", value=name)
+    for i, par in enumerate(case["parameters"]):
+        if name in par.get("experiments", []):
+            raise ConfigError("the held-out experiment has a parameter of its own, which no other "
+                              "experiment can calibrate; a hold-out predicts from shared parameters only",
+                              file=file, key=f"parameters.{i}.experiments", value=name)
+    case["holdout_experiment"] = case["experiments"].pop(names.index(name))
+
+
 def load_case(path: str | Path) -> dict:
     """Load, validate and resolve a case file.
 
@@ -88,12 +144,16 @@ def load_case(path: str | Path) -> dict:
     -------
     dict
         The case with defaults filled in, ``material`` replaced by the loaded material dict,
-        experiment data loaded (``experiments[i].data[observable] = (times_s, values)``) and
-        ``source_file`` / ``source_dir`` set.
+        experiment data loaded (``experiments[i].data[observable] = (times_s, values)``),
+        ``holdout_experiment`` (the experiment named by ``holdout``, not among ``experiments``;
+        None without one) and ``source_file`` / ``source_dir`` / ``source_files`` (this file and
+        the files it extends) set. A case that ``extends`` another is that case with this file's
+        top-level keys replacing its own.
     """
     path = Path(path)
     file = str(path)
-    case = validate(load_yaml(path), "case", file=file)
+    mapping, files = read_case_mapping(path)
+    case = validate(mapping, "case", file=file)
     name = case["material"]
     try:
         # next to the case, never in the installed package: `ps` is <case dir>/../materials/ps.yaml,
@@ -113,10 +173,12 @@ def load_case(path: str | Path) -> dict:
                 times, values = read_series(data_path, observable)
                 check_plausible(data_path, observable, times, values, case["scene"]["chamber_temperature_C"])
                 exp["data"][observable] = (times, values)
+    _split_holdout(case, file)
     _check_parameters(case, file)
     if case["name"] != path.stem:
         raise ConfigError("name must equal the file name without .yaml", file=file, key="name", value=case["name"])
     case["source_file"] = file
+    case["source_files"] = files
     case["source_dir"] = str(path.parent.resolve())
     return case
 

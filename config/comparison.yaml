@@ -1,0 +1,11 @@
+# Overlay for the model comparison (README, "Which model"): the paper's law and the kinetic law on
+# every experiment, the joint PS calibrations, and the five PS leave-one-out predictions.
+#   snakemake --cores 2 --configfile config/comparison.yaml
+# Writes results/model_comparison.csv beside every case's tables (and results/<case>/holdout.csv
+# for the *_without_* cases).
+cases: [pa12_e192, pa12_e192_kinetic,
+        ps_e19, ps_e21, ps_e23, ps_e25, ps_e27,
+        ps_e19_kinetic, ps_e21_kinetic, ps_e23_kinetic, ps_e25_kinetic, ps_e27_kinetic,
+        ps_joint, ps_joint_kinetic,
+        ps_joint_kinetic_without_e19, ps_joint_kinetic_without_e21, ps_joint_kinetic_without_e23,
+        ps_joint_kinetic_without_e25, ps_joint_kinetic_without_e27]

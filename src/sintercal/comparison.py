@@ -1,0 +1,82 @@
+"""Model comparison across the cases of a run: evidence, fit and hold-out prediction side by side.
+
+One row per case: which contact law it calibrates (``model``), how many parameters, its log
+evidence (the tempering's estimate, :mod:`sintercal.calibration.tempering`) and the RMSE of its
+posterior median on the neck ratio and temperature of its own experiments, and of its hold-out
+predictions. The evidence compares models *on the same data*: only cases with the same
+experiments are comparable by it (the README's model-comparison section).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+#: model_comparison.csv columns, in order
+COLUMNS = ("case", "model", "n_parameters", "n_experiments", "log_evidence", "mc_error",
+           "at_posterior", "neck_rmse", "temperature_rmse_K", "holdout_rmse", "holdout_inside_90",
+           "holdout_experiments")
+
+
+def median_rmse(predictive: pd.DataFrame, observable: str) -> float:
+    """RMSE of the posterior median over every measured point of ``observable`` (the ``data``
+    rows of a predictive or hold-out table; temperatures in the table's degC, a difference in K);
+    NaN without such points."""
+    rows = predictive[(predictive["grid"] == "data") & (predictive["observable"] == observable)]
+    if rows.empty:
+        return float("nan")
+    return float(np.sqrt(np.mean((rows["q50"] - rows["experiment"]) ** 2)))
+
+
+def inside_90(predictive: pd.DataFrame, observable: str) -> float:
+    """Share of the measured points of ``observable`` inside the 5-95 % band."""
+    rows = predictive[(predictive["grid"] == "data") & (predictive["observable"] == observable)]
+    if rows.empty:
+        return float("nan")
+    return float(np.mean((rows["experiment"] >= rows["q05"]) & (rows["experiment"] <= rows["q95"])))
+
+
+def extended_case(case: dict) -> str | None:
+    """The name of the case a case ``extends`` (its first base file's stem), or None."""
+    files = case.get("source_files") or []
+    return Path(files[1]).stem if len(files) > 1 else None
+
+
+def model_comparison_table(cases: dict, evidence: dict, predictive: dict, holdout: dict) -> pd.DataFrame:
+    """The :data:`COLUMNS` table.
+
+    Parameters
+    ----------
+    cases : dict
+        ``{name: loaded case}``.
+    evidence, predictive : dict
+        ``{name: table}``: each case's ``evidence.csv`` and ``predictive.csv``.
+    holdout : dict
+        ``{name: holdout.csv table}`` of the hold-out cases of the run.
+
+    A hold-out case's ``holdout_*`` columns describe its own prediction; a case other cases
+    extend as hold-outs gets those predictions pooled (every held-out point of its
+    leave-one-out variants in the run). Cases without a prediction have NaN there.
+    """
+    predictions = {}  # case -> [hold-out tables that predict one of its experiments]
+    for name, table in holdout.items():
+        predictions.setdefault(name, []).append(table)
+        base = extended_case(cases[name])
+        if base in cases:
+            predictions.setdefault(base, []).append(table)
+    rows = []
+    for name, case in cases.items():
+        ev = evidence[name].iloc[0]
+        held = pd.concat(predictions[name], ignore_index=True) if name in predictions else None
+        rows.append({
+            "case": name, "model": case["contact"]["law"], "n_parameters": len(case["parameters"]),
+            "n_experiments": len(case["experiments"]), "log_evidence": float(ev["log_evidence"]),
+            "mc_error": float(ev["mc_error"]), "at_posterior": bool(ev["at_posterior"]),
+            "neck_rmse": median_rmse(predictive[name], "neck_ratio"),
+            "temperature_rmse_K": median_rmse(predictive[name], "temperature"),
+            "holdout_rmse": median_rmse(held, "neck_ratio") if held is not None else float("nan"),
+            "holdout_inside_90": inside_90(held, "neck_ratio") if held is not None else float("nan"),
+            "holdout_experiments": (" ".join(sorted(set(held["holdout"]))) if held is not None else "")})
+    return pd.DataFrame(rows, columns=list(COLUMNS))

@@ -1,0 +1,143 @@
+"""Hold-out cases (``extends`` + ``holdout``), their posterior prediction and the model comparison."""
+
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from sintercal.comparison import model_comparison_table
+from sintercal.config import load_case
+from sintercal.errors import ConfigError
+from sintercal.problem import holdout_case, holdout_table, simulate_samples, scenes
+
+ENERGIES = (19, 21, 23, 25, 27)
+#: absorbed fractions 0.3 and 0.3 at every overlap (r0 = 0, dr = 1: a two-point table)
+CONSTANT_ABSORPTION = (0.0, 1.0, np.full(2, 0.3), np.full(2, 0.3))
+
+
+@pytest.fixture
+def project(repo_root, tmp_path):
+    """A writable copy of config/ and data/experimental/; returns its cases folder."""
+    shutil.copytree(repo_root / "config", tmp_path / "config")
+    shutil.copytree(repo_root / "data/experimental", tmp_path / "data/experimental")
+    return tmp_path / "config/cases"
+
+
+@pytest.mark.parametrize("energy", ENERGIES)
+def test_shipped_holdouts_calibrate_on_the_other_four_energies(repo_root, energy):
+    case = load_case(repo_root / f"config/cases/ps_joint_kinetic_without_e{energy}.yaml")
+    base = load_case(repo_root / "config/cases/ps_joint_kinetic.yaml")
+    assert [e["name"] for e in case["experiments"]] == [f"ps_e{e}" for e in ENERGIES if e != energy]
+    held = case["holdout_experiment"]
+    assert held["name"] == f"ps_e{energy}" and held["scene"]["laser_energy_J"] == pytest.approx(energy * 1e-6)
+    # everything but the experiments is the base case's (the file replaces name, description, holdout)
+    for key in ("parameters", "scene", "contact", "fixed", "integration", "material"):
+        assert case[key] == base[key], key
+    np.testing.assert_array_equal(held["data"]["neck_ratio"][1],
+                                  next(e for e in base["experiments"]
+                                       if e["name"] == held["name"])["data"]["neck_ratio"][1])
+    assert case["source_files"][1].endswith("ps_joint_kinetic.yaml")
+    assert holdout_case(case)["experiments"] == [held]
+
+
+def _write(path, doc):
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+@pytest.mark.parametrize("doc, key, fragment", [
+    ({"holdout": "ps_e99"}, "holdout", "unknown experiment"),
+    ({"extends": "nowhere.yaml"}, "extends", "not found"),
+    ({"extends": "ps_joint_kinetic.txt"}, "extends", ".yaml"),
+])
+def test_bad_holdout_files_name_file_and_key(project, doc, key, fragment):
+    derived = {"extends": "ps_joint_kinetic.yaml", "name": "derived", **doc}
+    path = _write(project / "derived.yaml", derived)
+    with pytest.raises(ConfigError) as err:
+        load_case(path)
+    assert str(path) in str(err.value) and key in str(err.value) and fragment in str(err.value)
+
+
+def test_extends_cycle_and_own_parameter_are_refused(project):
+    _write(project / "a.yaml", {"extends": "b.yaml", "name": "a"})
+    _write(project / "b.yaml", {"extends": "a.yaml", "name": "b"})
+    with pytest.raises(ConfigError, match="cycle"):
+        load_case(project / "a.yaml")
+    joint = yaml.safe_load((project / "ps_joint.yaml").read_text())  # the paper model: C1 per energy
+    own = next(p for p in joint["parameters"] if p.get("experiments") == ["ps_e23"])
+    path = _write(project / "paper_without_e23.yaml",
+                  {"extends": "ps_joint.yaml", "name": "paper_without_e23", "holdout": "ps_e23"})
+    with pytest.raises(ConfigError, match="shared parameters only") as err:
+        load_case(path)
+    assert f"parameters.{joint['parameters'].index(own)}.experiments" in str(err.value)
+
+
+def test_an_extended_case_in_another_folder_keeps_its_data_paths(project, tmp_path):
+    elsewhere = tmp_path / "elsewhere" / "cases"
+    elsewhere.mkdir(parents=True)
+    shutil.copytree(project.parent / "materials", elsewhere.parent / "materials")
+    path = _write(elsewhere / "far.yaml", {"extends": "../../config/cases/ps_joint_kinetic.yaml",
+                                           "name": "far", "holdout": "ps_e19"})
+    case = load_case(path)
+    assert case["holdout_experiment"]["neck_ratio"] == str(project.parents[1] / "data/experimental/ps_e19_neck.csv")
+
+
+def test_holdout_prediction_of_a_twin_is_the_truth(repo_root):
+    """Posterior draws all at the truth: the band collapses onto the truth's simulation, so the
+    hold-out prediction of synthetic data made with that truth has RMSE ~0 and covers every point."""
+    case = load_case(repo_root / "config/cases/ps_joint_kinetic_without_e23.yaml")
+    truth = np.array([[1e8, 335.15, 100.0, 700.0, 2e-5]])  # sinters 0.146 -> 0.37
+    held = holdout_case(case)
+    run = simulate_samples(held, truth, scenes(held, CONSTANT_ABSORPTION))["ps_e23"]
+    times = case["holdout_experiment"]["data"]["neck_ratio"][0]
+    twin = np.interp(times, run["times_s"], run["neck_ratio"][0])
+    case["holdout_experiment"]["data"]["neck_ratio"] = (times, twin)
+    theta = np.repeat(truth, 5, axis=0)
+    table = holdout_table(case, theta, np.full(5, 0.2), np.zeros(5), CONSTANT_ABSORPTION, seed=3)
+    neck = table[(table["observable"] == "neck_ratio") & (table["grid"] == "data")]
+    assert (table["holdout"] == "ps_e23").all() and np.allclose(table["energy_uJ"], 23.0, rtol=1e-12)
+    assert table["n_draws"].iloc[0] == 5
+    np.testing.assert_allclose(neck["q50"], twin, atol=1e-9)
+    np.testing.assert_allclose(neck["q05"], neck["q95"], atol=1e-9)
+    assert twin[-1] > twin[0] + 0.05  # the truth sinters: the comparison is not of constants
+    assert set(table["regime"]) == {"viscous"}
+
+
+def _predictive(dataset, observable, q50, experiment, q05=None, q95=None, holdout=None):
+    q50, experiment = np.asarray(q50, float), np.asarray(experiment, float)
+    frame = pd.DataFrame({"dataset": dataset, "observable": observable, "grid": "data",
+                          "time_s": np.arange(len(q50)), "experiment": experiment, "q50": q50,
+                          "q05": q50 - 0.01 if q05 is None else q05, "q95": q50 + 0.01 if q95 is None else q95})
+    if holdout:
+        frame["holdout"] = holdout
+    return frame
+
+
+def test_model_comparison_pools_each_cases_points_and_its_holdouts():
+    cases = {"joint": {"contact": {"law": "kinetic"}, "parameters": [1] * 5, "experiments": [1] * 5,
+                       "source_files": ["joint.yaml"]},
+             "joint_without_a": {"contact": {"law": "kinetic"}, "parameters": [1] * 5, "experiments": [1] * 4,
+                                 "source_files": ["joint_without_a.yaml", "cases/joint.yaml"]},
+             "paper": {"contact": {"law": "paper"}, "parameters": [1] * 30, "experiments": [1] * 5,
+                       "source_files": ["paper.yaml"]}}
+    evidence = {n: pd.DataFrame([{"log_evidence": z, "mc_error": 0.1, "at_posterior": True}])
+                for n, z in (("joint", 10.0), ("joint_without_a", 8.0), ("paper", 12.5))}
+    # neck errors 0.03 and -0.04 on two points: RMSE sqrt((0.0009 + 0.0016) / 2) = 0.035355
+    fit = pd.concat([_predictive("a", "neck_ratio", [0.33, 0.36], [0.30, 0.40]),
+                     _predictive("a", "temperature", [60.0, 62.0], [61.0, 63.0])])
+    predictive = {n: fit for n in cases}
+    # the held-out points: errors 0.02 (inside the band) and 0.05 (outside) -> RMSE 0.038079
+    held = _predictive("a", "neck_ratio", [0.52, 0.65], [0.50, 0.60], q05=np.array([0.49, 0.62]),
+                       q95=np.array([0.55, 0.70]), holdout="a")
+    table = model_comparison_table(cases, evidence, predictive, {"joint_without_a": held})
+    rows = table.set_index("case")
+    assert rows.loc["joint", "neck_rmse"] == pytest.approx(0.0353553, rel=1e-5)
+    assert rows.loc["paper", "temperature_rmse_K"] == pytest.approx(1.0)
+    for name in ("joint", "joint_without_a"):  # its own prediction, and its base's pooled ones
+        assert rows.loc[name, "holdout_rmse"] == pytest.approx(0.0380789, rel=1e-5)
+        assert rows.loc[name, "holdout_inside_90"] == pytest.approx(0.5)
+        assert rows.loc[name, "holdout_experiments"] == "a"
+    assert np.isnan(rows.loc["paper", "holdout_rmse"]) and rows.loc["paper", "n_parameters"] == 30
+    assert rows.loc["paper", "model"] == "paper" and rows.loc["joint", "log_evidence"] == 10.0
