@@ -13,18 +13,20 @@ from __future__ import annotations
 import numpy as np
 
 
-def write_inference_data(path, space, observations, records, pool, seed=0, n_draws=None):
-    """Write ``path`` (NetCDF4 groups via h5netcdf); ``n_draws`` defaults to the number of pooled
-    samples with positive weight (at most 4000)."""
-    import logging
-    import warnings
+#: the InferenceData groups this file holds, in order
+GROUPS = ("posterior", "posterior_predictive", "observed_data", "weighted_samples")
 
-    logging.getLogger("arviz").setLevel(logging.WARNING)  # its import logs optional packages
-    with warnings.catch_warnings():  # arviz announces its refactor on import
-        warnings.simplefilter("ignore", FutureWarning)
-        import arviz as az
+
+def write_inference_data(path, space, observations, records, pool, seed=0, n_draws=None):
+    """Write ``path``: the :data:`GROUPS` as NetCDF4 groups (h5netcdf), in ArviZ's InferenceData
+    layout (``chain``/``draw`` dimensions, one chain), written with xarray alone (importing ArviZ
+    only to write costs a pipeline job seconds). ``n_draws`` defaults to the number of pooled
+    samples with positive weight (at most 4000)."""
+    import datetime
+
     import xarray as xr
 
+    from sintercal import __version__
     from sintercal.calibration import interpolate_curves
     from sintercal.calibration.summary import resample_equal_weights
 
@@ -33,20 +35,19 @@ def write_inference_data(path, space, observations, records, pool, seed=0, n_dra
     rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(2**20,)))
     idx = resample_equal_weights(w, n, rng)
     theta = pool["theta"]
-    posterior = {name: theta[idx, j][None] for j, name in enumerate(space.names)}
-    predictive, observed, dims, coords = {}, {}, {}, {}
+    draws = {"chain": [0], "draw": np.arange(n)}
+    posterior = xr.Dataset({name: (("chain", "draw"), theta[idx, j][None], {"units": unit})
+                            for j, (name, unit) in enumerate(zip(space.names, space.units))},
+                           coords=draws)
+    predictive, observed = {}, {}
     for exp in observations:
         times, curves = pool["curves"][exp.name]
         x = interpolate_curves(times, curves[idx], exp.times)[:, 0, :]
         var = exp.name.replace(".", "__")
-        predictive[var] = x[None]
-        observed[var] = exp.values[0]
-        dims[var] = [f"time_{var}"]
-        coords[f"time_{var}"] = exp.times
-    idata = az.from_dict(posterior=posterior, posterior_predictive=predictive,
-                         observed_data=observed, coords=coords, dims=dims)
-    for j, (name, unit) in enumerate(zip(space.names, space.units)):
-        idata.posterior[name].attrs["units"] = unit
+        time_dim = f"time_{var}"
+        predictive[var] = xr.DataArray(x[None], dims=("chain", "draw", time_dim),
+                                       coords={**draws, time_dim: exp.times})
+        observed[var] = xr.DataArray(exp.values[0], dims=(time_dim,), coords={time_dim: exp.times})
     done = [r for r in records if r.analysed]
     last = done[-1]
     weighted = xr.Dataset(
@@ -61,6 +62,11 @@ def write_inference_data(path, space, observations, records, pool, seed=0, n_dra
                "log_evidence_se": float(last.log_evidence_se)
                if last.log_evidence_se is not None else np.nan,
                "weighting": "deterministic-mixture importance weights over all iterations"})
-    idata.add_groups(weighted_samples=weighted)
-    idata.to_netcdf(str(path))
+    stamp = {"created_at": datetime.datetime.now(datetime.timezone.utc).isoformat(),
+             "inference_library": "sintercal", "inference_library_version": __version__}
+    groups = dict(zip(GROUPS, (posterior, xr.Dataset(predictive), xr.Dataset(observed), weighted)))
+    path = str(path)
+    for i, (name, ds) in enumerate(groups.items()):
+        ds.attrs.update(stamp)
+        ds.to_netcdf(path, mode="w" if i == 0 else "a", group=name, engine="h5netcdf")
     return path

@@ -153,7 +153,8 @@ def _parameter_axis(axis, log: bool) -> None:
     if log:
         axis.set_major_locator(ticker.LogLocator(base=10.0, numticks=4))
         axis.set_major_formatter(ticker.LogFormatterSciNotation(base=10.0))
-        axis.set_minor_formatter(ticker.NullFormatter())
+        # no minor ticks: unreadable at a corner panel's size, and most of its drawing time
+        axis.set_minor_locator(ticker.NullLocator())
     else:
         axis.set_major_locator(ticker.MaxNLocator(3))
         # three significant digits on every label: no offset text ("x10^-2") to collide with the label
