@@ -39,6 +39,7 @@ from numba import njit, prange
 
 from ..errors import InputError
 from . import layout as L
+from .stepping import grown_step, hermite_weights, pulse_segments, shrunk_step
 from .contact import TWO_POW_ONE_THIRD, pokluda_neck, pokluda_theta_of_neck, pokluda_theta_rate
 from .heat import absorbed_fractions, lag_step, neck_conductance, surface_losses
 from .viscosity import VISCOSITY_LAWS, viscosity
@@ -139,15 +140,8 @@ def _run_one(p, t_out, rtol, max_steps, tab_r0, tab_dr, tab_e1, tab_e2,
 
     n_out = t_out.shape[0]
     t_end = t_out[n_out - 1]
-    p_start = max(p[K_PULSE_START], 0.0)
-    p_stop = p[K_PULSE_START] + p[K_PULSE_DURATION]
-    has_laser = p[K_HEAT] > 0.5 and p[K_LASER_POWER] > 0.0 and p_start < t_end and p_stop > 0.0
-    bounds = np.array([0.0, t_end, t_end, t_end])
-    nb = 2
-    if has_laser:
-        bounds[1] = min(p_start, t_end)
-        bounds[2] = min(p_stop, t_end)
-        nb = 4
+    bounds, nb, has_laser = pulse_segments(0.0, t_end, p[K_PULSE_START], p[K_PULSE_DURATION],
+                                           p[K_HEAT] > 0.5 and p[K_LASER_POWER] > 0.0)
     j = 0
     while j < n_out and t_out[j] <= 0.0:
         if not _write(j, y, tn1, tn2, p, neck, temp1, temp2, tneck, delta_out, regime_out, ledger_out):
@@ -196,17 +190,14 @@ def _run_one(p, t_out, rtol, max_steps, tab_r0, tab_dr, tab_e1, tab_e2,
             steps += 1
             if err > 1.0:
                 rejected += 1
-                h *= max(0.2, 0.8 * err ** (-1.0 / 3.0))
+                h = shrunk_step(h, err)
                 if h < h_min:
                     return L.STATUS_STEP_UNDERFLOW
                 continue
             t_new = t + h
             while j < n_out and t_out[j] <= t_new:
                 sig = (t_out[j] - t) / h
-                h00 = (1.0 + 2.0 * sig) * (1.0 - sig) * (1.0 - sig)
-                h10 = sig * (1.0 - sig) * (1.0 - sig)
-                h01 = sig * sig * (3.0 - 2.0 * sig)
-                h11 = sig * sig * (sig - 1.0)
+                h00, h10, h01, h11 = hermite_weights(sig)
                 for i in range(N_Y):
                     yt[i] = h00 * y[i] + h10 * h * k1[i] + h01 * ynew[i] + h11 * h * k4[i]
                 if not _write(j, yt, lag_step(tn1, y[1], yt[1], sig * h, tau),
@@ -224,7 +215,7 @@ def _run_one(p, t_out, rtol, max_steps, tab_r0, tab_dr, tab_e1, tab_e2,
             t = t_new
             if not (math.isfinite(y[0]) and math.isfinite(y[1]) and math.isfinite(y[2])):
                 return 1
-            h *= min(5.0, 0.9 * err ** (-1.0 / 3.0)) if err > 0.0 else 5.0
+            h = grown_step(h, err, 0.9)
     while j < n_out:  # rows at the very end (round-off in the last boundary)
         if not _write(j, y, tn1, tn2, p, neck, temp1, temp2, tneck, delta_out, regime_out, ledger_out):
             return 1

@@ -38,6 +38,7 @@ import numpy as np
 from numba import njit, prange
 
 from . import layout as L
+from .stepping import grown_step, hermite_weights, pulse_segments, shrunk_step
 from .contact import elastic_force, mercurydpm_sinter_gain, paper_sinter_rate, plastic_limits, sinter_constants
 from .heat import heat_constants, laser_powers, pair_heat_flows, thermal_state
 from .integrator import write_row
@@ -198,15 +199,8 @@ def _run_one_qs(p, law, t_out, t_start, y_start, rtol, max_steps, table, rows, s
 
     # segments: the laser pulse switches the forcing on and off
     t_end = t_out[t_out.shape[0] - 1]
-    p_start = max(p[L.PULSE_START], 0.0)
-    p_stop = p[L.PULSE_START] + p[L.PULSE_DURATION]
-    has_laser = hc.on and hc.laser_power > 0.0 and p_start < t_end
-    bounds = np.array([t_start, t_end, t_end, t_end])
-    nb = 2
-    if has_laser:
-        bounds[1] = min(max(p_start, t_start), t_end)
-        bounds[2] = min(max(p_stop, t_start), t_end)
-        nb = 4
+    bounds, nb, has_laser = pulse_segments(t_start, t_end, p[L.PULSE_START], p[L.PULSE_DURATION],
+                                           hc.on and hc.laser_power > 0.0)
 
     j = 0
     n_out = t_out.shape[0]
@@ -287,7 +281,7 @@ def _run_one_qs(p, law, t_out, t_start, y_start, rtol, max_steps, table, rows, s
             if err > 1.0:
                 rejected += 1
                 jac_age = JACOBIAN_REUSE
-                h *= max(0.2, 0.8 * err ** (-1.0 / 3.0))
+                h = shrunk_step(h, err)
                 if h < h_min:
                     return L.STATUS_STEP_UNDERFLOW
                 continue
@@ -295,10 +289,7 @@ def _run_one_qs(p, law, t_out, t_start, y_start, rtol, max_steps, table, rows, s
             t_new = t + h
             while j < n_out and t_out[j] <= t_new:
                 sig = (t_out[j] - t) / h
-                h00 = (1.0 + 2.0 * sig) * (1.0 - sig) * (1.0 - sig)
-                h10 = sig * (1.0 - sig) * (1.0 - sig)
-                h01 = sig * sig * (3.0 - 2.0 * sig)
-                h11 = sig * sig * (sig - 1.0)
+                h00, h10, h01, h11 = hermite_weights(sig)
                 for i in range(N_STATE):
                     yt[i] = h00 * y[i] + h10 * h * f0[i] + h01 * ynew[i] + h11 * h * f2[i]
                 if not _write_row(rows[j], yt, p, law, sc, hc, t_init, table, fj):
@@ -324,7 +315,7 @@ def _run_one_qs(p, law, t_out, t_start, y_start, rtol, max_steps, table, rows, s
             t = t_new
             if not (math.isfinite(y[0]) and math.isfinite(y[1]) and math.isfinite(y[2])):
                 return L.STATUS_NONFINITE
-            h *= min(5.0, 0.8 * err ** (-1.0 / 3.0)) if err > 0.0 else 5.0
+            h = grown_step(h, err, 0.8)
     while j < n_out:  # rows at the very end (round-off in the last boundary)
         if not _write_row(rows[j], y, p, law, sc, hc, t_init, table, fj):
             return L.STATUS_NONFINITE
