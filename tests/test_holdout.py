@@ -1,4 +1,5 @@
-"""Hold-out cases (``extends`` + ``holdout``), their posterior prediction and the model comparison."""
+"""Outputs drawn from the posterior: hold-out cases (``extends`` + ``holdout``) and their
+prediction, the absorbed-energy table, and the model comparison across cases."""
 
 import shutil
 
@@ -10,7 +11,8 @@ import yaml
 from sintercal.comparison import model_comparison_table
 from sintercal.config import load_case
 from sintercal.errors import ConfigError
-from sintercal.problem import holdout_case, holdout_table, simulate_samples, scenes
+from sintercal.problem import (BatchModel, energy_table, holdout_case, holdout_table, posterior_runs,
+                              simulate_samples, scenes)
 
 ENERGIES = (19, 21, 23, 25, 27)
 #: absorbed fractions 0.3 and 0.3 at every overlap (r0 = 0, dr = 1: a two-point table)
@@ -141,3 +143,23 @@ def test_model_comparison_pools_each_cases_points_and_its_holdouts():
         assert rows.loc[name, "holdout_experiments"] == "a"
     assert np.isnan(rows.loc["paper", "holdout_rmse"]) and rows.loc["paper", "n_parameters"] == 30
     assert rows.loc["paper", "model"] == "paper" and rows.loc["joint", "log_evidence"] == 10.0
+
+
+def test_absorbed_energy_is_gain_times_constant_fractions(repo_root):
+    """With absorbed fractions 0.3 + 0.3 at every overlap, the absorbed laser energy over E_in is
+    0.6 x laser_gain exactly; the table's statistics are those of the draws, best the best sample."""
+    case = load_case(repo_root / "config/cases/ps_joint_kinetic.yaml")
+    gains = np.array([10.0, 20.0, 30.0, 40.0])
+    theta = np.tile([1e8, 335.15, 1.0, 700.0, 2e-5], (4, 1))
+    theta[:, 2] = gains
+    model = BatchModel(case, CONSTANT_ABSORPTION)
+    weights = np.array([0.25, 0.25, 0.5, 0.0])  # the last sample has no posterior weight
+    runs, row_weights = posterior_runs(model, theta, weights, np.array([0.0, -1.0, -2.0, 5.0]), 400, seed=1)
+    table = energy_table(case, runs, row_weights)
+    assert table["dataset"].tolist() == [f"ps_e{e}" for e in ENERGIES]
+    np.testing.assert_allclose(table["energy_uJ"], ENERGIES, rtol=1e-12)
+    np.testing.assert_allclose(table["best"], 0.6 * 40.0, rtol=1e-9)  # largest log-likelihood
+    # systematic resampling of 400 draws from weights 1/4, 1/4, 1/2: counts 100, 100, 200 exactly
+    np.testing.assert_allclose(table["mean"], 0.6 * (10 * 0.25 + 20 * 0.25 + 30 * 0.5), rtol=1e-9)
+    np.testing.assert_allclose(table["q95"], 0.6 * 30.0, rtol=1e-9)
+    assert (table["n_draws"] == 3).all()

@@ -190,8 +190,8 @@ def test_typo_in_case_file_fails_dry_run_naming_file_and_key(tmp_path):
 # ---------------------------------------------------------------- real runs
 
 CASE_FILES = ("calibration.h5", "iterations.csv", "posterior_summary.csv", "predictive.csv",
-              "samples.csv", "rmse.csv", "correlation.csv", "evidence.csv", "posterior.nc",
-              "plots/predictive.png", "plots/corner.png", "plots/iterations.png",
+              "samples.csv", "rmse.csv", "correlation.csv", "evidence.csv", "energy.csv",
+              "posterior.nc", "plots/predictive.png", "plots/corner.png", "plots/iterations.png",
               "plots/absorption.png")
 TINY = ("--configfile", "config/test.yaml")
 
@@ -258,6 +258,13 @@ def test_tiny_real_run_rerun_and_moved_project(tmp_path):
                                      "std", "q05", "q50", "q95", "best"]
     assert {"at_bound", "at_posterior", "mean_se", "q05_se", "q95_se"} <= set(t5.columns)
     assert set(t5["case"]) == set(test_cfg["cases"])
+    # the energy factor of every laser case, one row per experiment: above 1, the lumped balance
+    # needs more energy than was irradiated (docs/model.md)
+    absorbed = t5[t5["parameter"] == "absorbed_over_irradiated"].set_index("case")
+    assert set(absorbed.index) == set(test_cfg["cases"]) and (absorbed["unit"] == "-").all()
+    assert (absorbed["q05"] <= absorbed["q50"]).all() and (absorbed["q50"] <= absorbed["q95"]).all()
+    assert absorbed.loc["pa12_e192", "energy_uJ"] == pytest.approx(192.0)
+    assert absorbed.loc["pa12_e192", "q50"] > 1.0
     assert (root / "results/summary.png").is_file()
 
     again = snakemake(*TINY, "--cores", "2", cwd=root)

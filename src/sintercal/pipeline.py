@@ -195,7 +195,7 @@ def _atomic_record(path, record, space):
 def write_case_outputs(case, space, obs, settings, store, out, *, workflow_config, seed,
                        root_seed, raytrace_path, absorption_path, table_points, plots=None):
     """Every per-case output from the store: ``out`` maps ``h5, iterations, posterior,
-    predictive, samples, rmse, correlation, evidence, netcdf`` to paths; ``plots`` maps
+    predictive, samples, rmse, correlation, evidence, energy, netcdf`` to paths; ``plots`` maps
     ``predictive, corner, iterations, absorption`` to PNG paths (or None)."""
     from sintercal.calibration import (correlation_table, evidence_table, iterations_table,
                                        pooled, posterior_table, samples_table)
@@ -203,7 +203,8 @@ def write_case_outputs(case, space, obs, settings, store, out, *, workflow_confi
     from sintercal.io.netcdf import write_inference_data
     from sintercal.io.results import write_calibration
     from sintercal.io.tables import read_csv, write_csv
-    from sintercal.problem import BatchModel, best_sample_regimes, case_predictive_table, case_rmse_table
+    from sintercal.problem import (DERIVED_DRAWS, BatchModel, case_predictive_table, case_rmse_table,
+                                   energy_table, posterior_runs, regimes_of)
 
     import tempfile
 
@@ -227,9 +228,12 @@ def write_case_outputs(case, space, obs, settings, store, out, *, workflow_confi
     write_csv(iterations_table(records, read_wall_times_of_store(store.path)), out["iterations"])
     write_csv(posterior_table(space, last), out["posterior"])
     write_csv(samples_table(space, records), out["samples"])
-    # the stages of the best sample, rerun once (the store keeps the observables only)
-    regimes = best_sample_regimes(model, pool)
-    predictive = case_predictive_table(obs, pool, regimes)
+    # the best sample and a few posterior draws rerun once: the store keeps the observables only,
+    # not the sintering stages or the energy ledger
+    runs, row_weights = posterior_runs(model, pool["theta"], pool["weights"], pool["log_likelihood"],
+                                       DERIVED_DRAWS, seed=root_seed)
+    write_csv(energy_table(case, runs, row_weights), out["energy"])
+    predictive = case_predictive_table(obs, pool, regimes_of(runs))
     write_csv(predictive, out["predictive"])
     write_csv(correlation_table(space, pool), out["correlation"])
     rmse = case_rmse_table(predictive)

@@ -152,12 +152,13 @@ def simulate_samples(case: dict, samples: np.ndarray, scene_by_experiment: dict,
     -------
     dict
         ``{experiment: {"times_s", "neck_ratio" [N, K], "temperature_K" [N, 2, K],
-        "pair_temperature_K" [N, K], "regime" [N, K], "status" [N], "handover_s" [N], "lag" [N],
-        "wall_time_s", "dt_s", "fidelity"}}`` (``regime``: the sintering stage of every output row,
-        :data:`sintercal.engine.layout.REGIME_NAMES`); ``handover_s`` is when each sample went quasi-static (0: throughout,
+        "pair_temperature_K" [N, K], "regime" [N, K], "absorbed_over_irradiated" [N], "status" [N],
+        "handover_s" [N], "lag" [N], "wall_time_s", "dt_s", "fidelity"}}`` (``regime``: the
+        sintering stage of every output row, :data:`sintercal.engine.layout.REGIME_NAMES`;
+        ``absorbed_over_irradiated``: the absorbed laser energy over E_in, NaN without a laser); ``handover_s`` is when each sample went quasi-static (0: throughout,
         inf: never) and ``lag`` the validity number of its quasi-static part (NaN: none).
     """
-    from sintercal.engine import simulate
+    from sintercal.engine import absorbed_over_irradiated, simulate
     from sintercal.engine.scene import model_values
 
     samples = np.atleast_2d(np.asarray(samples, dtype=float))
@@ -179,6 +180,7 @@ def simulate_samples(case: dict, samples: np.ndarray, scene_by_experiment: dict,
                                                                            dtype=float),
                                                                 temperature_mode),
                          "regime": np.asarray(res.regime, dtype=np.int64),
+                         "absorbed_over_irradiated": absorbed_over_irradiated(res, scene.laser_energy_J),
                          "status": np.asarray(res.status, dtype=np.int64),
                          "handover_s": np.asarray(res.handover_s, dtype=float),
                          "lag": np.asarray(res.lag, dtype=float),
@@ -245,24 +247,75 @@ class BatchModel:
 REPORT_UNITS = {"neck_ratio": ("neck_ratio", "-", 0.0), "temperature_K": ("temperature", "degC", -KELVIN)}
 
 
-def best_sample_regimes(model: BatchModel, pool) -> dict:
-    """The sintering stage of the pooled best sample on the engine's output grid.
+#: equal-weight posterior draws a case's derived outputs simulate (absorbed energy fraction)
+DERIVED_DRAWS = 32
+
+
+def posterior_runs(model: BatchModel, theta, weights, log_likelihood, n_draws: int, seed: int = 0):
+    """The engine's full output for the pooled best sample and equal-weight posterior draws.
 
     Parameters
     ----------
     model : BatchModel
-        The case's batch model.
-    pool : dict
-        :func:`sintercal.calibration.pooled` of the case's records.
+        The batch model to run.
+    theta, weights, log_likelihood : ndarray
+        The pooled samples ``[N, p]``, their posterior weights and log-likelihoods.
+    n_draws : int
+        Systematic-resampling draws; each distinct sample is simulated once.
+    seed : int
+        Seed of the resampling.
 
     Returns
     -------
-    dict
-        ``{experiment: (times_s[K], regime[K])}`` with the REGIME_* codes of
-        :data:`sintercal.engine.layout.REGIME_NAMES`.
+    runs : dict
+        :func:`simulate_samples` output; row 0 is the best sample (largest log-likelihood), rows
+        1.. the distinct draws.
+    weights : ndarray
+        Row weights: 0 for the best sample, each draw's multiplicity for the others.
     """
-    theta = np.asarray(pool["theta"], dtype=float)[[pool["best_index"]]]
-    return {name: (run["times_s"], run["regime"][0]) for name, run in model.runs(theta).items()}
+    from sintercal.calibration.summary import resample_equal_weights
+
+    theta = np.asarray(theta, dtype=float)
+    w = np.where(np.isfinite(weights), np.asarray(weights, dtype=float), 0.0)
+    draws = resample_equal_weights(w / w.sum(), n_draws, np.random.default_rng(seed))
+    unique, counts = np.unique(draws, return_counts=True)
+    ll = np.where(np.isfinite(log_likelihood), log_likelihood, -np.inf)
+    rows = np.r_[int(np.argmax(ll)), unique]
+    return model.runs(theta[rows]), np.r_[0.0, counts.astype(float)]
+
+
+def regimes_of(runs) -> dict:
+    """``{experiment: (times_s[K], regime[K])}`` of row 0 (the best sample) of
+    :func:`posterior_runs`: the REGIME_* codes of :data:`sintercal.engine.layout.REGIME_NAMES`."""
+    return {name: (run["times_s"], run["regime"][0]) for name, run in runs.items()}
+
+
+def energy_table(case: dict, runs, weights):
+    """Absorbed laser energy over the irradiated E_in per experiment of a case (the energy factor
+    the lumped heat balance needs: laser_gain x the absorbed fractions, averaged over the pulse).
+
+    ``runs, weights`` from :func:`posterior_runs`. Columns: ``dataset, energy_uJ, mean, std, q05,
+    q50, q95`` (over the draws), ``best`` (the best sample), ``n_draws``; no rows without a laser.
+    """
+    import pandas as pd
+
+    from sintercal.calibration.posterior import weighted_quantiles
+
+    rows = []
+    for exp in case["experiments"]:
+        energy = laser_energy_J(case, exp)
+        value = np.asarray(runs[exp["name"]]["absorbed_over_irradiated"], dtype=float)
+        if not energy > 0:
+            continue
+        ok = np.isfinite(value) & (weights > 0)
+        x, w = value[ok], weights[ok] / weights[ok].sum()
+        mean = float(w @ x)
+        q = weighted_quantiles(x, w, [0.05, 0.5, 0.95])
+        rows.append({"dataset": exp["name"], "energy_uJ": energy * 1e6, "mean": mean,
+                     "std": float(np.sqrt(w @ (x - mean) ** 2)), "q05": q[0], "q50": q[1],
+                     "q95": q[2], "best": float(value[0]), "n_draws": int(ok.sum())})
+    return pd.DataFrame(rows, columns=["dataset", "energy_uJ", "mean", "std", "q05", "q50", "q95",
+                                       "best", "n_draws"])
 
 
 def regime_at(times_s, regime, at_s) -> np.ndarray:
@@ -283,7 +336,7 @@ def case_predictive_table(observations, pool, regimes: dict | None = None):
     Columns: ``dataset`` (the case's experiment), ``series``, ``observable``, ``grid``
     (``data``: the measured times; ``model``: the engine's output grid), ``time_s``,
     ``experiment`` (the measured value), ``best``, ``q05``, ``q50``, ``q95``, ``unit`` and, given
-    ``regimes`` (:func:`best_sample_regimes`), ``regime``: the best sample's sintering stage at the
+    ``regimes`` (:func:`regimes_of`), ``regime``: the best sample's sintering stage at the
     row's time.
     """
     from sintercal.calibration import predictive_table
@@ -335,7 +388,7 @@ def laser_energy_J(case: dict, experiment: dict) -> float:
     return float((case["scene"].get("laser") or {}).get("energy_J", 0.0))
 
 
-#: equal-weight posterior draws a hold-out prediction simulates (at most; repeated draws once)
+#: equal-weight posterior draws a hold-out prediction simulates (repeated draws once)
 HOLDOUT_DRAWS = 400
 
 
@@ -366,23 +419,16 @@ def holdout_table(case: dict, theta, weights, log_likelihood, absorption=None,
         ``energy_uJ`` [uJ], ``holdout`` (the experiment's name) and ``n_draws`` (distinct samples
         simulated).
     """
-    from sintercal.calibration.summary import resample_equal_weights
-
     predict = holdout_case(case)
     if predict is None:
         raise ValueError(f"case {case['name']!r} has no holdout")
-    theta = np.asarray(theta, dtype=float)
-    w = np.where(np.isfinite(weights), np.asarray(weights, dtype=float), 0.0)
-    draws = resample_equal_weights(w / w.sum(), n_draws, np.random.default_rng(seed))
-    unique, counts = np.unique(draws, return_counts=True)
-    ll = np.where(np.isfinite(log_likelihood), log_likelihood, -np.inf)
-    rows = np.r_[int(np.argmax(ll)), unique]
     model = BatchModel(predict, absorption, temperature_mode)
-    pool = {"weights": np.r_[0.0, counts.astype(float)], "best_index": 0, "curves": model(theta[rows])}
-    regimes = {name: (run["times_s"], run["regime"][0]) for name, run in model.last_runs.items()}
+    runs, row_weights = posterior_runs(model, theta, weights, log_likelihood, n_draws, seed)
+    pool = {"weights": row_weights, "best_index": 0, "curves": to_simulations(predict, runs)}
+    regimes = regimes_of(runs)
     table = case_predictive_table(observations_from_case(predict), pool, regimes)
     exp = predict["experiments"][0]
     table.insert(1, "energy_uJ", laser_energy_J(case, exp) * 1e6)
     table["holdout"] = exp["name"]
-    table["n_draws"] = len(unique)
+    table["n_draws"] = len(row_weights) - 1
     return table

@@ -161,13 +161,14 @@ def analysed_chain(wildcards):
 
 
 CASE_TABLES = ("calibration.h5", "iterations.csv", "posterior_summary.csv", "predictive.csv",
-               "samples.csv", "rmse.csv", "correlation.csv", "evidence.csv", "posterior.nc")
+               "samples.csv", "rmse.csv", "correlation.csv", "evidence.csv", "energy.csv",
+               "posterior.nc")
 CASE_PLOTS = ("predictive", "corner", "iterations", "absorption")
 #: named outputs of the job that writes a case's results (it draws the plots too)
 CASE_OUTPUTS = {"h5": "calibration.h5", "iterations": "iterations.csv",
                 "posterior": "posterior_summary.csv", "predictive": "predictive.csv",
                 "samples": "samples.csv", "rmse": "rmse.csv", "correlation": "correlation.csv",
-                "evidence": "evidence.csv", "netcdf": "posterior.nc"}
+                "evidence": "evidence.csv", "energy": "energy.csv", "netcdf": "posterior.nc"}
 PLOT_OUTPUTS = ({f"plot_{name}": report(f"results/{{case}}/plots/{name}.png",
                                          caption=f"../report/{name}.rst", category="Cases",
                                          subcategory="{case}", labels={"case": "{case}",

@@ -3,6 +3,7 @@ rule summarize:
     input:
         cases=[CASE_DIR / f"{c}.yaml" for c in CASES],
         posteriors=expand("results/{case}/posterior_summary.csv", case=CASES),
+        energy=expand("results/{case}/energy.csv", case=CASES),
         predictive=expand("results/{case}/predictive.csv", case=CASES),
     output:
         table5=report("results/table5.csv", caption="../report/table5.rst", category="Summary",

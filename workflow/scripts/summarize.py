@@ -10,7 +10,8 @@ from sintercal.config import load_case  # noqa: E402
 from sintercal.io.tables import read_csv, table5_rows, write_csv  # noqa: E402
 
 posteriors = [read_csv(p) for p in smk.input.posteriors]
-frames = [table5_rows(load_case(c), post) for c, post in zip(smk.input.cases, posteriors)]
+frames = [table5_rows(load_case(c), post, read_csv(e))
+          for c, post, e in zip(smk.input.cases, posteriors, smk.input.energy)]
 write_csv(pd.concat(frames, ignore_index=True), smk.output.table5)
 log.info("table 5: %d cases", len(frames))
 if hasattr(smk.output, "summary_plot"):

@@ -40,11 +40,17 @@ def _experiment_energies_uJ(case: dict) -> dict:
             for e in case["experiments"]} or {None: base}
 
 
-def table5_rows(case: dict, posterior: pd.DataFrame) -> pd.DataFrame:
+#: the derived quantity Table 5 reports beside the parameters (``energy.csv`` of each case)
+ABSORBED_ROW = "absorbed_over_irradiated"
+
+
+def table5_rows(case: dict, posterior: pd.DataFrame, absorbed: pd.DataFrame | None = None) -> pd.DataFrame:
     """Table-5 rows of one case from its ``posterior_summary.csv`` frame.
 
     ``energy_uJ`` is the laser energy of the experiments a parameter applies to; in a joint case a
     parameter shared by experiments of different energies gets NaN (written as an empty field).
+    ``absorbed`` (the case's ``energy.csv``) adds one :data:`ABSORBED_ROW` row per experiment: the
+    absorbed laser energy over E_in (unit ``-``), posterior statistics over its draws.
     """
     energies = _experiment_energies_uJ(case)
     applies = {p["name"]: p.get("experiments") or list(energies) for p in case["parameters"]}
@@ -57,4 +63,14 @@ def table5_rows(case: dict, posterior: pd.DataFrame) -> pd.DataFrame:
     out.insert(0, "energy_uJ", [energy(n) for n in out["parameter"]])
     out.insert(0, "material", case["material"]["name"])
     out.insert(0, "case", case["name"])
+    if absorbed is not None and len(absorbed):
+        derived = absorbed[["energy_uJ", "mean", "std", "q05", "q50", "q95", "best"]].copy()
+        derived.insert(0, "unit", "-")
+        derived.insert(0, "parameter", ABSORBED_ROW)
+        derived.insert(0, "material", case["material"]["name"])
+        derived.insert(0, "case", case["name"])
+        derived["at_bound"] = False
+        if "at_posterior" in out:
+            derived["at_posterior"] = out["at_posterior"].iloc[0]
+        out = pd.concat([out, derived], ignore_index=True)
     return out[[c for c in TABLE5_COLUMNS if c in out.columns]]
