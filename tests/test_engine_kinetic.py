@@ -10,7 +10,7 @@ from sintercal.config import load_case
 from sintercal.engine import absorbed_over_irradiated, build_scene, simulate
 from sintercal.engine.heat import lag_step, relaxation_factor
 from sintercal.engine.kinetic import neck_lag_time
-from sintercal.engine.layout import REGIME_CAP, REGIME_VISCOUS
+from sintercal.engine.layout import REGIME_CAP, REGIME_VISCOELASTIC, REGIME_VISCOUS
 from sintercal.engine.viscosity import arrhenius_viscosity, wlf_viscosity
 from sintercal.problem import scenes, simulate_samples, space_from_case
 
@@ -70,6 +70,58 @@ def test_pokluda_end_state_is_one_sphere(pa12):
     assert res.regime[0, -1] in (REGIME_VISCOUS, REGIME_CAP)
 
 
+def test_staged_law_grows_x7_linearly_then_switches_to_pokluda(pa12):
+    """neck_law staged, isothermal: x^7 - x0^7 = (63 pi^3/64) (delta_c/R0)^2 gamma t / (eta R0) (the
+    paper's stage 2 with C1 = 1/(8 eta)) below x_v = (63 pi^3/64)^(1/5) (delta_c/R0)^(2/5), where the
+    law hands over to the viscous stage."""
+    c = copy.deepcopy(pa12)
+    c["contact"]["neck_law"] = "staged"
+    scene = _isothermal(c, 0.05, 4.0, 1e-3)
+    eta, gamma, r0 = 2.5e3, scene.material["surface_tension_N_m"], scene.radius
+    delta_c = 1e-3 * r0
+    x_v = (63 * math.pi**3 / 64) ** 0.2 * 1e-3 ** 0.4
+    res = simulate(scene, {"viscosity": eta, "viscosity_reference_temperature": scene.chamber_temperature_K,
+                           "separation_distance": delta_c})
+    x, t, regime = res.neck_ratio[0], res.times_s, res.regime[0]
+    stage2 = x < x_v
+    assert stage2[0] and not stage2[-1]  # both stages are on the record
+    expect = 63 * math.pi**3 / 64 * 1e-6 * gamma * t[stage2] / (eta * r0)
+    np.testing.assert_allclose(x[stage2] ** 7 - 0.05**7, expect, rtol=1e-4)
+    assert np.all(regime[stage2] == REGIME_VISCOELASTIC) and np.all(regime[~stage2] == REGIME_VISCOUS)
+    assert np.all(np.diff(x) > 0)
+    # the default law is Pokluda's from the start
+    res_p = simulate(_isothermal(pa12, 0.05, 4.0, 1e-3), {"viscosity": eta,
+                                                         "viscosity_reference_temperature": scene.chamber_temperature_K})
+    assert np.all(res_p.regime[0] == REGIME_VISCOUS)
+
+
+def test_heated_neck_zone_sits_h_times_the_absorbed_power_above_the_particle(pa12):
+    """neck_heating H, no lag: during the pulse each neck zone is at T_i + H (E_in/t_L) e_i, the beam
+    power the particle absorbs (without the bulk's laser_gain); after the pulse it is at T_i again.
+    With a lag the excess follows the step response 1 - e^(-t/tau)."""
+    values = {"convection": 0.0, "pulse_start": 0.0, "laser_gain": 2.0, "viscosity": 1e9, "neck_heating": 1e5}
+    scene = _step_scene(pa12, 0.0, n_times=2001)  # rows every 0.25 ms: three inside the pulse
+    res = simulate(scene, values)
+    t = res.times_s
+    power = scene.laser_energy_J / scene.pulse_duration_s * 0.3  # the beam's share per particle [W]
+    excess = res.neck_temperature_K[0] - res.temperature_K[0].mean(axis=0)
+    during, after = (t > 0) & (t < scene.pulse_duration_s), t > scene.pulse_duration_s
+    assert during.sum() == 3 and after.sum() > 10
+    np.testing.assert_allclose(excess[during], 1e5 * power, rtol=1e-9)
+    np.testing.assert_allclose(excess[after], 0.0, atol=1e-9)
+    # a lagged zone: the excess after a 1 ms pulse has risen to H P (1 - e^(-t_L/tau)) and decays
+    lag_length = 2e-5
+    tau = float(neck_lag_time(lag_length, scene.material))
+    lagged = simulate(_step_scene(pa12, lag_length, n_times=2001), values)
+    plain = simulate(_step_scene(pa12, lag_length, n_times=2001), {**values, "neck_heating": 0.0})
+    extra = lagged.neck_temperature_K[0] - plain.neck_temperature_K[0]
+    t_l = scene.pulse_duration_s
+    np.testing.assert_allclose(extra[after], 1e5 * power * (1 - math.exp(-t_l / tau)) * np.exp(-(t[after] - t_l) / tau),
+                               rtol=1e-6, atol=1e-6)
+    # the zone changes the neck only: the particles' temperatures are those without it
+    np.testing.assert_allclose(lagged.temperature_K, plain.temperature_K, rtol=1e-12)
+
+
 def test_arrhenius_against_hand_values():
     # 270 exp[(5e4 / 8.314462618)(1/473.15 - 1/453.15)] = 270 exp(-0.560980) = 154.0798 Pa s
     assert arrhenius_viscosity(473.15, 270.0, 453.15, 5.0e4) == pytest.approx(154.0798357, rel=1e-8)
@@ -108,12 +160,12 @@ def test_lag_step_is_exact_for_a_linear_drive():
     assert lag_step(290.0, 300.0, 310.0, h, 0.0) == 310.0  # tau = 0: no lag
 
 
-def _step_scene(case, lag_length):
+def _step_scene(case, lag_length, n_times=101):
     """Laser heating without losses: a linear temperature ramp over the 1 ms pulse, then constant."""
     c = copy.deepcopy(case)
     c["scene"]["end_time_s"] = 0.5
     c["integration"]["quasistatic"] = {"rtol": 1e-8, "max_steps": 200000, "max_lag": 3e-4}
-    c["integration"]["output"] = {"mode": "uniform", "n_times": 101}
+    c["integration"]["output"] = {"mode": "uniform", "n_times": n_times}
     c["fixed"].update({"emissivity": 0.0, "neck_lag_length": lag_length})
     c["parameters"] = [p for p in c["parameters"] if p["name"] != "neck_lag_length"]
     c["experiments"] = []
@@ -169,7 +221,7 @@ def test_joint_case_shares_parameters_in_one_column(ps_joint):
     names = space_from_case(ps_joint).names
     assert len(names) == len(set(names)) <= 6
     assert all(not p.get("experiments") for p in ps_joint["parameters"])
-    samples = np.array([[3e8, 373.15, 60.0, 478.0, 0.0], [3e8, 373.15, 80.0, 478.0, 5e-6]])
+    samples = np.array([[3e8, 60.0, 478.0, 0.0, 1e6], [3e8, 80.0, 478.0, 5e-6, 1e7]])
     assert samples.shape[1] == len(names)
     sc = scenes(ps_joint, absorption=CONSTANT_ABSORPTION)
     runs = simulate_samples(ps_joint, samples, sc)
@@ -197,7 +249,8 @@ def test_kinetic_cases_load_and_run(repo_root, name):
     for exp_scene in scenes(case, absorption=CONSTANT_ABSORPTION).values():
         res = simulate(exp_scene, n=2)
         assert res.law == "kinetic" and np.all(res.status == 0)
-        assert np.all(np.isin(res.regime, (REGIME_VISCOUS, REGIME_CAP)))
+        expected = (REGIME_VISCOELASTIC,) if case["contact"]["neck_law"] == "staged" else (REGIME_VISCOUS, REGIME_CAP)
+        assert np.all(np.isin(res.regime, expected))
 
 
 def test_kinetic_law_refuses_bad_input(pa12):

@@ -90,7 +90,7 @@ def test_holdout_prediction_of_a_twin_is_the_truth(repo_root):
     """Posterior draws all at the truth: the band collapses onto the truth's simulation, so the
     hold-out prediction of synthetic data made with that truth has RMSE ~0 and covers every point."""
     case = load_case(repo_root / "config/cases/ps_joint_kinetic_without_e23.yaml")
-    truth = np.array([[1e8, 335.15, 100.0, 700.0, 2e-5]])  # sinters 0.146 -> 0.37
+    truth = np.array([[1e13, 10.0, 700.0, 2e-5, 1e7]])  # eta_g, gain, h, l, H: sinters 0.146 -> 0.48
     held = holdout_case(case)
     run = simulate_samples(held, truth, scenes(held, CONSTANT_ABSORPTION))["ps_e23"]
     times = case["holdout_experiment"]["data"]["neck_ratio"][0]
@@ -104,7 +104,7 @@ def test_holdout_prediction_of_a_twin_is_the_truth(repo_root):
     np.testing.assert_allclose(neck["q50"], twin, atol=1e-9)
     np.testing.assert_allclose(neck["q05"], neck["q95"], atol=1e-9)
     assert twin[-1] > twin[0] + 0.05  # the truth sinters: the comparison is not of constants
-    assert set(table["regime"]) == {"viscous"}
+    assert set(table["regime"]) == {"visco-elastic"}  # the staged law below a/R = 1.14
 
 
 def _predictive(dataset, observable, q50, experiment, q05=None, q95=None, holdout=None):
@@ -150,8 +150,8 @@ def test_absorbed_energy_is_gain_times_constant_fractions(repo_root):
     0.6 x laser_gain exactly; the table's statistics are those of the draws, best the best sample."""
     case = load_case(repo_root / "config/cases/ps_joint_kinetic.yaml")
     gains = np.array([10.0, 20.0, 30.0, 40.0])
-    theta = np.tile([1e8, 335.15, 1.0, 700.0, 2e-5], (4, 1))
-    theta[:, 2] = gains
+    theta = np.tile([1e13, 1.0, 700.0, 2e-5, 3e7], (4, 1))
+    theta[:, 1] = gains
     model = BatchModel(case, CONSTANT_ABSORPTION)
     weights = np.array([0.25, 0.25, 0.5, 0.0])  # the last sample has no posterior weight
     runs, row_weights = posterior_runs(model, theta, weights, np.array([0.0, -1.0, -2.0, 5.0]), 400, seed=1)

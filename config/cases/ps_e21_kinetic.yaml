@@ -1,7 +1,8 @@
-# One PS experiment (E_in = 21 uJ, 0.8 s pulse, chamber 53 degC) with the kinetic law: quasi-static viscous sintering
-# (Pokluda's corrected Eq. 21/24), eta(T) by WLF referenced to T_g (material file), evaluated at a neck
-# temperature that lags the particle temperature (tau = l^2/alpha; l = 0: no lag). No contact spring,
-# no inertia (docs/engine.md, "Kinetic pair model").
+# One PS experiment (E_in = 21 uJ, 0.8 s pulse, chamber 53 degC) with the kinetic law in its staged form:
+# the paper's visco-elastic stage x^7 ~ t (Eq. 12 with C1 = 1/(8 eta)), eta(T) by WLF at the published
+# T_g = 100 degC (material file), evaluated at a neck temperature that lags (tau = l^2/alpha) the
+# particle temperature plus a laser-heated zone excess H (E_in/t_L) e_i. No contact spring, no
+# inertia (docs/engine.md, "Kinetic pair model"; why this form: README, "Which model").
 # Heat: the engine's lumped balance.
 # - h is bounded below by conduction into still gas, Nu = h (2R) / k_gas = 2, i.e. h >= k_gas / R:
 #   k_air(60 degC) = 0.0287 W/(m K), R = 60 um -> h >= 478 W/(m^2 K).
@@ -22,18 +23,21 @@ scene:
     pulse_duration_s: 0.8           # s
 contact:
   law: kinetic
+  neck_law: staged                  # x^7 ~ t up to a/R = 1.14 (delta_c = R/4), then Pokluda
 integration:
   time_step_s: 1.0e-4               # s: output grid only (rows bracket each measured time)
   quasistatic: {rtol: 1.0e-5}       # relative tolerance of the adaptive step
 fixed:
   emissivity: 0.9                   # - (see above)
+  separation_distance: 15.0e-6      # m: delta_c = R/4 (Table 4); the rate holds delta_c^2/eta_g only
+  viscosity_reference_temperature: 373.15  # K: T_g of PS, 100 degC (material; calibrating it leaves a ridge with eta_g)
   initial_neck_ratio: 0.160722       # a/R at t = 0: the first measured point
 parameters:
-  - {name: viscosity, unit: Pa s, lower: 1.0e+6, upper: 1.0e+18, scale: log}            # eta_g at T_g, centre 1e12 (material)
-  - {name: viscosity_reference_temperature, unit: K, lower: 335.15, upper: 395.15, scale: linear}  # T_g: 62 (paper) ... 122 degC
+  - {name: viscosity, unit: Pa s, lower: 1.0e+6, upper: 1.0e+20, scale: log}            # eta_g at T_g, centre 1e13
   - {name: laser_gain, unit: "-", lower: 1.0, upper: 300.0, scale: log}                  # explicit heating factor
   - {name: convection, unit: W/(m^2 K), lower: 478.0, upper: 2000.0, scale: linear}      # h >= Nu=2 floor
   - {name: neck_lag_length, unit: m, lower: 1.0e-6, upper: 1.2e-4, scale: log}           # l: tau = l^2/alpha, l <= 2R
+  - {name: neck_heating, unit: K/W, lower: 1.0e+4, upper: 1.0e+10, scale: log}           # zone excess per absorbed beam watt
 experiments:
   - name: ps_e21
     neck_ratio: ../../data/experimental/ps_e21_neck.csv

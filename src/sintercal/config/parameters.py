@@ -52,6 +52,9 @@ MODEL_PARAMETERS = {p.name: p for p in (
     _P("wlf_c2", "K", "C2_WLF", "WLF constant C2; kinetic law", 51.6, "viscosity.wlf_c2_K"),
     _P("neck_lag_length", "m", "l", "length l of the neck-temperature lag, tau = l^2/alpha (0: the neck "
        "is at the particle temperature); kinetic law", 0.0),
+    _P("neck_heating", "K/W", "H", "excess of the laser-heated neck zone over its particle per watt of "
+       "the beam it absorbs, (E_in/t_L) e_i (0: no heated zone); the neck temperature lags "
+       "T_i + H (E_in/t_L) e_i; kinetic law", 0.0),
 )}
 
 

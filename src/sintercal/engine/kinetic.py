@@ -40,7 +40,8 @@ from numba import njit, prange
 from ..errors import InputError
 from . import layout as L
 from .stepping import grown_step, hermite_weights, pulse_segments, shrunk_step
-from .contact import TWO_POW_ONE_THIRD, pokluda_neck, pokluda_theta_of_neck, pokluda_theta_rate
+from .contact import (PAPER_VISC_PREFACTOR, TWO_POW_ONE_THIRD, pokluda_neck, pokluda_theta_of_neck,
+                      pokluda_theta_rate)
 from .heat import absorbed_fractions, lag_step, neck_conductance, surface_losses
 from .viscosity import VISCOSITY_LAWS, viscosity
 
@@ -48,11 +49,16 @@ log = logging.getLogger(__name__)
 
 PI = math.pi
 HALF_PI = 0.5 * math.pi
+#: the staged law's crossing is kept below the end state 2^(1/3), where dx/dtheta vanishes
+STAGED_X_MAX = 1.2
 
 # columns of the kinetic parameter matrix (SI)
 (K_RADIUS, K_MASS, K_THETA0, K_GAMMA, K_VISC_LAW, K_ETA, K_T_VISC, K_EA, K_WLF_C1, K_WLF_C2, K_TAU,
  K_HEAT_CAPACITY, K_CONDUCTIVITY, K_CONVECTION, K_EMISSIVITY, K_T_FLUID, K_T_ENV, K_T_INITIAL, K_EXPANSION,
- K_T_REF, K_LASER_POWER, K_PULSE_START, K_PULSE_DURATION, K_HEAT, N_KPARAMS) = range(25)
+ K_T_REF, K_LASER_POWER, K_PULSE_START, K_PULSE_DURATION, K_HEAT, K_NECK_HEATING, K_X_VISC, K_VE_FACTOR,
+ K_LASER_GAIN, N_KPARAMS) = range(29)
+#: neck laws (``contact.neck_law``); K_X_VISC <= 0 is pokluda throughout
+NECK_LAWS = ("pokluda", "staged")
 
 # state: theta, T1, T2, absorbed, convected, radiated (explicit RK); the lag states ride alongside
 N_Y = 6
@@ -64,14 +70,43 @@ _E1, _E2, _E3, _E4 = -5.0 / 72.0, 1.0 / 12.0, 1.0 / 9.0, -1.0 / 8.0
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _laser_powers(y, x, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2):
+    """Absorbed laser power [W] of each particle at state y with neck ratio x (0 off the pulse)."""
+    if not laser_on:
+        return 0.0, 0.0
+    r0 = p[K_RADIUS]
+    rad_1 = r0 * (1.0 + p[K_EXPANSION] * (y[1] - p[K_T_REF]))
+    rad_2 = r0 * (1.0 + p[K_EXPANSION] * (y[2] - p[K_T_REF]))
+    e1, e2 = absorbed_fractions(r0 * x * x / (rad_1 + rad_2), tab_r0, tab_dr, tab_e1, tab_e2)
+    return p[K_LASER_POWER] * e1, p[K_LASER_POWER] * e2
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _neck_targets(y, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2):
+    """The temperatures [K] each particle's neck zone relaxes to: T_i + H (E_in/t_L) e_i, the
+    particle's absorbed share of the irradiated power times H = neck_heating [K/W]."""
+    if p[K_NECK_HEATING] <= 0.0 or not laser_on:
+        return y[1], y[2]
+    x, _ = pokluda_neck(min(y[0], HALF_PI))
+    q1, q2 = _laser_powers(y, x, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2)
+    # the zone sees the beam itself, not the bulk's reconciliation factor: P_i / laser_gain
+    h = p[K_NECK_HEATING] / p[K_LASER_GAIN]
+    return y[1] + h * q1, y[2] + h * q2
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _rates(y, tn1, tn2, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2, f):
     """f = dy/dt at state y with neck temperatures tn1, tn2 [K]; returns the neck ratio a/R0."""
     r0 = p[K_RADIUS]
     theta = min(y[0], HALF_PI)
-    x, _ = pokluda_neck(theta)
+    x, dx_dtheta = pokluda_neck(theta)
     eta = viscosity(int(p[K_VISC_LAW]), 0.5 * (tn1 + tn2), p[K_ETA], p[K_T_VISC], p[K_EA], p[K_WLF_C1],
                     p[K_WLF_C2])
-    f[0] = pokluda_theta_rate(theta, p[K_GAMMA] / (eta * r0)) if theta < HALF_PI else 0.0
+    if x < p[K_X_VISC]:
+        # the paper's visco-elastic stage (Eq. 12, C1 = 1/(8 eta)): d(x^7)/dt = K_VE_FACTOR gamma / (eta R0)
+        f[0] = p[K_VE_FACTOR] * p[K_GAMMA] / (eta * r0) / (7.0 * x ** 6) / dx_dtheta
+    else:
+        f[0] = pokluda_theta_rate(theta, p[K_GAMMA] / (eta * r0)) if theta < HALF_PI else 0.0
     for i in range(1, N_Y):
         f[i] = 0.0
     if p[K_HEAT] > 0.5:
@@ -85,12 +120,7 @@ def _rates(y, tn1, tn2, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2, f):
         qc2, qr2 = surface_losses(t2, 4.0 * PI * rad_2 * rad_2, p[K_CONVECTION], p[K_EMISSIVITY], p[K_T_FLUID],
                                   p[K_T_ENV])
         q12 = neck_conductance(p[K_CONDUCTIVITY], rad_1, rad_2, delta) * (t2 - t1)
-        e_in_1 = 0.0
-        e_in_2 = 0.0
-        if laser_on:
-            e1, e2 = absorbed_fractions(delta / (rad_1 + rad_2), tab_r0, tab_dr, tab_e1, tab_e2)
-            e_in_1 = p[K_LASER_POWER] * e1
-            e_in_2 = p[K_LASER_POWER] * e2
+        e_in_1, e_in_2 = _laser_powers(y, x, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2)
         mcp = p[K_MASS] * p[K_HEAT_CAPACITY]
         f[1] = (qc1 + qr1 + q12 + e_in_1) / mcp
         f[2] = (qc2 + qr2 - q12 + e_in_2) / mcp
@@ -109,7 +139,8 @@ def _write(j, y, tn1, tn2, p, neck, temp1, temp2, tneck, delta_out, regime_out, 
     temp2[j] = y[2]
     tneck[j] = 0.5 * (tn1 + tn2)
     delta_out[j] = p[K_RADIUS] * x * x
-    regime_out[j] = L.REGIME_CAP if theta >= HALF_PI else L.REGIME_VISCOUS
+    regime_out[j] = (L.REGIME_CAP if theta >= HALF_PI
+                     else L.REGIME_VISCOELASTIC if x < p[K_X_VISC] else L.REGIME_VISCOUS)
     ledger_out[j, L.LEDGER_ABSORBED] = y[3]
     ledger_out[j, L.LEDGER_STORED] = p[K_MASS] * p[K_HEAT_CAPACITY] * (y[1] + y[2] - 2.0 * p[K_T_INITIAL])
     ledger_out[j, L.LEDGER_CONVECTED] = y[4]
@@ -166,18 +197,22 @@ def _run_one(p, t_out, rtol, max_steps, tab_r0, tab_dr, tab_e1, tab_e2,
             if t + 1.01 * h >= t_b:
                 h = t_b - t
             # stage 2 at t + h/2, stage 3 at t + 3h/4, with the lag advanced exactly to each
+            g1, g2 = _neck_targets(y, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2)
             for i in range(N_Y):
                 yt[i] = y[i] + 0.5 * h * k1[i]
-            _rates(yt, lag_step(tn1, y[1], yt[1], 0.5 * h, tau), lag_step(tn2, y[2], yt[2], 0.5 * h, tau), p,
+            s1, s2 = _neck_targets(yt, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2)
+            _rates(yt, lag_step(tn1, g1, s1, 0.5 * h, tau), lag_step(tn2, g2, s2, 0.5 * h, tau), p,
                    laser_on, tab_r0, tab_dr, tab_e1, tab_e2, k2)
             for i in range(N_Y):
                 yt[i] = y[i] + 0.75 * h * k2[i]
-            _rates(yt, lag_step(tn1, y[1], yt[1], 0.75 * h, tau), lag_step(tn2, y[2], yt[2], 0.75 * h, tau), p,
+            s1, s2 = _neck_targets(yt, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2)
+            _rates(yt, lag_step(tn1, g1, s1, 0.75 * h, tau), lag_step(tn2, g2, s2, 0.75 * h, tau), p,
                    laser_on, tab_r0, tab_dr, tab_e1, tab_e2, k3)
             for i in range(N_Y):
                 ynew[i] = y[i] + h * (2.0 / 9.0 * k1[i] + 1.0 / 3.0 * k2[i] + 4.0 / 9.0 * k3[i])
-            tn1_new = lag_step(tn1, y[1], ynew[1], h, tau)
-            tn2_new = lag_step(tn2, y[2], ynew[2], h, tau)
+            s1, s2 = _neck_targets(ynew, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2)
+            tn1_new = lag_step(tn1, g1, s1, h, tau)
+            tn2_new = lag_step(tn2, g2, s2, h, tau)
             _rates(ynew, tn1_new, tn2_new, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2, k4)
             err = 0.0
             for i in range(3):
@@ -200,8 +235,9 @@ def _run_one(p, t_out, rtol, max_steps, tab_r0, tab_dr, tab_e1, tab_e2,
                 h00, h10, h01, h11 = hermite_weights(sig)
                 for i in range(N_Y):
                     yt[i] = h00 * y[i] + h10 * h * k1[i] + h01 * ynew[i] + h11 * h * k4[i]
-                if not _write(j, yt, lag_step(tn1, y[1], yt[1], sig * h, tau),
-                              lag_step(tn2, y[2], yt[2], sig * h, tau), p, neck, temp1, temp2, tneck,
+                s1, s2 = _neck_targets(yt, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2)
+                if not _write(j, yt, lag_step(tn1, g1, s1, sig * h, tau),
+                              lag_step(tn2, g2, s2, sig * h, tau), p, neck, temp1, temp2, tneck,
                               delta_out, regime_out, ledger_out):
                     return 1
                 j += 1
@@ -287,10 +323,12 @@ def kinetic_matrix(scene, values: dict | None = None, n: int | None = None) -> n
     for name, arr in v.items():
         if not np.all(np.isfinite(arr)):
             raise InputError(f"{where}: parameter {name!r} has a non-finite value {arr[~np.isfinite(arr)][0]!r}")
-    for name in ("viscosity", "surface_tension", "viscosity_reference_temperature", "wlf_c2"):
+    for name in ("viscosity", "surface_tension", "viscosity_reference_temperature", "wlf_c2",
+                 "separation_distance"):
         if np.any(v[name] <= 0):
             raise InputError(f"{where}: parameter {name!r} must be > 0, got {v[name][v[name] <= 0][0]!r}")
-    for name in ("activation_energy", "wlf_c1", "neck_lag_length", "convection", "emissivity", "laser_gain"):
+    for name in ("activation_energy", "wlf_c1", "neck_lag_length", "neck_heating", "convection", "emissivity",
+                 "laser_gain"):
         if np.any(v[name] < 0):
             raise InputError(f"{where}: parameter {name!r} must be >= 0, got {v[name][v[name] < 0][0]!r}")
     x0 = v["initial_neck_ratio"]
@@ -323,6 +361,16 @@ def kinetic_matrix(scene, values: dict | None = None, n: int | None = None) -> n
     P[:, K_PULSE_START] = v["pulse_start"]
     P[:, K_PULSE_DURATION] = pulse
     P[:, K_HEAT] = 1.0 if scene.heat else 0.0
+    P[:, K_NECK_HEATING] = v["neck_heating"]
+    P[:, K_LASER_GAIN] = v["laser_gain"]
+    if scene.neck_law == "staged":
+        # the paper's stage 2 up to its crossing with the viscous stage (model.md section 3); kept
+        # below the end state, where Pokluda's dx/dtheta vanishes
+        ratio = v["separation_distance"] / scene.radius
+        P[:, K_X_VISC] = np.minimum(PAPER_VISC_PREFACTOR * ratio ** 0.4, STAGED_X_MAX)
+        P[:, K_VE_FACTOR] = (63.0 * PI ** 3 / 64.0) * ratio ** 2
+    elif scene.neck_law != "pokluda":
+        raise InputError(f"{where}: contact.neck_law {scene.neck_law!r}; known: {', '.join(NECK_LAWS)}")
     return P
 
 

@@ -73,6 +73,7 @@ class PairScene:
     fidelity: str = "auto"
     quasistatic: dict = field(default_factory=lambda: {"rtol": 1e-5, "max_lag": 3e-4, "max_steps": 20000})
     initial_state: str = "equilibrium"
+    neck_law: str = "pokluda"  # kinetic law only: pokluda | staged
 
     @property
     def times_s(self) -> np.ndarray:
@@ -301,7 +302,7 @@ def build_scene(case: dict, experiment: str | None = None, absorption: tuple | N
         laser_energy_J=energy, pulse_duration_s=pulse, end_time_s=end, base=base, dt=dt, n_steps=n_steps,
         out_steps=_output_steps(case, exp, dt, n_steps), absorption=absorption,
         fidelity=case["integration"]["fidelity"], quasistatic=dict(case["integration"]["quasistatic"]),
-        initial_state=scene_cfg["initial_state"],
+        initial_state=scene_cfg["initial_state"], neck_law=case["contact"].get("neck_law", "pokluda"),
     )
 
 
