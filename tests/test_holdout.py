@@ -105,6 +105,13 @@ def test_holdout_prediction_of_a_twin_is_the_truth(repo_root):
     np.testing.assert_allclose(neck["q05"], neck["q95"], atol=1e-9)
     assert twin[-1] > twin[0] + 0.05  # the truth sinters: the comparison is not of constants
     assert set(table["regime"]) == {"visco-elastic"}  # the staged law below a/R = 1.14
+    # the band of a new measurement: the truth plus the noise model before the data, here sigma^2 ~
+    # InvGamma(1, 1 * 0.01^2), i.e. Student-t with 2 degrees of freedom and scale 0.01: its 5-95 %
+    # quantiles are -+ 2.9200 * 0.01 (the Monte-Carlo error of 125 000 draws: ~1 %)
+    half = 0.5 * (neck["q95_measured"] - neck["q05_measured"]).to_numpy()
+    np.testing.assert_allclose(half, 0.029200, rtol=0.06)
+    np.testing.assert_allclose(0.5 * (neck["q95_measured"] + neck["q05_measured"]), twin, atol=2e-3)
+    assert table.loc[table["grid"] == "model", "q05_measured"].isna().all()
 
 
 def _predictive(dataset, observable, q50, experiment, q05=None, q95=None, holdout=None):
@@ -133,13 +140,15 @@ def test_model_comparison_pools_each_cases_points_and_its_holdouts():
     # the held-out points: errors 0.02 (inside the band) and 0.05 (outside) -> RMSE 0.038079
     held = _predictive("a", "neck_ratio", [0.52, 0.65], [0.50, 0.60], q05=np.array([0.49, 0.62]),
                        q95=np.array([0.55, 0.70]), holdout="a")
+    held["q05_measured"], held["q95_measured"] = [0.45, 0.55], [0.60, 0.75]  # both points inside
     table = model_comparison_table(cases, evidence, predictive, {"joint_without_a": held})
     rows = table.set_index("case")
     assert rows.loc["joint", "neck_rmse"] == pytest.approx(0.0353553, rel=1e-5)
     assert rows.loc["paper", "temperature_rmse_K"] == pytest.approx(1.0)
     for name in ("joint", "joint_without_a"):  # its own prediction, and its base's pooled ones
         assert rows.loc[name, "holdout_rmse"] == pytest.approx(0.0380789, rel=1e-5)
-        assert rows.loc[name, "holdout_inside_90"] == pytest.approx(0.5)
+        assert rows.loc[name, "holdout_inside_90_model"] == pytest.approx(0.5)
+        assert rows.loc[name, "holdout_inside_90"] == pytest.approx(1.0)
         assert rows.loc[name, "holdout_experiments"] == "a"
     assert np.isnan(rows.loc["paper", "holdout_rmse"]) and rows.loc["paper", "n_parameters"] == 30
     assert rows.loc["paper", "model"] == "paper" and rows.loc["joint", "log_evidence"] == 10.0

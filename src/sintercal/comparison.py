@@ -17,7 +17,7 @@ import pandas as pd
 #: model_comparison.csv columns, in order
 COLUMNS = ("case", "model", "n_parameters", "n_experiments", "log_evidence", "mc_error",
            "at_posterior", "neck_rmse", "temperature_rmse_K", "holdout_rmse", "holdout_inside_90",
-           "holdout_experiments")
+           "holdout_inside_90_model", "holdout_experiments")
 
 
 def median_rmse(predictive: pd.DataFrame, observable: str) -> float:
@@ -30,12 +30,13 @@ def median_rmse(predictive: pd.DataFrame, observable: str) -> float:
     return float(np.sqrt(np.mean((rows["q50"] - rows["experiment"]) ** 2)))
 
 
-def inside_90(predictive: pd.DataFrame, observable: str) -> float:
-    """Share of the measured points of ``observable`` inside the 5-95 % band."""
+def inside_90(predictive: pd.DataFrame, observable: str, band=("q05", "q95")) -> float:
+    """Share of the measured points of ``observable`` inside a 5-95 % band (``band``: its two
+    columns; the hold-out tables' ``q05_measured, q95_measured`` include measurement noise)."""
     rows = predictive[(predictive["grid"] == "data") & (predictive["observable"] == observable)]
-    if rows.empty:
+    if rows.empty or not set(band) <= set(rows.columns):
         return float("nan")
-    return float(np.mean((rows["experiment"] >= rows["q05"]) & (rows["experiment"] <= rows["q95"])))
+    return float(np.mean((rows["experiment"] >= rows[band[0]]) & (rows["experiment"] <= rows[band[1]])))
 
 
 def extended_case(case: dict) -> str | None:
@@ -59,6 +60,9 @@ def model_comparison_table(cases: dict, evidence: dict, predictive: dict, holdou
     A hold-out case's ``holdout_*`` columns describe its own prediction; a case other cases
     extend as hold-outs gets those predictions pooled (every held-out point of its
     leave-one-out variants in the run). Cases without a prediction have NaN there.
+    ``holdout_inside_90`` is the share of held-out neck points inside the band of a new
+    measurement (posterior draws plus noise), ``holdout_inside_90_model`` inside the parameters'
+    band alone.
     """
     predictions = {}  # case -> [hold-out tables that predict one of its experiments]
     for name, table in holdout.items():
@@ -77,6 +81,8 @@ def model_comparison_table(cases: dict, evidence: dict, predictive: dict, holdou
             "neck_rmse": median_rmse(predictive[name], "neck_ratio"),
             "temperature_rmse_K": median_rmse(predictive[name], "temperature"),
             "holdout_rmse": median_rmse(held, "neck_ratio") if held is not None else float("nan"),
-            "holdout_inside_90": inside_90(held, "neck_ratio") if held is not None else float("nan"),
+            "holdout_inside_90": (inside_90(held, "neck_ratio", ("q05_measured", "q95_measured"))
+                                  if held is not None else float("nan")),
+            "holdout_inside_90_model": inside_90(held, "neck_ratio") if held is not None else float("nan"),
             "holdout_experiments": (" ".join(sorted(set(held["holdout"]))) if held is not None else "")})
     return pd.DataFrame(rows, columns=list(COLUMNS))

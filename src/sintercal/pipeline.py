@@ -284,11 +284,16 @@ def predict_holdout(case_path, samples_csv, absorption_path, out_csv, plot_path=
                           samples["log_likelihood"].to_numpy(float), absorption_path,
                           temperature_mode, seed=seed)
     write_csv(table, out_csv)
+    from sintercal.comparison import inside_90
+
     for row in case_rmse_table(table).itertuples():
-        log.info("%s: held-out %s %s predicted with RMSE %.4g %s (posterior median); %.0f %% of "
-                 "the %d points inside the 90 %% band (%d distinct posterior draws)", case["name"],
-                 row.series, row.observable, row.rmse_q50, row.unit, 100 * row.inside_90,
-                 row.n_points, table["n_draws"].iloc[0])
+        series = table[table["series"] == row.series]
+        measured = inside_90(series, row.observable, ("q05_measured", "q95_measured"))
+        log.info("%s: held-out %s %s predicted with RMSE %.4g %s (posterior median); of its %d "
+                 "points %.0f %% inside the 90 %% band of a measurement, %.0f %% inside the "
+                 "parameters' band (%d distinct posterior draws)", case["name"], row.series,
+                 row.observable, row.rmse_q50, row.unit, row.n_points, 100 * measured,
+                 100 * row.inside_90, table["n_draws"].iloc[0])
     if plot_path:
         from sintercal.report import plot_predictive
 

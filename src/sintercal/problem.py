@@ -390,6 +390,32 @@ def laser_energy_J(case: dict, experiment: dict) -> float:
 
 #: equal-weight posterior draws a hold-out prediction simulates (repeated draws once)
 HOLDOUT_DRAWS = 400
+#: measurement-noise draws per posterior draw in the hold-out's band for data
+NOISE_DRAWS = 25
+
+
+def _add_measurement_band(table, observations, pool, rng) -> None:
+    """Columns ``q05_measured, q95_measured`` on the ``data`` rows: the 5-95 % band of a new
+    measurement, the posterior draws plus each series' noise model before its data
+    (:meth:`~sintercal.calibration.noise.NoiseModel.draw_sigma`; the marginal per point, which
+    an AR(1) correlation leaves unchanged)."""
+    from sintercal.calibration.likelihood import interpolate_curves
+
+    counts = np.asarray(pool["weights"], dtype=float)
+    table["q05_measured"] = np.nan
+    table["q95_measured"] = np.nan
+    for exp in observations:
+        times, curves = pool["curves"][exp.name]
+        x = interpolate_curves(np.asarray(times, float), np.asarray(curves, float), exp.times)[:, 0, :]
+        x = np.repeat(x, counts.astype(int), axis=0)  # the equal-weight draws (the best has weight 0)
+        x = x[np.all(np.isfinite(x), axis=1)]
+        sigma = exp.noise.draw_sigma(len(x) * NOISE_DRAWS, rng)
+        noisy = np.repeat(x, NOISE_DRAWS, axis=0) + sigma[:, None] * rng.standard_normal((len(sigma), x.shape[1]))
+        q05, q95 = np.quantile(noisy, [0.05, 0.95], axis=0)
+        rows = (table["series"] == exp.name) & (table["grid"] == "data")
+        offset = REPORT_UNITS[exp.observables[0]][2]
+        table.loc[rows, "q05_measured"] = q05 + offset
+        table.loc[rows, "q95_measured"] = q95 + offset
 
 
 def holdout_table(case: dict, theta, weights, log_likelihood, absorption=None,
@@ -415,9 +441,10 @@ def holdout_table(case: dict, theta, weights, log_likelihood, absorption=None,
     -------
     pandas.DataFrame
         :func:`case_predictive_table` of the held-out experiment (its measured times and the
-        model's grid; q05/q50/q95 over the draws, ``best`` the calibration's best sample) with
-        ``energy_uJ`` [uJ], ``holdout`` (the experiment's name) and ``n_draws`` (distinct samples
-        simulated).
+        model's grid; q05/q50/q95 over the draws: the parameters' uncertainty; ``best`` the
+        calibration's best sample) with ``q05_measured, q95_measured`` (the band of a new
+        measurement: the draws plus the series' noise model, on the data rows), ``energy_uJ`` [uJ],
+        ``holdout`` (the experiment's name) and ``n_draws`` (distinct samples simulated).
     """
     predict = holdout_case(case)
     if predict is None:
@@ -425,8 +452,9 @@ def holdout_table(case: dict, theta, weights, log_likelihood, absorption=None,
     model = BatchModel(predict, absorption, temperature_mode)
     runs, row_weights = posterior_runs(model, theta, weights, log_likelihood, n_draws, seed)
     pool = {"weights": row_weights, "best_index": 0, "curves": to_simulations(predict, runs)}
-    regimes = regimes_of(runs)
-    table = case_predictive_table(observations_from_case(predict), pool, regimes)
+    observations = observations_from_case(predict)
+    table = case_predictive_table(observations, pool, regimes_of(runs))
+    _add_measurement_band(table, observations, pool, np.random.default_rng([seed, 1]))
     exp = predict["experiments"][0]
     table.insert(1, "energy_uJ", laser_energy_J(case, exp) * 1e6)
     table["holdout"] = exp["name"]

@@ -111,6 +111,15 @@ class NoiseModel:
         ll = ll + log_det
         return np.where(np.isfinite(ll), ll, -np.inf)
 
+    def draw_sigma(self, n: int, rng) -> np.ndarray:
+        """``n`` draws of sigma [unit] from the model before any data: the fixed sigma, or
+        sigma^2 ~ InvGamma(shape, shape scale^2) (a measurement from it is Student-t with
+        2 shape degrees of freedom and scale ``scale``)."""
+        if self.kind == "fixed":
+            return np.full(n, float(self.sigma))
+        a = float(self.shape)
+        return np.sqrt(a * float(self.scale) ** 2 / rng.gamma(a, 1.0, size=n))
+
     def sigma_posterior_mode(self, residuals, times) -> np.ndarray:
         """Most probable sigma given the residuals of each row [unit]; the fixed sigma if fixed."""
         r = np.atleast_2d(np.asarray(residuals, dtype=float))
