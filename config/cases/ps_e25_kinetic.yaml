@@ -9,7 +9,9 @@
 # - emissivity fixed at 0.9 (polymers in the thermal infrared): radiation is ~3 % of the loss, so
 #   the data cannot identify it.
 # - laser_gain: one reconciliation factor of E_in with the thermometry, the same box as the joint case;
-#   report absorbed/irradiated.
+#   report absorbed/irradiated (energy.csv, table5.csv). Its box ends at 20 (PA12's is ~7): above,
+#   the bulk balance turns step-like to carry the neck (gain ~185, absorbed/irradiated ~190, and
+#   the temperature 15 K off, for 3 nats of evidence).
 # - surface tension fixed at the measured 35.6 mN/m (material): only gamma/eta enters the neck rate.
 name: ps_e25_kinetic
 description: PS particle pair sintered by a 25 uJ, 0.8 s laser pulse (kinetic law)
@@ -34,7 +36,7 @@ fixed:
   initial_neck_ratio: 0.246787       # a/R at t = 0: the first measured point
 parameters:
   - {name: viscosity, unit: Pa s, lower: 1.0e+6, upper: 1.0e+20, scale: log}            # eta_g at T_g, centre 1e13
-  - {name: laser_gain, unit: "-", lower: 1.0, upper: 300.0, scale: log}                  # explicit heating factor
+  - {name: laser_gain, unit: "-", lower: 1.0, upper: 20.0, scale: log}                   # one reconciliation factor (see above)
   - {name: convection, unit: W/(m^2 K), lower: 478.0, upper: 2000.0, scale: linear}      # h >= Nu=2 floor
   - {name: neck_lag_length, unit: m, lower: 1.0e-6, upper: 1.2e-4, scale: log}           # l: tau = l^2/alpha, l <= 2R
   - {name: neck_heating, unit: K/W, lower: 1.0e+4, upper: 1.0e+10, scale: log}           # zone excess per absorbed beam watt
