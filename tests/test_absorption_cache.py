@@ -5,6 +5,7 @@ import logging
 
 import h5py
 import numpy as np
+import pandas as pd
 import pytest
 import yaml
 
@@ -49,7 +50,8 @@ def test_traced_once_then_read_back(ps_e23, cache, monkeypatch):
     spec = absorption.case_trace_spec(ps_e23, SMALL)
     path = absorption.cache_path(spec)
     assert path.is_relative_to(cache) and path.parent.name == absorption.trace_key(spec)
-    assert sorted(p.name for p in path.parent.iterdir()) == ["absorption_fit.h5"]  # no temporary left
+    # the fit and the trace it came from; no temporary left
+    assert sorted(p.name for p in path.parent.iterdir()) == ["absorption_fit.h5", "raytrace.h5"]
     for a, b in zip(first, second):
         np.testing.assert_array_equal(a, b)
     r0, dr, e1, e2 = first
@@ -125,5 +127,22 @@ def test_interrupted_write_leaves_no_entry(ps_e23, cache, monkeypatch):
     monkeypatch.setattr(absorption, "_write_absorption_h5", half_then_fail)
     table = absorption.absorption_table(ps_e23, SMALL)  # still returned, from memory
     path = absorption.cache_path(absorption.case_trace_spec(ps_e23, SMALL))
-    assert not path.exists() and list(path.parent.iterdir()) == []
+    assert not path.exists() and [p.name for p in path.parent.iterdir()] == ["raytrace.h5"]
     assert table[2].size == 2001 and table[2][0] == 0.0
+
+
+def test_cached_trace_is_the_trace_until_the_tracer_changes(ps_e23, cache, monkeypatch):
+    """The pipeline's absorption job reads a machine's cached trace instead of tracing again: the
+    same sweep to the bit, attributes included; a different tracer source traces again."""
+    calls = []
+    sweep = absorption.sweep_spec
+    monkeypatch.setattr(absorption, "sweep_spec", lambda spec: calls.append(spec) or sweep(spec))
+    spec = absorption.case_trace_spec(ps_e23, SMALL)
+    first = absorption.traced_sweep(spec)
+    again = absorption.traced_sweep(spec)
+    assert len(calls) == 1
+    pd.testing.assert_frame_equal(first, again, check_exact=True)
+    assert again.attrs == first.attrs
+    monkeypatch.setattr(absorption, "optics_fingerprint", lambda: "another tracer")
+    absorption.traced_sweep(spec)
+    assert len(calls) == 2

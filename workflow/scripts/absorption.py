@@ -4,10 +4,10 @@ from sintercal.pipeline import start_job
 smk = snakemake  # noqa: F821 (injected by Snakemake)
 log = start_job(smk.log[0], smk.threads)
 
-from sintercal.io.absorption import fit_sweep, sweep_spec, write_absorption, write_raytrace  # noqa: E402
+from sintercal.io.absorption import fit_sweep, traced_sweep, write_absorption, write_raytrace  # noqa: E402
 
 spec = dict(smk.params.spec)
-sweep = sweep_spec(spec)
+sweep = traced_sweep(spec)  # the machine's absorption cache holds it after a first run
 write_raytrace(smk.output.raytrace, smk.output.raytrace_csv, sweep)
 log.info("%s: traced %d overlap ratios with %d rays (%s), converged=%s", spec["material"]["name"],
          len(sweep), sweep.attrs["n_rays"], sweep.attrs["method"], sweep.attrs["converged"])

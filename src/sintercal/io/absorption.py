@@ -140,13 +140,69 @@ def sweep_spec(spec: dict) -> pd.DataFrame:
     return table
 
 
+def optics_fingerprint() -> str:
+    """SHA-256 (16 hex digits) of the tracer's source files: a cached trace made by other tracer
+    code is traced again, whatever its spec."""
+    from importlib import resources
+
+    digest = hashlib.sha256()
+    folder = resources.files("sintercal").joinpath("optics")
+    for name in sorted(f.name for f in folder.iterdir() if f.name.endswith(".py")):
+        digest.update(name.encode() + folder.joinpath(name).read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def traced_sweep(spec: dict) -> pd.DataFrame:
+    """The sweep of a :func:`trace_spec` from the cache (``raytrace.h5`` beside
+    :func:`cache_path`, written by the same tracer source), else traced and cached.
+
+    The trace is deterministic given its spec, so a cached one is bit-identical to a new one;
+    entries are written to a temporary file and renamed into place (concurrent jobs never read
+    half a file). A cache that cannot be written is reported and the trace used from memory.
+    """
+    path = cache_path(spec).with_name("raytrace.h5")
+    text = json.dumps(spec, sort_keys=True)
+    fingerprint = optics_fingerprint()
+    if path.exists():
+        try:
+            with h5py.File(path, "r") as f:
+                same = (f.attrs.get("trace_spec") == text and f.attrs.get("optics_source") == fingerprint)
+            if same:
+                log.info("%s: absorption trace from the cache %s", spec["material"]["name"], path)
+                sweep = read_raytrace(path)
+                sweep.attrs.pop("optics_source", None)
+                sweep.attrs.pop("unit_system", None)
+                return sweep
+        except (OSError, KeyError) as exc:
+            log.warning("%s: unreadable cached trace (%s); tracing again", path, exc)
+    sweep = sweep_spec(spec)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".raytrace.", suffix=".h5.tmp")
+        os.close(fd)
+        try:
+            write_raytrace(tmp, None, sweep)
+            with h5py.File(tmp, "a") as f:
+                f.attrs["optics_source"] = fingerprint
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    except OSError as exc:
+        log.warning("cannot write the absorption cache %s (%s); set SINTERCAL_CACHE to a writable "
+                    "directory", path, exc)
+    return sweep
+
+
 def write_raytrace(h5_path, csv_path, table: pd.DataFrame) -> None:
-    """Write the sweep as HDF5 (one dataset per column, units as attributes) and CSV."""
+    """Write the sweep as HDF5 (one dataset per column, units as attributes) and CSV (none for
+    ``csv_path=None``)."""
     with h5py.File(h5_path, "w") as f:
         f.attrs.update(dict(table.attrs), unit_system="SI")
         for col in table.columns:
             f.create_dataset(col, data=table[col].to_numpy()).attrs["unit"] = SWEEP_UNITS.get(col, "-")
-    write_csv(table, csv_path)
+    if csv_path is not None:
+        write_csv(table, csv_path)
 
 
 def read_raytrace(path) -> pd.DataFrame:
@@ -297,7 +353,8 @@ def absorption_table(case: dict, raytrace_cfg: dict | None = None, root_seed: in
         try:
             with h5py.File(path, "r") as f:
                 stored = f.attrs.get("trace_spec")
-            if stored == text:
+                same_tracer = f.attrs.get("optics_source") == optics_fingerprint()
+            if stored == text and same_tracer:
                 return read_table(path)
             log.warning("%s: cached table has another trace spec; tracing again", path)
         except (OSError, InputError) as exc:
@@ -305,7 +362,7 @@ def absorption_table(case: dict, raytrace_cfg: dict | None = None, root_seed: in
     log.info("%s: tracing the absorption of %s with %d rays (%s, %s), once per tracer setting; cached in %s",
              case["name"], spec["material"]["name"], spec["settings"]["n_rays"], spec["settings"]["method"],
              spec["settings"]["sampling"], path)
-    sweep = sweep_spec(spec)
+    sweep = traced_sweep(spec)
     fit, table, source = fit_sweep(sweep, spec["table_points"])
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -315,6 +372,7 @@ def absorption_table(case: dict, raytrace_cfg: dict | None = None, root_seed: in
             _write_absorption_h5(tmp, fit, table, source)
             with h5py.File(tmp, "a") as f:
                 f.attrs["trace_spec"] = text
+                f.attrs["optics_source"] = optics_fingerprint()
             os.replace(tmp, path)
         finally:
             if os.path.exists(tmp):
