@@ -41,6 +41,7 @@ import numpy as np  # noqa: E402
 from sintercal.config import load_case  # noqa: E402
 from sintercal.engine import build_scene, model_values, simulate  # noqa: E402
 from sintercal.engine.kinetic import simulate_kinetic  # noqa: E402
+from sintercal.io.absorption import absorption_table  # noqa: E402
 from sintercal.problem import space_from_case  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -49,8 +50,8 @@ SCENES = {"pa12": ("pa12_e192", "pa12_e192_kinetic"), "ps": ("ps_e23", "ps_e23_k
 RTOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
 # kinetic probes where the neck moves a lot (most of the PS box, centred on the published WLF values,
 # does not sinter at all): the best shared PS parameter set of a direct search, and a PA12 fit
-PROBES = {"ps": dict(viscosity=1.0e6, viscosity_reference_temperature=335.15, laser_gain=134.2, convection=2000.0,
-                     neck_lag_length=0.0),
+PROBES = {"ps": dict(viscosity=4.1e12, laser_gain=6.65, convection=1290.0, neck_lag_length=3.6e-5,
+                     neck_heating=6.66e6),  # the joint PS kinetic posterior median
           "pa12": dict(viscosity=139.1, activation_energy=1.532e5, laser_gain=6.93, convection=298.0,
                        pulse_start=6.65e-4, neck_lag_length=1.82e-4)}
 REF_RTOL = 1e-10
@@ -79,7 +80,7 @@ def run(n_samples, seed):
     for material, (paper_name, kinetic_name) in SCENES.items():
         paper_case = load_case(REPO / f"config/cases/{paper_name}.yaml")
         kin_case = load_case(REPO / f"config/cases/{kinetic_name}.yaml")
-        kin_scene = build_scene(kin_case)                      # ray-traced absorption of the material
+        kin_scene = build_scene(kin_case, absorption=absorption_table(kin_case))  # the material's traced table
         paper_scene = build_scene(paper_case, absorption=kin_scene.absorption)
         pv = box_samples(paper_case, n_samples + 1, seed)
         kv = box_samples(kin_case, n_samples + 1, seed)
