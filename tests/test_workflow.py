@@ -124,6 +124,18 @@ def test_dry_run_split_iterations_become_batch_jobs():
     assert counts["analyse"] == "6" and "calibrate" not in counts, out
 
 
+def test_calibration_priority_survives_an_unreadable_record(tmp_path):
+    """calibrate jobs take their last recorded wall time as priority (longest first, so that two
+    long cases do not start last); a record that cannot be read counts as none."""
+    root = copy_repo(tmp_path / "project")
+    records = root / "benchmarks/out/workflow/calibrate"
+    records.mkdir(parents=True)
+    (records / "ps_e27.tsv").write_text("s\th:m:s\n28.5\t0:00:28\n")
+    (records / "ps_e19.tsv").write_text("not a benchmark record")
+    res = snakemake("-n", "--forceall", "--cores", "2", cwd=root)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+
+
 def test_cases_of_one_material_share_one_trace():
     res = snakemake("-n", "--forceall", "--config", "cases=[ps_e19,ps_e21]")
     out = res.stdout + res.stderr

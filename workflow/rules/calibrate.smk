@@ -25,6 +25,7 @@ if not SPLIT:
             **CALIBRATE_PARAMS,
             store=lambda w: f"results/{w.case}/store",
         threads: 1
+        priority: calibrate_priority if PRIORITY_FUNCTIONS else 0
         resources:
             runtime=60,
         message:

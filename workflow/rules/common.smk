@@ -123,6 +123,20 @@ def case_data(wildcards):
     return sorted(files + [os.path.relpath(f) for f in case["source_files"][1:]])  # + extended cases
 
 
+#: Snakemake takes a priority function (a job's priority from its wildcards) from 9.x on
+PRIORITY_FUNCTIONS = hasattr(__import__("snakemake.rules").rules.Rule, "expand_priority")
+
+
+def calibrate_priority(wildcards):
+    """Longest case first: its calibrate job's last recorded wall time [s] (the rule's
+    `benchmark:` file), 0 without one. Two long cases started last would leave one core idle."""
+    record = Path(f"benchmarks/out/workflow/calibrate/{wildcards.case}.tsv")
+    try:
+        return float(record.read_text().splitlines()[-1].split("\t")[0])
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
 def root_seed(wildcards):
     return case_seed(config["seed"], wildcards.case)
 
