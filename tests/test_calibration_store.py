@@ -192,3 +192,24 @@ def test_posterior_predictive_band(stored):
     assert np.all(width < 0.35) and np.all(width > 0.05), width  # ... and is not vacuous
     model = table[table["grid"] == "model"]
     assert model["experiment"].isna().all() and len(model) > 0
+
+
+def test_engine_diagnostics_are_written_whole_and_a_damaged_one_is_skipped(tmp_path, caplog):
+    """dem_NNN.h5 beside a store appear only complete (temporary file, then rename); a truncated
+    one is reported and its wall time left out instead of failing the case's outputs."""
+    import numpy as np
+
+    from sintercal.io.batch import read_wall_times_of_store, write_batch
+
+    run = {"times_s": np.array([0.0, 1.0]), "neck_ratio": np.zeros((2, 2)),
+           "temperature_K": np.zeros((2, 2, 2)), "pair_temperature_K": np.zeros((2, 2)),
+           "status": np.zeros(2, dtype=np.int64), "handover_s": np.zeros(2), "lag": np.zeros(2),
+           "wall_time_s": 0.25, "dt_s": 1e-3, "fidelity": "dynamic"}
+    for i in range(3):
+        write_batch(tmp_path / f"dem_{i:03d}.h5", case="c", iteration=i, batch=0, rows=slice(0, 2),
+                    samples=np.zeros((2, 1)), names=["a"], units=["m"], runs={"e": run})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dem_000.h5", "dem_001.h5", "dem_002.h5"]
+    with open(tmp_path / "dem_001.h5", "r+b") as f:
+        f.truncate(96)
+    assert read_wall_times_of_store(tmp_path) == {0: 0.25, 2: 0.25}
+    assert "dem_001.h5: unreadable engine diagnostics" in caplog.text

@@ -17,10 +17,14 @@ Layout of ``batch_BBB.h5``::
 
 from __future__ import annotations
 
+import logging
+import os
 from pathlib import Path
 
 import h5py
 import numpy as np
+
+log = logging.getLogger(__name__)
 
 _UNITS = {"times_s": "s", "neck_ratio": "-", "temperature_K": "K", "pair_temperature_K": "K",
           "status": "-", "handover_s": "s", "lag": "-"}
@@ -40,10 +44,12 @@ def n_batches(n_samples: int, batch_size: int) -> int:
 
 def write_batch(path, *, case: str, iteration: int, batch: int, rows: slice, samples: np.ndarray,
                 names, units, runs: dict, temperature_mode: str = "mean") -> None:
-    """Write one batch (``runs`` from :func:`sintercal.problem.simulate_samples`)."""
+    """Write one batch (``runs`` from :func:`sintercal.problem.simulate_samples`), atomically: to a
+    temporary file renamed into place, so that a run killed while writing leaves no half file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with h5py.File(path, "w") as f:
+    tmp = path.with_name(f".{path.name}.tmp")
+    with h5py.File(tmp, "w") as f:
         f.attrs.update(case=case, iteration=int(iteration), batch=int(batch), start=int(rows.start),
                        stop=int(rows.stop), n_samples=int(len(samples)), unit_system="SI")
         ds = f.create_dataset("params", data=np.asarray(samples, dtype=float))
@@ -57,6 +63,7 @@ def write_batch(path, *, case: str, iteration: int, batch: int, rows: slice, sam
                 d = g.create_dataset(key, data=run[key])
                 d.attrs["unit"] = unit
             g["pair_temperature_K"].attrs["mode"] = temperature_mode
+    os.replace(tmp, path)
 
 
 def read_batches(paths) -> tuple[np.ndarray, dict]:
@@ -110,12 +117,19 @@ def read_batches(paths) -> tuple[np.ndarray, dict]:
 
 
 def read_wall_times_of_store(store_dir) -> dict:
-    """``{iteration: engine wall time [s]}`` of the ``dem_NNN.h5`` batch files beside a store."""
+    """``{iteration: engine wall time [s]}`` of the ``dem_NNN.h5`` batch files beside a store.
+
+    These are diagnostics: a file that cannot be read (a damaged or foreign file) is reported and
+    left out, its iteration's wall time unknown.
+    """
     out = {}
     for path in sorted(Path(store_dir).glob("dem_[0-9][0-9][0-9].h5")):
-        with h5py.File(path, "r") as f:
-            out[int(f.attrs["iteration"])] = float(sum(
-                f[k].attrs["wall_time_s"] for k in f if isinstance(f[k], h5py.Group)))
+        try:
+            with h5py.File(path, "r") as f:
+                out[int(f.attrs["iteration"])] = float(sum(
+                    f[k].attrs["wall_time_s"] for k in f if isinstance(f[k], h5py.Group)))
+        except (OSError, KeyError) as exc:
+            log.warning("%s: unreadable engine diagnostics (%s); its wall time is left out", path, exc)
     return out
 
 
