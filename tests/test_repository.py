@@ -65,3 +65,13 @@ def test_no_tracked_file_outside_tests_data_names_the_reference_folder():
             hits.append(f"{name}:{lineno}: {line}")
     assert not hits, ("these tracked files point at a folder users' clones do not have; put what users "
                       "need into docs/ and link there:\n" + "\n".join(hits))
+
+
+def test_every_model_parameter_is_in_the_registry_table(repo_root):
+    """docs/model.md's parameter registry names every parameter a case can fix or calibrate."""
+    from sintercal.config.parameters import MODEL_PARAMETERS
+
+    text = (repo_root / "docs/model.md").read_text()
+    table = text[text.index("| name | symbol | unit | default |"):]
+    missing = [name for name in MODEL_PARAMETERS if f"`{name}`" not in table]
+    assert not missing, missing
