@@ -123,8 +123,10 @@ def case_data(wildcards):
     return sorted(files + [os.path.relpath(f) for f in case["source_files"][1:]])  # + extended cases
 
 
-#: Snakemake takes a priority function (a job's priority from its wildcards) from 9.x on
-PRIORITY_FUNCTIONS = hasattr(__import__("snakemake.rules").rules.Rule, "expand_priority")
+from snakemake.rules import Rule as _Rule  # noqa: E402
+
+#: whether this Snakemake takes a priority function (a job's priority from its wildcards)
+PRIORITY_FUNCTIONS = hasattr(_Rule, "expand_priority")
 
 
 def calibrate_priority(wildcards):

@@ -176,14 +176,22 @@ def traced_sweep(spec: dict) -> pd.DataFrame:
         except (OSError, KeyError) as exc:
             log.warning("%s: unreadable cached trace (%s); tracing again", path, exc)
     sweep = sweep_spec(spec)
+    _write_cache_entry(path, lambda tmp: write_raytrace(tmp, None, sweep), {"optics_source": fingerprint})
+    return sweep
+
+
+def _write_cache_entry(path: Path, write, attrs: dict) -> bool:
+    """Write one cache file whole: ``write(tmp)`` into a temporary file beside ``path``, add
+    ``attrs``, rename it into place. Returns False (and says so) when the cache cannot be
+    written; no temporary is left either way."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".raytrace.", suffix=".h5.tmp")
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".h5.tmp")
         os.close(fd)
         try:
-            write_raytrace(tmp, None, sweep)
+            write(tmp)
             with h5py.File(tmp, "a") as f:
-                f.attrs["optics_source"] = fingerprint
+                f.attrs.update(attrs)
             os.replace(tmp, path)
         finally:
             if os.path.exists(tmp):
@@ -191,7 +199,8 @@ def traced_sweep(spec: dict) -> pd.DataFrame:
     except OSError as exc:
         log.warning("cannot write the absorption cache %s (%s); set SINTERCAL_CACHE to a writable "
                     "directory", path, exc)
-    return sweep
+        return False
+    return True
 
 
 def write_raytrace(h5_path, csv_path, table: pd.DataFrame) -> None:
@@ -364,21 +373,8 @@ def absorption_table(case: dict, raytrace_cfg: dict | None = None, root_seed: in
              spec["settings"]["sampling"], path)
     sweep = traced_sweep(spec)
     fit, table, source = fit_sweep(sweep, spec["table_points"])
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".absorption_fit.", suffix=".h5.tmp")
-        os.close(fd)
-        try:
-            _write_absorption_h5(tmp, fit, table, source)
-            with h5py.File(tmp, "a") as f:
-                f.attrs["trace_spec"] = text
-                f.attrs["optics_source"] = optics_fingerprint()
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-    except OSError as exc:
-        log.warning("cannot write the absorption cache %s (%s); set SINTERCAL_CACHE to a writable "
-                    "directory", path, exc)
+    written = _write_cache_entry(path, lambda tmp: _write_absorption_h5(tmp, fit, table, source),
+                                 {"trace_spec": text, "optics_source": optics_fingerprint()})
+    if not written:
         return _engine_table(*table, f"absorption fit of {spec['material']['name']}")
     return read_table(path)
