@@ -252,6 +252,32 @@ def test_a_noise_group_adds_ar1_innovations_and_log_determinants():
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-10)
 
 
+def test_a_one_curve_group_counts_its_first_member_alone():
+    """Members that are one curve (copies or rescalings) enter once: the group's likelihood is its
+    first member's alone, whatever the others' residuals; the sums say so."""
+    from sintercal.calibration import Observations
+    from sintercal.calibration.likelihood import compute_log_likelihood, grouped_sums
+
+    rng = np.random.default_rng(9)
+    t = np.linspace(0, 1, 9)
+    y = rng.normal(size=9)
+    spec = {"kind": "estimated", "scale": 0.05, "shape": 1.0, "group": "g", "one_curve": True}
+    obs = Observations([_series("a", t, y, spec), _series("b", t, 2 * y, spec)])
+    x_a = (y + rng.normal(0, 0.05, (4, 9)))[:, None, :]
+    alone = NoiseModel("estimated", scale=0.05, shape=1.0).log_likelihood(x_a[:, 0] - y, t)
+    for x_b in (2 * x_a, x_a + 10.0):
+        got = compute_log_likelihood(obs, {"a": (t, x_a), "b": (t, x_b)}, 4)
+        np.testing.assert_allclose(got, alone, rtol=0, atol=1e-12)
+    (_, s, n, _), = grouped_sums([(obs.experiments[0], x_a), (obs.experiments[1], x_a + 10.0)]).values()
+    assert n == 9 and np.allclose(s, np.sum((x_a[:, 0] - y) ** 2, axis=1))
+    with pytest.raises(ConfigError) as e:
+        NoiseModel("estimated", scale=0.01, one_curve=True)
+    assert e.value.key == "noise.one_curve"
+    with pytest.raises(ConfigError) as e:
+        NoiseModel("estimated", scale=0.01, group="g", one_curve="yes")
+    assert e.value.key == "noise.one_curve"
+
+
 def test_noise_groups_refuse_fixed_sigma_and_differing_priors():
     from sintercal.calibration import Observations
     from sintercal.calibration.likelihood import compute_log_likelihood

@@ -92,6 +92,7 @@ def _ungrouped(case):
     for exp in case["experiments"] + [case["holdout_experiment"]]:
         for spec in exp.get("noise", {}).values():
             spec.pop("group", None)
+            spec.pop("one_curve", None)
     return case
 
 
@@ -153,10 +154,12 @@ def test_holdout_band_takes_sigma_learned_from_its_noise_group(repo_root):
     assert want == pytest.approx(0.0331, abs=5e-4)  # about 1.66 x 0.02: the learned sigma, not the prior
     half = 0.5 * (neck["q95_measured"] - neck["q05_measured"]).to_numpy()
     np.testing.assert_allclose(half, want, rtol=0.03)
-    # the temperature twin has no offset (S = 0): the prior's scale 1.5 K shrunk by n = 4 x 141
-    # points, 0.15 K instead of the prior's own t_2 band 2.92 x 1.5 K
+    # the temperature twin has no offset (S = 0): the prior's scale 1.5 K shrunk by the n = 141
+    # points of the one temperature curve the group counts (one_curve: its first calibrated
+    # member), 0.3 K instead of the prior's own t_2 band 2.92 x 1.5 K
     temp = table[(table["observable"] == "temperature") & (table["grid"] == "data")]
-    n_temp = sum(exp["data"]["temperature"][0].size for exp in case["experiments"])
+    n_temp = case["experiments"][0]["data"]["temperature"][0].size
+    assert n_temp == 141
     want_t = stats.t.ppf(0.95, 2 * a + n_temp) * np.sqrt(1.5 ** 2 / (a + 0.5 * n_temp))
     np.testing.assert_allclose(0.5 * (temp["q95_measured"] - temp["q05_measured"]), want_t, rtol=0.03)
 
@@ -288,3 +291,53 @@ def test_an_unbroken_ar1_series_across_a_jump_names_file_and_key(project):
     assert "0.8 -> 0.800001" in text
     for name in ("ps_e19", "ps_e23_kinetic", "ps_joint", "ps_joint_kinetic"):  # the shipped ones pass
         observations_from_case(load_case(project / f"{name}.yaml"))
+
+
+def test_the_ps_temperature_files_are_one_curve_counted_once(repo_root):
+    """The five PS temperature files are one curve scaled by the laser energy (to the files'
+    rounding), so the joint cases count it once: the likelihood does not change when the other
+    four are replaced, and a hold-out of the first energy counts the next one's."""
+    from sintercal.calibration.likelihood import compute_log_likelihood, grouped_sums
+    from sintercal.problem import observations_from_case
+
+    rise = {}
+    for e in ENERGIES:
+        t = pd.read_csv(repo_root / f"data/experimental/ps_e{e}_temperature.csv", comment="#")
+        rise[e] = (t["time_s"].to_numpy(), t["temperature_C"].to_numpy() - 53.0)
+    for e in ENERGIES[1:]:
+        np.testing.assert_array_equal(rise[e][0], rise[19][0])
+        np.testing.assert_allclose(rise[e][1], rise[19][1] * e / 19, rtol=0, atol=2e-5)
+    assert rise[19][1].max() > 15.0  # a real rise, not a flat line
+
+    rng = np.random.default_rng(11)
+    for name in ("ps_joint", "ps_joint_kinetic"):
+        case = load_case(repo_root / f"config/cases/{name}.yaml")
+        obs = observations_from_case(case)
+        sims = {exp.name: (exp.times, exp.values[0][None, None, :] + rng.normal(0, 0.02 if "neck" in exp.name
+                                                                              else 2.0, (3, 1, exp.n_times)))
+                for exp in obs}
+        before = compute_log_likelihood(obs, sims, 3)
+        for e in ENERGIES[1:]:
+            t, x = sims[f"ps_e{e}.temperature_K"]
+            sims[f"ps_e{e}.temperature_K"] = (t, x + 50.0)  # 50 K off: would dominate if counted
+        np.testing.assert_array_equal(compute_log_likelihood(obs, sims, 3), before)
+        sims["ps_e19.temperature_K"] = (sims["ps_e19.temperature_K"][0], sims["ps_e19.temperature_K"][1] + 10.0)
+        assert np.all(compute_log_likelihood(obs, sims, 3) < before - 5.0)  # the counted curve
+    held = load_case(repo_root / "config/cases/ps_joint_kinetic_without_e19.yaml")
+    obs = observations_from_case(held)
+    series = [(exp, exp.values[0][None, None, :] + 0.0) for exp in obs]
+    sums = grouped_sums(series)
+    assert sums[("group", "ps_temperature")][2] == 141  # ps_e21's curve, once
+    assert sums[("group", "ps_neck")][2] == sum(e.n_times for e in obs if e.name.endswith("neck_ratio"))
+
+
+def test_one_curve_must_agree_across_its_group(project):
+    from sintercal.problem import observations_from_case
+
+    doc = yaml.safe_load((project / "ps_joint_kinetic.yaml").read_text())
+    del doc["experiments"][3]["noise"]["temperature"]["one_curve"]
+    path = _write(project / "mixed_curve.yaml", {**doc, "name": "mixed_curve"})
+    with pytest.raises(ConfigError) as err:
+        observations_from_case(load_case(path))
+    text = str(err.value)
+    assert str(path) in text and "experiments.3.noise.temperature.group" in text and "one_curve" in text

@@ -1,7 +1,9 @@
 # Joint calibration of the five PS experiments (E_in = 19 ... 27 uJ, 0.8 s pulse, chamber 53 degC):
 # shared surface tension, stiffness, convection, emissivity and laser gain; one fluidity C1 per energy
 # (the paper's Fig. 16 shows C1 rising with energy). Each experiment keeps its own laser energy and
-# starts from its own first measured neck. Log-likelihoods of the experiments add.
+# starts from its own first measured neck. Log-likelihoods of the experiments add; the five temperature
+# files are one reconstructed curve scaled by E_in (data/experimental/README.md), so the temperature
+# enters once, through the first calibrated experiment (noise one_curve; docs/calibration.md).
 name: ps_joint
 description: PS particle pairs at 19, 21, 23, 25 and 27 uJ calibrated jointly
 material: ps
@@ -44,7 +46,7 @@ experiments:
     temperature: ../../data/experimental/ps_e19_temperature.csv
     noise:                          # sigma estimated, one per group (inverse-gamma prior, docs/calibration.md)
       neck_ratio: {scale: 0.01, group: ps_neck}  # digitised points: independent; one figure, one sigma
-      temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end
+      temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature, one_curve: true}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end; the five files are one curve scaled by E_in: counted once
     scene: {laser_energy_J: 19.0e-6}
     fixed: {initial_neck_ratio: 0.147326}
   - name: ps_e21
@@ -52,7 +54,7 @@ experiments:
     temperature: ../../data/experimental/ps_e21_temperature.csv
     noise:                          # sigma estimated, one per group (inverse-gamma prior, docs/calibration.md)
       neck_ratio: {scale: 0.01, group: ps_neck}  # digitised points: independent; one figure, one sigma
-      temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end
+      temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature, one_curve: true}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end; the five files are one curve scaled by E_in: counted once
     scene: {laser_energy_J: 21.0e-6}
     fixed: {initial_neck_ratio: 0.160722}
   - name: ps_e23
@@ -60,7 +62,7 @@ experiments:
     temperature: ../../data/experimental/ps_e23_temperature.csv
     noise:                          # sigma estimated, one per group (inverse-gamma prior, docs/calibration.md)
       neck_ratio: {scale: 0.01, group: ps_neck}  # digitised points: independent; one figure, one sigma
-      temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end
+      temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature, one_curve: true}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end; the five files are one curve scaled by E_in: counted once
     scene: {laser_energy_J: 23.0e-6}
     fixed: {initial_neck_ratio: 0.146375}
   - name: ps_e25
@@ -68,7 +70,7 @@ experiments:
     temperature: ../../data/experimental/ps_e25_temperature.csv
     noise:                          # sigma estimated, one per group (inverse-gamma prior, docs/calibration.md)
       neck_ratio: {scale: 0.01, group: ps_neck}  # digitised points: independent; one figure, one sigma
-      temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end
+      temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature, one_curve: true}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end; the five files are one curve scaled by E_in: counted once
     scene: {laser_energy_J: 25.0e-6}
     fixed: {initial_neck_ratio: 0.246787}
   - name: ps_e27
@@ -76,7 +78,7 @@ experiments:
     temperature: ../../data/experimental/ps_e27_temperature.csv
     noise:                          # sigma estimated, one per group (inverse-gamma prior, docs/calibration.md)
       neck_ratio: {scale: 0.01, group: ps_neck}  # digitised points: independent; one figure, one sigma
-      temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end
+      temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature, one_curve: true}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end; the five files are one curve scaled by E_in: counted once
     scene: {laser_energy_J: 27.0e-6}
     fixed: {initial_neck_ratio: 0.23578}
 absorption:

@@ -5,7 +5,9 @@
 # particle temperature plus a laser-heated zone excess H (E_in/t_L) e_i. No contact spring, no
 # inertia (docs/engine.md, "Kinetic pair model"; why this form: README, "Which model"). Each
 # experiment keeps its own laser energy and starts from its own first measured neck; the
-# log-likelihoods of the experiments add.
+# log-likelihoods of the experiments add. The five temperature files are one reconstructed curve
+# scaled by E_in (data/experimental/README.md): the temperature enters once, through the first
+# calibrated experiment (noise one_curve; docs/calibration.md), the others are predicted.
 # Heat: the engine's lumped balance.
 # - h is bounded below by conduction into still gas, Nu = h (2R) / k_gas = 2, i.e. h >= k_gas / R:
 #   k_air(60 degC) = 0.0287 W/(m K), R = 60 um -> h >= 478 W/(m^2 K).
@@ -49,7 +51,7 @@ experiments:
     temperature: ../../data/experimental/ps_e19_temperature.csv
     noise:                          # sigma estimated, one per group (inverse-gamma prior, docs/calibration.md)
       neck_ratio: {scale: 0.01, group: ps_neck}  # digitised points: independent; one figure, one sigma
-      temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end
+      temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature, one_curve: true}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end; the five files are one curve scaled by E_in: counted once
     scene: {laser_energy_J: 19.0e-6}
     fixed: {initial_neck_ratio: 0.147326}
   - name: ps_e21
@@ -57,7 +59,7 @@ experiments:
     temperature: ../../data/experimental/ps_e21_temperature.csv
     noise:                          # sigma estimated, one per group (inverse-gamma prior, docs/calibration.md)
       neck_ratio: {scale: 0.01, group: ps_neck}  # digitised points: independent; one figure, one sigma
-      temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end
+      temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature, one_curve: true}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end; the five files are one curve scaled by E_in: counted once
     scene: {laser_energy_J: 21.0e-6}
     fixed: {initial_neck_ratio: 0.160722}
   - name: ps_e23
@@ -65,7 +67,7 @@ experiments:
     temperature: ../../data/experimental/ps_e23_temperature.csv
     noise:                          # sigma estimated, one per group (inverse-gamma prior, docs/calibration.md)
       neck_ratio: {scale: 0.01, group: ps_neck}  # digitised points: independent; one figure, one sigma
-      temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end
+      temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature, one_curve: true}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end; the five files are one curve scaled by E_in: counted once
     scene: {laser_energy_J: 23.0e-6}
     fixed: {initial_neck_ratio: 0.146375}
   - name: ps_e25
@@ -73,7 +75,7 @@ experiments:
     temperature: ../../data/experimental/ps_e25_temperature.csv
     noise:                          # sigma estimated, one per group (inverse-gamma prior, docs/calibration.md)
       neck_ratio: {scale: 0.01, group: ps_neck}  # digitised points: independent; one figure, one sigma
-      temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end
+      temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature, one_curve: true}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end; the five files are one curve scaled by E_in: counted once
     scene: {laser_energy_J: 25.0e-6}
     fixed: {initial_neck_ratio: 0.246787}
   - name: ps_e27
@@ -81,7 +83,7 @@ experiments:
     temperature: ../../data/experimental/ps_e27_temperature.csv
     noise:                          # sigma estimated, one per group (inverse-gamma prior, docs/calibration.md)
       neck_ratio: {scale: 0.01, group: ps_neck}  # digitised points: independent; one figure, one sigma
-      temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end
+      temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature, one_curve: true}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end; the five files are one curve scaled by E_in: counted once
     scene: {laser_energy_J: 27.0e-6}
     fixed: {initial_neck_ratio: 0.23578}
 absorption:

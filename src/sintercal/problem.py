@@ -119,8 +119,9 @@ def observations_from_case(case: dict):
             if noise is not None and noise.group is not None:
                 first = groups.setdefault(noise.group, (noise.prior, f"experiments.{i}.noise.{observable}"))
                 if first[0] != noise.prior:
-                    raise ConfigError(f"noise group {noise.group!r} shares one sigma: kind, scale and "
-                                      f"shape {noise.prior} differ from {first[0]} at {first[1]}",
+                    raise ConfigError(f"noise group {noise.group!r} shares one sigma: kind, scale, "
+                                      f"shape and one_curve {noise.prior} differ from {first[0]} at "
+                                      f"{first[1]}",
                                       file=case.get("source_file"),
                                       key=f"experiments.{i}.noise.{observable}.group", value=noise.group)
             series.append(Experiment(dataset_name(exp["name"], observable), times, (name,),

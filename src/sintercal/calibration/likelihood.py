@@ -254,7 +254,7 @@ def noise_key(exp) -> tuple:
 def grouped_sums(series) -> dict:
     """``{noise_key: (noise, S[N], n, log_det)}`` of ``series = [(experiment, x[N, 1, T])]``: one
     entry per ungrouped series and one per noise group, its members' sums, point counts and
-    log-determinants added.
+    log-determinants added (a ``one_curve`` group: its first member's alone).
 
     Raises
     ------
@@ -279,7 +279,9 @@ def grouped_sums(series) -> dict:
         noise, s0, n0, d0 = out[key]
         if exp.noise.prior != noise.prior:
             raise InputError(f"noise group {key[1]!r}: series {exp.name!r} has prior "
-                             f"(kind, scale, shape) {exp.noise.prior}, series {first[key]!r} "
-                             f"{noise.prior}; a shared sigma needs one prior")
+                             f"(kind, scale, shape, one_curve) {exp.noise.prior}, series "
+                             f"{first[key]!r} {noise.prior}; a shared sigma needs one prior")
+        if noise.one_curve:
+            continue  # a copy of the curve the first member already counted
         out[key] = (noise, s0 + s, n0 + exp.n_times, d0 + log_det)
     return out

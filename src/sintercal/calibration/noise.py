@@ -33,6 +33,10 @@ Shared noise level
     digitisation: the five PS neck curves come from one figure). Their sums of squares, point
     counts and log-determinants add before the one marginalisation, so a group of series is
     weighed by its total misfit, not series by series; ``fixed`` sigma needs no group.
+    ``one_curve``: the group's members are one curve, not independent measurements (copies or
+    rescalings of one reconstruction: the five PS temperature files are one curve scaled by the
+    laser energy). The likelihood conditions on it once, through the group's first member; the
+    others are predicted with the group's sigma but add nothing to the sums.
 """
 
 from __future__ import annotations
@@ -71,6 +75,9 @@ class NoiseModel:
     group : str or None
         Name of the set of series that share this sigma (``kind="estimated"`` only; all members
         need the same kind, scale and shape); None: the series has its own.
+    one_curve : bool
+        The group's members are one curve (copies or rescalings): only its first member enters
+        the sums (requires ``group``).
     """
 
     kind: str = "estimated"
@@ -81,6 +88,7 @@ class NoiseModel:
     correlation_time_s: float | None = None
     correlation_breaks_s: tuple = ()
     group: str | None = None
+    one_curve: bool = False
 
     def __post_init__(self):
         def positive(key):
@@ -114,11 +122,16 @@ class NoiseModel:
             if self.kind != "estimated":
                 raise ConfigError("a fixed sigma is known: only an estimated one is shared",
                                   key="noise.group", value=self.group)
+        if not isinstance(self.one_curve, bool):
+            raise ConfigError("must be true or false", key="noise.one_curve", value=self.one_curve)
+        if self.one_curve and self.group is None:
+            raise ConfigError("one_curve says the members of a group are one curve: name the group",
+                              key="noise.one_curve", value=self.one_curve)
 
     @property
     def prior(self) -> tuple:
-        """What members of one group must share: kind, scale and shape."""
-        return self.kind, self.scale, self.shape
+        """What members of one group must share: kind, scale, shape and one_curve."""
+        return self.kind, self.scale, self.shape, self.one_curve
 
     def to_dict(self) -> dict:
         d = asdict(self)
