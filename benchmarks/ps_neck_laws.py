@@ -1,9 +1,9 @@
 """Which neck law the PS data admit: a diagnostic fit outside the engine.
 
-The joint kinetic PS case (Frenkel-Pokluda viscous sintering, WLF viscosity at a lagged neck
-temperature) misses the five PS necks by 0.03-0.12 in a/R. This script asks whether any law of the
-same family could do better, with the temperature taken from the *measured* curves instead of
-the engine's heat balance (which can only make the fit worse):
+The joint kinetic PS case (one shared parameter set for the five energies) misses at least one PS
+neck by more than 0.02 in a/R. This script asks whether any law of the same families could do
+better, with the temperature taken from the data's curves instead of the engine's heat balance
+(which can only make the fit worse):
 
 1. **Shape, per energy**: the neck as x^n = x0^n + k (t - tau (1 - e^(-t/tau))) -- a power law
    with a smooth onset, free rate k and onset tau for each energy, n in {2 (Frenkel), 3, 5, 7
@@ -18,9 +18,19 @@ the engine's heat balance (which can only make the fit worse):
 3. **An adhesive visco-elastic neck**, six shared parameters: x^3 following the creep compliance
    of the polymer (JKR at zero load), a power-law transition to a rubbery plateau and terminal
    flow, in WLF-reduced time at the chamber temperature plus the hot spot.
+4. **A fifth or sixth shared parameter** on the best joint fit (x^7, chamber + hot spot): WLF's C2
+   free; the exponent n of x^n free; an equilibrium neck x_eq = s dT that the rate approaches as
+   1 - (x/x_eq)^q (a self-limiting neck).
+5. **A diagnostic that a transferable model cannot use**: the best joint fit with one free energy
+   factor per pair (5 nuisance parameters), i.e. how well the law could do if each pair absorbed
+   its own share of the beam.
+6. **The data's own x^7 rate**: the least-squares slope of (a/R)^7 against time in four windows of
+   the pulse, per energy. Under the x^7 law with a rate set by the neck temperature, that slope can
+   only rise while the neck heats; the table shows where it falls.
 
 Writes ``benchmarks/out/ps_neck_laws.csv`` (one row per fit: ``fit, law, temperature, energy_uJ,
-rmse, parameters``) and ``ps_neck_laws.png``; prints the table. Usage:
+rmse, parameters``), ``ps_neck_laws_rates.csv`` (``energy_uJ, window_start_s, window_end_s,
+x7_rate_1_s``) and ``ps_neck_laws.png``; prints the tables. Usage:
 ``python benchmarks/ps_neck_laws.py [--quick]`` (quick: fewer optimiser generations).
 """
 
@@ -76,9 +86,14 @@ def shape_fits(necks):
 
 
 @njit(cache=True)
-def _curves(log_eta_g, b, log_tau, t_g, on_measured, n_law, zone, temps, x0, energies, grid):
+def _curves(log_eta_g, b, log_tau, t_g, c2, n_law, x_eq_per_K, q_eq, on_measured, zone, temps, x0,
+            energies, grid):
+    """Necks x^n = x0^n + k int gamma / (eta(T_n) R0) dt (Frenkel for n = 2, the paper's stage 2
+    for n = 7) at the neck temperature T_n = T_base + dT, the excess dT relaxing (tau) to
+    b E_in (R0/a)^zone; with ``x_eq_per_K`` > 0 the rate falls as 1 - (x / x_eq)^q_eq towards an
+    equilibrium neck x_eq = x_eq_per_K dT."""
     tau = 10.0 ** log_tau
-    k7 = 63.0 * np.pi ** 3 / 64.0 * DELTA_C_OVER_R ** 2
+    k = 1.0 if n_law == 2.0 else 63.0 * np.pi ** 3 / 64.0 * DELTA_C_OVER_R ** 2
     out = np.empty((energies.size, grid.size))
     for j in range(energies.size):
         x = x0[j]
@@ -89,41 +104,86 @@ def _curves(log_eta_g, b, log_tau, t_g, on_measured, n_law, zone, temps, x0, ene
             # zone 1: a constriction, the excess drains through the neck (resistance ~ 1/a)
             excess += (b * energies[j] / x ** zone - excess) * (1.0 - np.exp(-dt / tau))
             d = (temps[j, i] if on_measured else CHAMBER_K) + excess - t_g
-            d = max(d, -WLF_C2 + 1.0)
-            eta = 10.0 ** (log_eta_g - WLF_C1 * d / (WLF_C2 + d))
+            d = max(d, -c2 + 1.0)
+            eta = 10.0 ** (log_eta_g - WLF_C1 * d / (c2 + d))
             rate = SURFACE_TENSION / (eta * RADIUS_M)
-            if n_law == 7:
-                x = min((x ** 7 + k7 * rate * dt) ** (1.0 / 7.0), 1.26)
-            else:
-                x = min(np.sqrt(x * x + rate * dt), 1.26)
+            if x_eq_per_K > 0.0:
+                x_eq = x_eq_per_K * excess
+                rate *= max(0.0, 1.0 - (x / x_eq) ** q_eq) if x_eq > 0.0 else 0.0
+            x = min((x ** n_law + k * rate * dt) ** (1.0 / n_law), 1.26)
             out[j, i + 1] = x
     return out
 
 
+#: the joint fits: (fit, law, temperature, on_measured, zone, extra parameters and their bounds,
+#: per-pair energy factors); the four shared parameters are eta_g, the hot spot per uJ, its time
+#: constant and T_g
+JOINT_FITS = [
+    ("joint, 4 shared", "x^2", "chamber + hot spot", False, 0, {}, False),
+    ("joint, 4 shared", "x^2", "measured + hot spot", True, 0, {}, False),
+    ("joint, 4 shared", "x^7", "chamber + hot spot", False, 0, {}, False),
+    ("joint, 4 shared", "x^7", "measured + hot spot", True, 0, {}, False),
+    ("joint, 4 shared", "x^7", "chamber + hot spot ~ R0/a", False, 1, {}, False),
+    ("joint, 5 shared", "x^7, WLF C2 free", "chamber + hot spot", False, 0,
+     {"wlf_c2_K": (10.0, 150.0)}, False),
+    ("joint, 5 shared", "x^n, n free", "chamber + hot spot", False, 0, {"n": (3.0, 15.0)}, False),
+    ("joint, 6 shared", "x^7 to an equilibrium neck", "chamber + hot spot", False, 0,
+     {"x_eq_per_K": (0.002, 0.2), "q_eq": (0.5, 10.0)}, False),
+    ("joint, 4 shared + 5 per pair", "x^7", "chamber + hot spot, energy factor per pair", False, 0, {},
+     True),
+]
+SHARED_BOUNDS = [(3, 20), (0.01, 15), (-4, 0), (335, 420)]
+FACTOR_BOUNDS = (0.8, 1.2)
+
+
 def joint_fits(necks, temps, maxiter):
-    """One shared WLF viscosity and hot spot for the five energies (fit 2)."""
+    """Shared WLF viscosity and hot spot for the five energies (fits 2, 4 and 5)."""
     x0 = np.array([x[0] for _, x in necks])
     energies = np.array(ENERGIES_UJ, dtype=float)
     rows = []
-    variants = [(n_law, on_measured, 0) for n_law in (2, 7) for on_measured in (False, True)]
-    for n_law, on_measured, zone in variants + [(7, False, 1)]:
-        def residuals(p):
-            c = _curves(p[0], p[1], p[2], p[3], on_measured, n_law, zone, temps, x0, energies, GRID)
+    for fit, law, temperature, on_measured, zone, extra, per_pair in JOINT_FITS:
+        n_law = 2.0 if law == "x^2" else 7.0
+        names = list(extra)
+        bounds = SHARED_BOUNDS + list(extra.values()) + [FACTOR_BOUNDS] * (len(necks) if per_pair else 0)
+
+        def residuals(p, names=names, n_law=n_law, on_measured=on_measured, zone=zone, per_pair=per_pair):
+            more = dict(zip(names, p[4:4 + len(names)]))
+            factors = np.asarray(p[4 + len(names):]) if per_pair else np.ones(1)
+            scaled = energies * factors / factors.mean()  # the mean factor trades with the hot spot
+            c = _curves(p[0], p[1], p[2], p[3], more.get("wlf_c2_K", WLF_C2), more.get("n", n_law),
+                        more.get("x_eq_per_K", 0.0), more.get("q_eq", 1.0), on_measured, zone, temps,
+                        x0, scaled, GRID)
             return [np.interp(t, GRID, c[j]) - x for j, (t, x) in enumerate(necks)]
 
-        def cost(p):
+        def cost(p, residuals=residuals):
             return float(sum(np.sum(r ** 2) for r in residuals(p)))
 
-        res = differential_evolution(cost, [(3, 20), (0.01, 15), (-4, 0), (335, 420)], seed=0,
-                                     popsize=20, maxiter=maxiter, tol=1e-8, polish=True)
-        params = dict(zip(("log10_eta_g_Pa_s", "dT_per_uJ_K", "log10_tau_s", "T_g_K"),
-                          np.round(res.x, 4).tolist()))
-        temperature = ("measured + hot spot" if on_measured else "chamber + hot spot"
-                       + (" ~ R0/a" if zone else ""))
+        res = differential_evolution(cost, bounds, seed=0, popsize=20 if len(bounds) <= 6 else 15,
+                                     maxiter=maxiter, tol=1e-8, polish=True)
+        labels = ["log10_eta_g_Pa_s", "dT_per_uJ_K", "log10_tau_s", "T_g_K"] + names
+        values = np.array(res.x)
+        if per_pair:
+            values[4 + len(names):] /= values[4 + len(names):].mean()
+            labels += [f"energy_factor_{e}uJ" for e in ENERGIES_UJ]
+        params = dict(zip(labels, np.round(values, 4).tolist()))
         for e, r in zip(ENERGIES_UJ, residuals(res.x)):
-            rows.append({"fit": "joint, 4 shared", "law": f"x^{n_law}", "temperature": temperature,
-                         "energy_uJ": e, "rmse": float(np.sqrt(np.mean(r ** 2))),
-                         "parameters": json.dumps(params)})
+            rows.append({"fit": fit, "law": law, "temperature": temperature, "energy_uJ": e,
+                         "rmse": float(np.sqrt(np.mean(r ** 2))), "parameters": json.dumps(params)})
+    return rows
+
+
+#: windows of the pulse [s] over which the data's x^7 rate is measured
+RATE_WINDOWS = ((0.0, 0.1), (0.1, 0.3), (0.3, 0.55), (0.55, 0.8))
+
+
+def x7_rates(necks):
+    """Least-squares slope [1/s] of (a/R)^7 against time in each of :data:`RATE_WINDOWS` (fit 6)."""
+    rows = []
+    for e, (t, x) in zip(ENERGIES_UJ, necks):
+        for start, end in RATE_WINDOWS:
+            inside = (t >= start) & (t <= end)
+            rows.append({"energy_uJ": e, "window_start_s": start, "window_end_s": end,
+                         "x7_rate_1_s": float(np.polyfit(t[inside], x[inside] ** 7, 1)[0])})
     return rows
 
 
@@ -174,21 +234,33 @@ def adhesive_fit(necks, maxiter):
             for e, r in zip(ENERGIES_UJ, residuals(res.x))]
 
 
-def chart(table, path):
+def chart(table, rates, path):
+    """Left: neck RMSE per energy of every fit; right: the data's x^7 rate per window of the pulse,
+    over its peak."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for (fit, law, temp), g in table.groupby(["fit", "law", "temperature"], sort=False):
+    fig, (ax, ax_rate) = plt.subplots(1, 2, figsize=(13, 5), gridspec_kw={"width_ratios": [1.6, 1]})
+    colours = plt.get_cmap("tab20").colors
+    for k, ((fit, law, temp), g) in enumerate(table.groupby(["fit", "law", "temperature"], sort=False)):
         ax.plot(g["energy_uJ"], g["rmse"], "o-" if fit.startswith("joint") else "s--", ms=4,
-                label=f"{fit}: {law}, {temp}")
+                color=colours[k % len(colours)], label=f"{fit}: {law}, {temp}")
     ax.axhline(0.02, color="k", lw=0.8, ls=":", label="target 0.02")
     ax.set_yscale("log")
     ax.set_xlabel("laser energy [uJ]")
     ax.set_ylabel("neck RMSE a/R [-]")
-    ax.legend(fontsize=6)
+    ax.set_title("best fit of each law family")
+    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(0.0, -0.13), ncol=2, frameon=False)
+    for e, g in rates.groupby("energy_uJ"):
+        mid = 0.5 * (g["window_start_s"] + g["window_end_s"])
+        ax_rate.plot(mid, g["x7_rate_1_s"] / g["x7_rate_1_s"].max(), "o-", label=f"{e} uJ")
+    ax_rate.set_ylim(0.0, 1.05)
+    ax_rate.set_xlabel("time, window centre [s] (pulse 0-0.8 s)")
+    ax_rate.set_ylabel("data's d(a/R)^7/dt over its peak [-]")
+    ax_rate.set_title("the measured rate falls while the pair heats")
+    ax_rate.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
@@ -200,12 +272,19 @@ def main():
     necks, temps = load()
     maxiter = 60 if args.quick else 300
     table = pd.DataFrame(shape_fits(necks) + joint_fits(necks, temps, maxiter) + adhesive_fit(necks, maxiter))
+    rates = pd.DataFrame(x7_rates(necks))
     OUT.mkdir(parents=True, exist_ok=True)
     table.to_csv(OUT / "ps_neck_laws.csv", index=False, float_format="%.6g")
-    chart(table, OUT / "ps_neck_laws.png")
+    rates.to_csv(OUT / "ps_neck_laws_rates.csv", index=False, float_format="%.6g")
+    chart(table, rates, OUT / "ps_neck_laws.png")
     wide = table.pivot_table(index=["fit", "law", "temperature"], columns="energy_uJ", values="rmse",
                              sort=False)
     print(wide.round(4).to_string())
+    print("\nthe data's x^7 rate [1/s] per window of the pulse [s], and its last window over its peak:")
+    wide_rates = rates.pivot_table(index="energy_uJ", columns=["window_start_s", "window_end_s"],
+                                   values="x7_rate_1_s")
+    wide_rates[("last / peak", "")] = wide_rates.iloc[:, -1] / wide_rates.max(axis=1)
+    print(wide_rates.to_string(float_format=lambda v: f"{v:.3g}"))
     print("\nparameters of the joint fits:")
     for key, g in table[table["fit"].str.startswith("joint")].groupby(["law", "temperature"], sort=False):
         print(" ", *key, g["parameters"].iloc[0])

@@ -28,7 +28,8 @@ HERE = Path(__file__).resolve().parent
 OUT = HERE / "out"
 FIGURES = HERE.parent / "docs" / "figures"
 #: charts the README shows: copied to docs/figures/ (tracked) after a successful run
-KEY_CHARTS = ("engine_fidelity.png", "coverage.png", "reference_posterior.png", "fit_limits.png")
+KEY_CHARTS = ("engine_fidelity.png", "coverage.png", "reference_posterior.png", "fit_limits.png",
+              "ps_neck_laws.png")
 
 #: (name, script, arguments in the 10-minute mode, arguments with --full, charts it writes)
 BENCHMARKS = [
@@ -39,6 +40,8 @@ BENCHMARKS = [
     ("posterior_coverage", "posterior_coverage.py", ["--replicates", "40"], [], ["coverage.png"]),
     ("reference_posterior", "reference_posterior.py", [], [], ["reference_posterior.png"]),
     ("fit_limits", "fit_limits.py", ["--quick"], [], ["fit_limits.png"]),
+    ("kinetic_speed", "kinetic.py", ["--quick"], [], ["kinetic.png"]),
+    ("ps_neck_laws", "ps_neck_laws.py", ["--quick"], [], ["ps_neck_laws.png"]),
     ("pipeline", "pipeline.py", ["--baseline", "92828ee", "--configfile", "config/test.yaml"],
      ["--baseline", "92828ee"], ["pipeline.png"]),
 ]
