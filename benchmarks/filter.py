@@ -62,7 +62,9 @@ def one_run(seed, n_iter, store):
     y = curves(TRUTH[None], OBS_T)[0]
     y *= 1 + 0.01 * np.random.default_rng(100 + seed).standard_normal(y.shape)
     obs = filt.Observations(Experiment("pair", OBS_T, ("neck_ratio", "temperature_K"), y))
-    settings = FilterSettings(n_samples=N, max_num_components=2)
+    # the paper's weighting (sigma set by the ESS target), which this overhead table measures; the
+    # series carries two observables and no noise model, which the bayesian likelihood refuses
+    settings = FilterSettings(n_samples=N, max_num_components=2, likelihood="grainlearning")
     rows, history = [], []
     rec = start(SPACE, settings, seed)
     fit_time = []

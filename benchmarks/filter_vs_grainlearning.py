@@ -80,7 +80,9 @@ def run_ours(seed):
     x = np.arange(100.0)
     space = ParameterSpace([Parameter("a", 0.1, 1.0), Parameter("b", 0.1, 10.0)])
     obs = Observations(Experiment("linear", x, ("f",), 0.2 * x + 5.0))
-    settings = FilterSettings(n_samples=N_SAMPLES, max_num_components=1, ess_target=0.3)
+    # GrainLearning's own weighting (sigma set by the ESS target): the comparison is of that loop
+    settings = FilterSettings(n_samples=N_SAMPLES, max_num_components=1, ess_target=0.3,
+                              likelihood="grainlearning")
     rows, history = [], []
     rec = start(space, settings, seed)
     for k in range(N_ITER):
