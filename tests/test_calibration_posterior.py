@@ -256,7 +256,7 @@ def test_a_one_curve_group_counts_its_first_member_alone():
     """Members that are one curve (copies or rescalings) enter once: the group's likelihood is its
     first member's alone, whatever the others' residuals; the sums say so."""
     from sintercal.calibration import Observations
-    from sintercal.calibration.likelihood import compute_log_likelihood, grouped_sums
+    from sintercal.calibration.likelihood import compute_log_likelihood, counted_points, grouped_sums
 
     rng = np.random.default_rng(9)
     t = np.linspace(0, 1, 9)
@@ -270,6 +270,11 @@ def test_a_one_curve_group_counts_its_first_member_alone():
         np.testing.assert_allclose(got, alone, rtol=0, atol=1e-12)
     (_, s, n, _), = grouped_sums([(obs.experiments[0], x_a), (obs.experiments[1], x_a + 10.0)]).values()
     assert n == 9 and np.allclose(s, np.sum((x_a[:, 0] - y) ** 2, axis=1))
+    assert counted_points(obs) == 9
+    assert counted_points(Observations([_series("c", t, y, {"scale": 0.05})] + list(obs))) == 18
+    other = Observations([_series("a", t, y, spec), _series("b", t, 2 * y, {**spec, "one_curve": False})])
+    with pytest.raises(InputError, match="noise group 'g'.*'b'.*'a'"):
+        compute_log_likelihood(other, {"a": (t, x_a), "b": (t, x_a)}, 4)
     with pytest.raises(ConfigError) as e:
         NoiseModel("estimated", scale=0.01, one_curve=True)
     assert e.value.key == "noise.one_curve"

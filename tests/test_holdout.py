@@ -49,6 +49,18 @@ def _write(path, doc):
     return path
 
 
+def _refusal(project, name, doc) -> str:
+    """The message of the ConfigError that loading ``doc`` as case ``name`` raises; it names the file."""
+    from sintercal.problem import observations_from_case
+
+    path = _write(project / f"{name}.yaml", {**doc, "name": name})
+    with pytest.raises(ConfigError) as err:
+        observations_from_case(load_case(path))
+    text = str(err.value)
+    assert str(path) in text
+    return text
+
+
 @pytest.mark.parametrize("doc, key, fragment", [
     ({"holdout": "ps_e99"}, "holdout", "unknown experiment"),
     ({"extends": "nowhere.yaml"}, "extends", "not found"),
@@ -263,15 +275,10 @@ def test_absorbed_energy_is_gain_times_constant_fractions(repo_root):
 
 
 def test_a_noise_group_with_differing_priors_names_file_and_key(project):
-    from sintercal.problem import observations_from_case
-
     doc = yaml.safe_load((project / "ps_joint_kinetic.yaml").read_text())
     doc["experiments"][2]["noise"]["neck_ratio"]["scale"] = 0.02
-    path = _write(project / "mixed.yaml", {**doc, "name": "mixed"})
-    with pytest.raises(ConfigError) as err:
-        observations_from_case(load_case(path))
-    text = str(err.value)
-    assert str(path) in text and "experiments.2.noise.neck_ratio.group" in text and "ps_neck" in text
+    text = _refusal(project, "mixed", doc)
+    assert "experiments.2.noise.neck_ratio.group" in text and "ps_neck" in text
     assert "experiments.0.noise.neck_ratio" in text  # the first member it differs from
 
 
@@ -283,11 +290,8 @@ def test_an_unbroken_ar1_series_across_a_jump_names_file_and_key(project):
     doc = yaml.safe_load((project / "ps_e23.yaml").read_text())
     assert doc["experiments"][0]["noise"]["temperature"]["correlation_breaks_s"] == [0.8]
     del doc["experiments"][0]["noise"]["temperature"]["correlation_breaks_s"]
-    path = _write(project / "unbroken.yaml", {**doc, "name": "unbroken"})
-    with pytest.raises(ConfigError) as err:
-        observations_from_case(load_case(path))
-    text = str(err.value)
-    assert str(path) in text and "experiments.0.noise.temperature.correlation_breaks_s" in text
+    text = _refusal(project, "unbroken", doc)
+    assert "experiments.0.noise.temperature.correlation_breaks_s" in text
     assert "0.8 -> 0.800001" in text
     for name in ("ps_e19", "ps_e23_kinetic", "ps_joint", "ps_joint_kinetic"):  # the shipped ones pass
         observations_from_case(load_case(project / f"{name}.yaml"))
@@ -325,19 +329,31 @@ def test_the_ps_temperature_files_are_one_curve_counted_once(repo_root):
         assert np.all(compute_log_likelihood(obs, sims, 3) < before - 5.0)  # the counted curve
     held = load_case(repo_root / "config/cases/ps_joint_kinetic_without_e19.yaml")
     obs = observations_from_case(held)
-    series = [(exp, exp.values[0][None, None, :] + 0.0) for exp in obs]
-    sums = grouped_sums(series)
-    assert sums[("group", "ps_temperature")][2] == 141  # ps_e21's curve, once
-    assert sums[("group", "ps_neck")][2] == sum(e.n_times for e in obs if e.name.endswith("neck_ratio"))
+    # each series off its data by its own constant (e K): the group's sums are then ps_e21's alone
+    series = [(exp, exp.values[0][None, None, :] + float(exp.name[4:6])) for exp in obs]
+    noise, s, n, log_det = grouped_sums(series)[("group", "ps_temperature")]
+    e21 = next(exp for exp in obs if exp.name == "ps_e21.temperature_K")
+    s21, d21 = e21.noise.sum_of_squares(np.full((1, e21.n_times), 21.0), e21.times)
+    assert n == e21.n_times == 141
+    np.testing.assert_allclose(s, s21, rtol=1e-12)
+    np.testing.assert_allclose(log_det, d21, rtol=1e-12)
+    assert grouped_sums(series)[("group", "ps_neck")][2] == sum(e.n_times for e in obs
+                                                                 if e.name.endswith("neck_ratio"))
 
 
 def test_one_curve_must_agree_across_its_group(project):
-    from sintercal.problem import observations_from_case
-
     doc = yaml.safe_load((project / "ps_joint_kinetic.yaml").read_text())
     del doc["experiments"][3]["noise"]["temperature"]["one_curve"]
-    path = _write(project / "mixed_curve.yaml", {**doc, "name": "mixed_curve"})
-    with pytest.raises(ConfigError) as err:
-        observations_from_case(load_case(path))
-    text = str(err.value)
-    assert str(path) in text and "experiments.3.noise.temperature.group" in text and "one_curve" in text
+    assert "experiments.3.noise.temperature.one_curve" in _refusal(project, "mixed_curve", doc)
+
+
+def test_one_curve_members_must_share_their_times(project):
+    """Copies of one curve share its times; a member on other times is refused, file and key named."""
+    data = project.parent.parent / "data/experimental"
+    lines = (data / "ps_e21_temperature.csv").read_text().splitlines()
+    (data / "ps_e21_temperature_short.csv").write_text("\n".join(lines[:-10]) + "\n")
+    doc = yaml.safe_load((project / "ps_joint_kinetic.yaml").read_text())
+    doc["experiments"][1]["temperature"] = "../../data/experimental/ps_e21_temperature_short.csv"
+    text = _refusal(project, "short_curve", doc)
+    assert "experiments.1.noise.temperature.one_curve" in text
+    assert "131 times differ from the 141" in text

@@ -117,13 +117,22 @@ def observations_from_case(case: dict):
                                   key=f"experiments.{i}.noise.{observable}.correlation_breaks_s",
                                   value=list(noise.correlation_breaks_s))
             if noise is not None and noise.group is not None:
-                first = groups.setdefault(noise.group, (noise.prior, f"experiments.{i}.noise.{observable}"))
+                here = f"experiments.{i}.noise.{observable}"
+                first = groups.setdefault(noise.group, (noise.prior, here, np.asarray(times, float)))
                 if first[0] != noise.prior:
+                    only_curve = first[0][:-1] == noise.prior[:-1]
                     raise ConfigError(f"noise group {noise.group!r} shares one sigma: kind, scale, "
                                       f"shape and one_curve {noise.prior} differ from {first[0]} at "
                                       f"{first[1]}",
                                       file=case.get("source_file"),
-                                      key=f"experiments.{i}.noise.{observable}.group", value=noise.group)
+                                      key=f"{here}.one_curve" if only_curve else f"{here}.group",
+                                      value=noise.one_curve if only_curve else noise.group)
+                if noise.one_curve and not np.array_equal(first[2], np.asarray(times, float)):
+                    raise ConfigError(f"noise group {noise.group!r} is one curve (one_curve), but this "
+                                      f"series' {len(times)} times differ from the {first[2].size} of "
+                                      f"{first[1]}: copies of one curve share its times",
+                                      file=case.get("source_file"), key=f"{here}.one_curve",
+                                      value=noise.one_curve)
             series.append(Experiment(dataset_name(exp["name"], observable), times, (name,),
                                      np.asarray(values, dtype=float) + offset, weight=w, noise=noise))
     return Observations(series)

@@ -21,7 +21,7 @@ import numpy as np
 
 from sintercal.errors import ConfigError, InputError
 
-from .likelihood import Misfit, compute_log_likelihood, compute_misfit
+from .likelihood import Misfit, compute_log_likelihood, compute_misfit, counted_points
 from .observations import Observations
 from .posterior import log_mixture_density, summarize
 from .proposal import draw_samples, fit_proposal, log_proposal_density
@@ -157,7 +157,7 @@ def _analyse_tempered(space, observations, settings, record, sims, pool, theta, 
     ess_pooled = effective_sample_size(w) * w.size
     return dataclasses.replace(
         record, simulations=sims, chi2=np.where(np.isfinite(ll_new), -2.0 * ll_new, np.nan),
-        n_data=int(sum(e.values.size for e in observations)), log_det=0.0, sigma=float("nan"),
+        n_data=counted_points(observations), log_det=0.0, sigma=float("nan"),
         ess=sol.ess, ess_target=settings.ess_target, reachable=sol.beta == 1.0, weights=w,
         log_likelihood=ll_new, posterior=post, beta=sol.beta, ess_pooled=float(ess_pooled),
         log_evidence=ev.log_evidence, log_evidence_se=ev.mc_error,

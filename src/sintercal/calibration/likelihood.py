@@ -251,6 +251,22 @@ def noise_key(exp) -> tuple:
     return ("group", exp.noise.group) if exp.noise.group is not None else ("series", exp.name)
 
 
+def is_copy(exp, counted) -> bool:
+    """Whether a series repeats a curve already counted: a ``one_curve`` group's member after the
+    first (``counted``: the noise keys seen so far)."""
+    return exp.noise.one_curve and noise_key(exp) in counted
+
+
+def counted_points(experiments) -> int:
+    """Points the bayesian likelihood counts: every series' but a ``one_curve`` group's copies."""
+    counted, n = set(), 0
+    for exp in experiments:
+        if not is_copy(exp, counted):
+            n += exp.n_times
+        counted.add(noise_key(exp))
+    return n
+
+
 def grouped_sums(series) -> dict:
     """``{noise_key: (noise, S[N], n, log_det)}`` of ``series = [(experiment, x[N, 1, T])]``: one
     entry per ungrouped series and one per noise group, its members' sums, point counts and
@@ -281,7 +297,7 @@ def grouped_sums(series) -> dict:
             raise InputError(f"noise group {key[1]!r}: series {exp.name!r} has prior "
                              f"(kind, scale, shape, one_curve) {exp.noise.prior}, series "
                              f"{first[key]!r} {noise.prior}; a shared sigma needs one prior")
-        if noise.one_curve:
-            continue  # a copy of the curve the first member already counted
+        if is_copy(exp, out):
+            continue  # the first member already counted this curve
         out[key] = (noise, s0 + s, n0 + exp.n_times, d0 + log_det)
     return out

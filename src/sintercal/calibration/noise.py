@@ -74,7 +74,7 @@ class NoiseModel:
         Times [s] across which the AR(1) correlation does not carry (``"ar1"`` only).
     group : str or None
         Name of the set of series that share this sigma (``kind="estimated"`` only; all members
-        need the same kind, scale and shape); None: the series has its own.
+        need the same kind, scale, shape and ``one_curve``); None: the series has its own.
     one_curve : bool
         The group's members are one curve (copies or rescalings): only its first member enters
         the sums (requires ``group``).
