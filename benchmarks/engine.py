@@ -5,7 +5,7 @@ second) is the per-core rate that holds on a loaded machine too.
 
 Prints a table, writes ``benchmarks/out/engine.csv`` and ``benchmarks/out/engine.png``. Usage:
 ``python benchmarks/engine.py [--quick]`` (quick: one isothermal reference run, one repeat).
-MercuryDPM anchors (same machine kind, -O3, one core; issue 2): 1.3 M steps/s (isothermal),
+MercuryDPM anchors (same machine kind, -O3, one core): 1.3 M steps/s (isothermal),
 0.74 M steps/s (laser pair), 8.5 s per 11 053 031-step isothermal run.
 """
 

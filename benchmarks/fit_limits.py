@@ -1,7 +1,7 @@
 """How well can the model fit each experiment at all? Best converged fit by random search in the box.
 
-Issue #5 asks for neck-ratio RMSE <= 0.02 on every PS energy and <= 7 K on the PA12 temperature, and
-"if a case cannot reach its bound, show why with figures, and say which model change would". This
+The fit targets are neck-ratio RMSE <= 0.02 on every PS energy and <= 7 K on the PA12 temperature;
+a case that cannot reach its bound should show why, and say which model change would. This
 script searches each case's calibration box (and, for PS E27, the same box with C1 widened tenfold)
 with a scrambled Sobol' design, scores every sample on the experiment's own points, re-runs the best
 ones at half the time step (a result counts only if a/R moves by < 1e-3 at the measured points) and

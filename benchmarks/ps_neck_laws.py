@@ -28,8 +28,9 @@ better, with the temperature taken from the data's curves instead of the engine'
    the pulse, per energy. Under the x^7 law with a rate set by the neck temperature, that slope can
    only rise while the neck heats; the table shows where it falls.
 
-Writes ``benchmarks/out/ps_neck_laws.csv`` (one row per fit: ``fit, law, temperature, energy_uJ,
-rmse, parameters``), ``ps_neck_laws_rates.csv`` (``energy_uJ, window_start_s, window_end_s,
+Writes ``benchmarks/out/ps_neck_laws.csv`` (one row per fit and energy: ``fit, law,
+temperature, energy_uJ, rmse, parameters, at_bound``, the last naming any fitted value that sits
+on its box's edge), ``ps_neck_laws_rates.csv`` (``energy_uJ, window_start_s, window_end_s,
 x7_rate_1_s``) and ``ps_neck_laws.png``; prints the tables. Usage:
 ``python benchmarks/ps_neck_laws.py [--quick]`` (quick: fewer optimiser generations).
 """
@@ -128,12 +129,19 @@ JOINT_FITS = [
      {"wlf_c2_K": (10.0, 150.0)}, False),
     ("joint, 5 shared", "x^n, n free", "chamber + hot spot", False, 0, {"n": (3.0, 15.0)}, False),
     ("joint, 6 shared", "x^7 to an equilibrium neck", "chamber + hot spot", False, 0,
-     {"x_eq_per_K": (0.002, 0.2), "q_eq": (0.5, 10.0)}, False),
+     {"x_eq_per_K": (0.002, 0.2), "q_eq": (0.05, 10.0)}, False),
     ("joint, 4 shared + 5 per pair", "x^7", "chamber + hot spot, energy factor per pair", False, 0, {},
      True),
 ]
-SHARED_BOUNDS = [(3, 20), (0.01, 15), (-4, 0), (335, 420)]
-FACTOR_BOUNDS = (0.8, 1.2)
+SHARED_BOUNDS = [(-20, 25), (0.01, 40), (-4, 0), (300, 600)]
+FACTOR_BOUNDS = (0.5, 2.0)
+
+
+def at_bounds(values, bounds, labels) -> str:
+    """The labels of the fitted values within 0.1 % of the box width of a bound (space-separated):
+    a fit limited by its box, not by the data."""
+    return " ".join(label for v, (lo, hi), label in zip(values, bounds, labels)
+                    if min(v - lo, hi - v) < 1e-3 * (hi - lo))
 
 
 def joint_fits(necks, temps, maxiter):
@@ -163,12 +171,15 @@ def joint_fits(necks, temps, maxiter):
         labels = ["log10_eta_g_Pa_s", "dT_per_uJ_K", "log10_tau_s", "T_g_K"] + names
         values = np.array(res.x)
         if per_pair:
-            values[4 + len(names):] /= values[4 + len(names):].mean()
             labels += [f"energy_factor_{e}uJ" for e in ENERGIES_UJ]
+        limited = at_bounds(values, bounds, labels)
+        if per_pair:
+            values[4 + len(names):] /= values[4 + len(names):].mean()
         params = dict(zip(labels, np.round(values, 4).tolist()))
         for e, r in zip(ENERGIES_UJ, residuals(res.x)):
             rows.append({"fit": fit, "law": law, "temperature": temperature, "energy_uJ": e,
-                         "rmse": float(np.sqrt(np.mean(r ** 2))), "parameters": json.dumps(params)})
+                         "rmse": float(np.sqrt(np.mean(r ** 2))), "parameters": json.dumps(params),
+                         "at_bound": limited})
     return rows
 
 
@@ -225,12 +236,13 @@ def adhesive_fit(necks, maxiter):
     def cost(p):
         return float(sum(np.sum(r ** 2) for r in residuals(p)))
 
-    res = differential_evolution(cost, [(-1.5, 0.2), (0.1, 2.0), (-10, 10), (-3, 8), (0.5, 6), (-4, 0)],
-                                 seed=0, popsize=30, maxiter=maxiter, tol=1e-10, polish=True)
-    params = dict(zip(("log10_x_plateau", "slope", "log10_tau_g_s", "log10_flow_ratio", "dT_per_uJ_K",
-                       "log10_tau_s"), np.round(res.x, 4).tolist()))
+    bounds = [(-1.5, 0.2), (0.1, 2.0), (-10, 10), (-3, 8), (0.5, 6), (-4, 0)]
+    res = differential_evolution(cost, bounds, seed=0, popsize=30, maxiter=maxiter, tol=1e-10, polish=True)
+    labels = ("log10_x_plateau", "slope", "log10_tau_g_s", "log10_flow_ratio", "dT_per_uJ_K", "log10_tau_s")
+    params = dict(zip(labels, np.round(res.x, 4).tolist()))
     return [{"fit": "joint, 6 shared", "law": "adhesive x^3 ~ J(t)", "temperature": "chamber + hot spot",
-             "energy_uJ": e, "rmse": float(np.sqrt(np.mean(r ** 2))), "parameters": json.dumps(params)}
+             "energy_uJ": e, "rmse": float(np.sqrt(np.mean(r ** 2))), "parameters": json.dumps(params),
+             "at_bound": at_bounds(res.x, bounds, labels)}
             for e, r in zip(ENERGIES_UJ, residuals(res.x))]
 
 
@@ -287,7 +299,8 @@ def main():
     print(wide_rates.to_string(float_format=lambda v: f"{v:.3g}"))
     print("\nparameters of the joint fits:")
     for key, g in table[table["fit"].str.startswith("joint")].groupby(["law", "temperature"], sort=False):
-        print(" ", *key, g["parameters"].iloc[0])
+        limited = g["at_bound"].iloc[0]
+        print(" ", *key, g["parameters"].iloc[0], f"AT BOUND: {limited}" if limited else "")
 
 
 if __name__ == "__main__":
