@@ -56,9 +56,10 @@ def read_series(path: str | Path, observable: str) -> tuple[np.ndarray, np.ndarr
     return times, values
 
 
-#: Largest full-coalescence neck ratio of two equal spheres is 2**(1/3) = 1.26; above 1.3 the
+#: Largest full-coalescence neck ratio of two equal spheres is 2**(1/3) = 1.26; digitised real pairs
+#: pass it by a few per cent (1.305 in a PA12 isothermal replicate); above 1.4 the
 #: values are not a/R (a diameter ratio, or percent).
-NECK_RATIO_MAX = 1.3
+NECK_RATIO_MAX = 1.4
 #: How far [K] the first measured temperature may lie from the chamber temperature: the model starts
 #: the pair at the chamber temperature, so the series must too.
 START_TEMPERATURE_TOLERANCE_K = 30.0
