@@ -74,9 +74,13 @@ class ParameterSpace:
     ----------
     parameters : sequence of Parameter or dict
         Dicts are passed to ``Parameter(**d)``.
+    population : PopulationPrior or dict, optional
+        Per-experiment effects whose prior is a normal of calibrated spread
+        (:class:`~sintercal.calibration.population.PopulationPrior`) instead of their box's uniform
+        one; every other parameter keeps the uniform prior of its box.
     """
 
-    def __init__(self, parameters):
+    def __init__(self, parameters, population=None):
         params = [p if isinstance(p, Parameter) else Parameter(**p) for p in parameters]
         if not params:
             raise ConfigError("parameter space needs at least one parameter", key="parameters",
@@ -94,6 +98,7 @@ class ParameterSpace:
         # Bounds in the "scaled" coordinate (theta or log theta) for the affine map to u.
         self._a = np.where(self._log, np.log(np.where(self._log, self.lower, 1.0)), self.lower)
         self._b = np.where(self._log, np.log(np.where(self._log, self.upper, 1.0)), self.upper)
+        self.population = _population(population, self)
 
     @property
     def dim(self) -> int:
@@ -143,23 +148,59 @@ class ParameterSpace:
                 & np.all((u > 0) & (u < 1), axis=1))
 
     def log_prior(self, theta) -> np.ndarray:
-        """Log prior density in unit coordinates: 0 strictly inside the box, -inf outside."""
-        return np.where(self.inside(theta), 0.0, -np.inf)
+        """Log prior density in unit coordinates: 0 strictly inside the box, -inf outside; with a
+        population, its effects' normal prior given the spread (normalised on their box)."""
+        theta = self._check(theta, "theta")
+        inside = self.inside(theta)
+        out = np.where(inside, 0.0, -np.inf)
+        pop = self.population
+        if pop is not None and inside.any():
+            tau = theta[inside, self.names.index(pop.spread)]
+            u = theta[inside][:, [self.names.index(e) for e in pop.effects]]
+            out[inside] = pop.log_density(tau, u)
+        return out
 
     # --- serialisation ------------------------------------------------------------------------
     def to_dict(self) -> dict:
-        """Plain dict ``{"parameters": [{name, lower, upper, unit, scale}, ...]}``."""
-        return {"parameters": [asdict(p) for p in self.parameters]}
+        """Plain dict ``{"parameters": [{name, lower, upper, unit, scale}, ...]}`` (and
+        ``"population"`` where there is one)."""
+        d = {"parameters": [asdict(p) for p in self.parameters]}
+        if self.population is not None:
+            d["population"] = self.population.to_dict()
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "ParameterSpace":
         """Inverse of :meth:`to_dict`."""
         if "parameters" not in d:
             raise ConfigError("missing key", key="parameters")
-        return cls(d["parameters"])
+        return cls(d["parameters"], d.get("population"))
 
     def __repr__(self):
         return f"ParameterSpace({', '.join(self.names)})"
+
+
+def _population(population, space):
+    """The space's :class:`PopulationPrior`, checked against its parameters (None: none)."""
+    from .population import PopulationPrior
+
+    if population is None:
+        return None
+    pop = population if isinstance(population, PopulationPrior) else PopulationPrior(**population)
+    missing = [n for n in (pop.spread, *pop.effects) if n not in space.names]
+    if missing:
+        raise ConfigError(f"population parameter(s) not in the space {list(space.names)}",
+                          key="population", value=missing)
+    i = space.names.index(pop.spread)
+    if space.scales[i] != "linear" or space.lower[i] != 0.0:
+        raise ConfigError("the spread's box must be linear from 0", key=f"parameters.{pop.spread}",
+                          value=(space.lower[i], space.upper[i]))
+    for name in pop.effects:
+        j = space.names.index(name)
+        if space.scales[j] != "linear" or space.lower[j] != -pop.bound or space.upper[j] != pop.bound:
+            raise ConfigError(f"an effect's box must be linear on (-{pop.bound}, {pop.bound})",
+                              key=f"parameters.{name}", value=(space.lower[j], space.upper[j]))
+    return pop
 
 
 def initial_samples(space: ParameterSpace, n: int, seed, design: str = "halton") -> np.ndarray:

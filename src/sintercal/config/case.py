@@ -58,6 +58,75 @@ def _check_fixed(fixed: dict, file: str, prefix: str) -> None:
             raise ConfigError("must exceed 1 (k2max > k1)", file=file, key=f"{prefix}.{ratio}", value=fixed[ratio])
 
 
+#: effect bound of a population in units of its largest spread (``population.effect_bound``
+#: default): the truncation of N(0, tau^2) at 4 tau_max removes 6e-5 of its mass at most
+EFFECT_BOUND_SPREADS = 4.0
+
+
+def _expand_population(case: dict, file: str) -> None:
+    """Add a population's spread and one effect per experiment to ``case["parameters"]``.
+
+    ``population.parameter`` names a shared calibrated parameter; each experiment gets the
+    parameter ``<parameter>_effect_<experiment>`` (``role: effect``: experiment i's value is the
+    shared value times exp(u_i), or plus u_i on the linear scale) and the case one
+    ``<parameter>_spread`` (``role: spread``: tau, uniform on (0, spread.upper)). The resolved
+    block is ``case["population"]`` with ``spread``, ``effects`` ({experiment: parameter name}) and
+    ``bound`` added. No population: ``case["population"]`` is None.
+    """
+    pop = case.get("population")
+    if pop is None:
+        case["population"] = None
+        return
+    by_name = {p["name"]: (i, p) for i, p in enumerate(case["parameters"])}
+    name = pop["parameter"]
+    if name not in by_name:
+        raise ConfigError(f"not a calibrated parameter of the case; calibrated: {sorted(by_name)}",
+                          file=file, key="population.parameter", value=name)
+    i, par = by_name[name]
+    if par.get("experiments"):
+        raise ConfigError("the pooled parameter must be shared by every experiment (no "
+                          "parameters[].experiments): the effects are its per-experiment shifts",
+                          file=file, key=f"parameters.{i}.experiments", value=par["experiments"])
+    scale = pop.get("scale", "log")
+    if scale == "log" and par["lower"] <= 0:
+        raise ConfigError("a log-scale effect multiplies a positive parameter", file=file,
+                          key="population.scale", value=scale)
+    experiments = [e["name"] for e in case["experiments"]]
+    if len(experiments) < 2:
+        raise ConfigError("a population needs at least two experiments to learn a spread from",
+                          file=file, key="population", value=experiments)
+    upper = float(pop["spread"]["upper"])
+    bound = float(pop.get("effect_bound", EFFECT_BOUND_SPREADS * upper))
+    if not bound > 2.0 * upper:
+        raise ConfigError(f"must exceed twice spread.upper ({2.0 * upper}): a truncation inside "
+                          "two spreads changes the population itself", file=file,
+                          key="population.effect_bound", value=bound)
+    unit = "-" if scale == "log" else par["unit"]
+    spread = f"{name}_spread"
+    effects = {e: f"{name}_effect_{e}" for e in experiments}
+    clash = sorted({spread, *effects.values()} & set(by_name))
+    if clash:
+        raise ConfigError("a parameter has the name of a population parameter", file=file,
+                          key="parameters", value=clash)
+    case["parameters"].append({"name": spread, "model": None, "role": "spread", "unit": unit,
+                               "lower": 0.0, "upper": upper, "scale": "linear"})
+    for exp, effect in effects.items():
+        case["parameters"].append({"name": effect, "model": None, "role": "effect", "unit": unit,
+                                   "lower": -bound, "upper": bound, "scale": "linear",
+                                   "experiments": [exp]})
+    case["population"] = {**pop, "scale": scale, "spread_name": spread, "effects": effects,
+                          "bound": bound, "model": par["model"]}
+
+
+def _check_scene_overrides(case: dict, file: str) -> None:
+    """A per-experiment radius needs an absorption that does not depend on it."""
+    for i, exp in enumerate(case["experiments"] + [case["holdout_experiment"] or {}]):
+        if "radius_m" in exp.get("scene", {}) and uses_traced_absorption(case):
+            raise ConfigError("the ray-traced absorption is tabulated for one radius (the case's); "
+                              "give each radius its own case", file=file,
+                              key=f"experiments.{i}.scene.radius_m", value=exp["scene"]["radius_m"])
+
+
 def traced_material(case: dict) -> dict:
     """The material as the ray tracer must see it: the case's scene overrides applied.
 
@@ -175,6 +244,8 @@ def load_case(path: str | Path) -> dict:
                 exp["data"][observable] = (times, values)
     _split_holdout(case, file)
     _check_parameters(case, file)
+    _check_scene_overrides(case, file)
+    _expand_population(case, file)
     if case["name"] != path.stem:
         raise ConfigError("name must equal the file name without .yaml", file=file, key="name", value=case["name"])
     case["source_file"] = file

@@ -70,7 +70,8 @@ def check_plausible(path: str | Path, observable: str, times: np.ndarray, values
                     chamber_temperature_C: float) -> None:
     """Refuse series that cannot belong to the case's scene (wrong unit, wrong quantity).
 
-    * ``neck_ratio``: every value in [0, 1.3) -- a/R, not a/D or percent (0 is a point contact).
+    * ``neck_ratio``: every value in [0, 1.4) -- a/R, not a/D or percent (0 is a point contact;
+      digitised pairs pass the coalescence limit 1.26 by a few per cent).
     * ``temperature``: the first value within :data:`START_TEMPERATURE_TOLERANCE_K` of the scene's
       chamber temperature [degC], where the simulated pair starts; a file in kelvin is named as such.
 

@@ -196,6 +196,10 @@ def step_count(end_time_s: float, dt: float) -> int:
 
 def _max_over_box(case: dict, model_name: str, base_value: float) -> float:
     uppers = [p["upper"] for p in case["parameters"] if p["model"] == model_name]
+    pop = case.get("population")
+    if pop and pop["model"] == model_name:  # an experiment's effect reaches beyond the shared box
+        uppers = [u * math.exp(pop["bound"]) if pop["scale"] == "log" else u + pop["bound"]
+                  for u in uppers]
     return max([base_value, *uppers])
 
 
@@ -259,6 +263,8 @@ def build_scene(case: dict, experiment: str | None = None, absorption: tuple | N
                              f"known: {[e['name'] for e in exps]}")
         exp = matches[0]
     radius = float(scene_cfg.get("radius_m", material["radius_m"]))
+    if exp is not None and "radius_m" in exp.get("scene", {}):
+        radius = float(exp["scene"]["radius_m"])
     density = float(scene_cfg.get("density_kg_m3", material["density_kg_m3"]))
     mass = 4.0 / 3.0 * math.pi * radius**3 * density
     base = {}
@@ -272,6 +278,8 @@ def build_scene(case: dict, experiment: str | None = None, absorption: tuple | N
     if exp is not None:
         base.update(exp.get("fixed", {}))
     for par in case["parameters"]:
+        if par.get("role"):
+            continue  # a population's spread and effects are no model parameters
         if exp is None or not par.get("experiments") or exp["name"] in par["experiments"]:
             base[par["model"]] = par.get("default", _box_centre(par))
     laser = scene_cfg.get("laser")
@@ -329,6 +337,8 @@ def model_values(case: dict, values: dict, experiment: str | None = None) -> dic
     out = {}
     for name, value in values.items():
         par = by_name[name]
+        if par.get("role"):
+            continue  # a population's spread and effects: applied by the caller
         if experiment is None or not par.get("experiments") or experiment in par["experiments"]:
             out[par["model"]] = value
     return out

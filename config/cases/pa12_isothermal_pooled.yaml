@@ -1,0 +1,60 @@
+# Four isothermal virgin PA12 pairs of nearly equal size (R = 25.8, 28.9, 30.4, 32.1 um) sintered under
+# the same conditions: replicates (data/experimental/README.md). Their necks differ by more than the
+# radius effect, so one viscosity cannot fit them all: each pair is a draw from a population. The
+# kinetic law (Frenkel's stage into Pokluda's, docs/engine.md "Kinetic pair model") takes the radius
+# of each pair; the viscosity eta is shared and each pair scales it by exp(u_i), u_i ~ N(0, tau^2),
+# with the spread tau calibrated (population; docs/calibration.md "Pairs that differ").
+# Isothermal: no heat, no laser; eta is the viscosity at the (unrecorded) hot-stage temperature
+# (the chamber temperature below sets nothing but that reference).
+name: pa12_isothermal_pooled
+description: Four isothermal virgin PA12 replicate pairs, one viscosity with a per-pair effect (partial pooling)
+material: pa12
+scene:
+  density_kg_m3: 1020.0             # kg/m^3
+  chamber_temperature_C: 180.0      # degC: the viscosity's reference temperature (isothermal)
+  end_time_s: 15.0                  # s
+  heat: false
+  initial_neck_note: a/R(0) = sqrt(2e-5), the MercuryDPM drivers' initial overlap
+  initial_state: rest              # delta_p(0) = 0, as the MercuryDPM driver
+contact:
+  law: mercurydpm_stable
+  sinter_type: viscoelastic
+  softening: false
+integration:
+  fidelity: dynamic
+  steps_per_collision: 50
+  max_time_step_s: 1.0
+fixed:
+  stiffness: 3.21e-4                # N/m, k1 = 10 R
+  k2max_ratio: 10.0                 # k2max = 10 k1
+  kc_ratio: 1.0                     # kc = k1
+  plasticity_depth: 1.45            # phi_f
+  restitution: 0.1                  # e
+  sinter_adhesion_ratio: 0.0016     # f_s = 0.0016 k1 [N/m]
+  compliance: 3.0303030303030305e-10  # 1/Pa, C0 = 1/(2E), E = 1.65 GPa
+  surface_tension: 0.041            # N/m
+  initial_neck_ratio: 0.004472135954999579  # sqrt(2e-5)
+parameters:
+  - {name: fluidity, unit: 1/(Pa s), lower: 1.0e-3, upper: 100.0, scale: log}
+  - {name: separation_distance, unit: m, lower: 1.0e-9, upper: 1.0e-3, scale: log}
+population:
+  parameter: fluidity
+  scale: log                        # each pair: eta exp(u_i), u_i in natural-log units
+  spread: {upper: 1.5}              # tau uniform on (0, 1.5): up to a factor 4.5 between pairs (1 sd)
+experiments:
+  - name: pa12_r25p8
+    neck_ratio: ../../data/experimental/pa12_isothermal_r25.8um_neck.csv
+    scene: {radius_m: 25.84e-6}
+  - name: pa12_r28p9
+    neck_ratio: ../../data/experimental/pa12_isothermal_r28.9um_neck.csv
+    scene: {radius_m: 28.85e-6}
+  - name: pa12_r30p4
+    neck_ratio: ../../data/experimental/pa12_isothermal_r30.4um_neck.csv
+    scene: {radius_m: 30.44e-6}
+  - name: pa12_r32p1
+    neck_ratio: ../../data/experimental/pa12_isothermal_r32.1um_neck.csv
+    scene: {radius_m: 32.10e-6}
+absorption:
+  source: constant
+  particle1: 0.0
+  particle2: 0.0

@@ -1,0 +1,208 @@
+"""Partial pooling: the effects' hierarchical prior, the filter on a model with a known posterior,
+and the pooled cases' wiring into the engine (an effect is the shared parameter scaled)."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+from scipy import integrate
+from scipy.stats import norm
+
+from sintercal.calibration import Experiment, IterativeFilter, ParameterSpace
+from sintercal.calibration.population import PopulationPrior
+from sintercal.config import load_case
+from sintercal.errors import ConfigError
+
+REPO = __import__("pathlib").Path(__file__).resolve().parents[1]
+POOLED = REPO / "config" / "cases" / "pa12_isothermal_pooled.yaml"
+
+
+@pytest.mark.parametrize("tau", [0.01, 0.3, 1.0, 1.9])
+def test_effect_prior_is_a_normalised_truncated_normal(tau):
+    """Over the unit coordinate of its box, the effect's density integrates to 1 for every
+    spread (so the evidence stays exact), and it is N(0, tau^2) inside the box."""
+    prior = PopulationPrior("tau", ("u",), bound=2.5)
+    def density_unit(x):  # x: the unit coordinate of u on (-2.5, 2.5)
+        u = -2.5 + 5.0 * x
+        return np.exp(prior.log_density(np.array([tau]), np.array([[u]])))[0]
+    total, _ = integrate.quad(density_unit, 0.0, 1.0, points=[0.5], limit=200, epsabs=1e-12)
+    assert total == pytest.approx(1.0, abs=1e-8)
+    u = 0.37 * tau
+    mass = norm.cdf(2.5 / tau) - norm.cdf(-2.5 / tau)
+    expected = np.log(5.0 * norm.pdf(u, scale=tau) / mass)
+    assert prior.log_density(np.array([tau]), np.array([[u]]))[0] == pytest.approx(expected, rel=1e-12)
+
+
+def test_space_prior_adds_the_population_and_keeps_the_box():
+    space = ParameterSpace([{"name": "mu", "lower": -1.0, "upper": 1.0},
+                            {"name": "tau", "lower": 0.0, "upper": 1.0},
+                            {"name": "u_a", "lower": -4.0, "upper": 4.0},
+                            {"name": "u_b", "lower": -4.0, "upper": 4.0}],
+                           population={"spread": "tau", "effects": ["u_a", "u_b"], "bound": 4.0})
+    theta = np.array([[0.2, 0.5, 0.1, -0.3], [0.2, 0.5, 0.1, -4.5], [1.5, 0.5, 0.0, 0.0]])
+    lp = space.log_prior(theta)
+    expected = sum(np.log(8.0 * norm.pdf(u, scale=0.5) / (1 - 2 * norm.cdf(-8.0))) for u in (0.1, -0.3))
+    assert lp[0] == pytest.approx(expected, rel=1e-12)
+    assert np.isneginf(lp[1]) and np.isneginf(lp[2])  # outside an effect's and mu's box
+    again = ParameterSpace.from_dict(space.to_dict())
+    assert np.array_equal(again.log_prior(theta), lp)
+    with pytest.raises(ConfigError, match="effect's box"):
+        ParameterSpace([{"name": "tau", "lower": 0.0, "upper": 1.0},
+                        {"name": "u", "lower": -3.0, "upper": 4.0}],
+                       population={"spread": "tau", "effects": ["u"], "bound": 4.0})
+
+
+def _hierarchical_problem(seed=3):
+    """y_jk = mu + u_j + N(0, sigma^2), u_j ~ N(0, tau^2), sigma known: integrating the u_j out
+    analytically leaves ybar_j ~ N(mu, tau^2 + sigma^2 / n_j), so the posterior of (mu, tau)
+    and the evidence follow from a two-dimensional quadrature."""
+    rng = np.random.default_rng(seed)
+    sigma, tau_true, mu_true = 0.1, 0.5, 0.3
+    sizes = [6, 9, 4, 7]
+    effects = rng.normal(0.0, tau_true, len(sizes))
+    data = [mu_true + u + rng.normal(0.0, sigma, n) for u, n in zip(effects, sizes)]
+    bound = 8.0
+    names = [f"u_{j}" for j in range(len(sizes))]
+    space = ParameterSpace([{"name": "mu", "lower": -3.0, "upper": 3.0},
+                            {"name": "tau", "lower": 0.0, "upper": 2.0},
+                            *({"name": n, "lower": -bound, "upper": bound} for n in names)],
+                           population={"spread": "tau", "effects": names, "bound": bound})
+    obs = [Experiment(f"g{j}", np.arange(len(y), dtype=float), ("y",), y,
+                      noise={"kind": "fixed", "sigma": sigma}) for j, y in enumerate(data)]
+
+    def model(theta):
+        return {f"g{j}": (np.arange(len(y), dtype=float),
+                          np.repeat((theta[:, 0] + theta[:, 2 + j])[:, None, None], len(y), axis=2))
+                for j, y in enumerate(data)}
+
+    # quadrature of p(mu, tau | y) with the u_j integrated out (their truncation at 8 >= 4 tau_max
+    # removes < 1e-4 of the mass)
+    mu = np.linspace(-3.0, 3.0, 1201)
+    tau = np.linspace(1e-4, 2.0, 1200)
+    M, T = np.meshgrid(mu, tau, indexing="ij")
+    log_post = np.zeros_like(M)
+    log_c = 0.0
+    shrink_num = []
+    for y in data:
+        n, ybar = len(y), float(np.mean(y))
+        var = T ** 2 + sigma ** 2 / n
+        log_post += -0.5 * (ybar - M) ** 2 / var - 0.5 * np.log(2 * np.pi * var)
+        log_c += (-0.5 * (n - 1) * np.log(2 * np.pi * sigma ** 2) - 0.5 * np.log(n)
+                  - 0.5 * np.sum((y - ybar) ** 2) / sigma ** 2)
+        shrink_num.append((T ** 2 / var) * (ybar - M))  # E[u_j | mu, tau, y]
+    peak = log_post.max()
+    p = np.exp(log_post - peak)
+    dmu, dtau = mu[1] - mu[0], tau[1] - tau[0]
+    z = p.sum() * dmu * dtau
+    truth = {"mu": float((p * M).sum() * dmu * dtau / z), "tau": float((p * T).sum() * dmu * dtau / z),
+             "effects": [float((p * s).sum() * dmu * dtau / z) for s in shrink_num],
+             "log_z": float(np.log(z) + peak + log_c - np.log(6.0) - np.log(2.0))}
+    return space, obs, model, truth
+
+
+@pytest.mark.slow
+def test_pooled_filter_recovers_the_exact_hierarchical_posterior():
+    """The filter sampling the effects beside (mu, tau) reaches the posterior of the hierarchical
+    model: the means of mu, tau and each effect (shrunk towards mu) agree with the quadrature
+    within 3 Monte-Carlo standard errors. (Its evidence: benchmarks/evidence_error.py.)"""
+    space, obs, model, truth = _hierarchical_problem()
+    f = IterativeFilter(space, obs, {"n_samples": 300, "max_num_components": 2,
+                                     "posterior_ess": 600}, seed=1)
+    recs = f.run(model, 60)
+    last = [r for r in recs if r.analysed][-1]
+    assert last.converged and last.beta == 1.0
+    post = last.posterior
+    expect = np.array([truth["mu"], truth["tau"], *truth["effects"]])
+    assert np.all(post.mean_se < 0.05), post.mean_se
+    assert np.all(np.abs(post.mean - expect) < 3 * post.mean_se), (post.mean, expect, post.mean_se)
+
+
+# ------------------------------------------------------------------------- the pooled cases
+
+def test_pooled_case_adds_a_spread_and_one_effect_per_experiment():
+    case = load_case(POOLED)
+    pop = case["population"]
+    names = [p["name"] for p in case["parameters"]]
+    assert names[:2] == ["fluidity", "separation_distance"]
+    assert pop["spread_name"] == "fluidity_spread" and names[2] == "fluidity_spread"
+    assert list(pop["effects"]) == [e["name"] for e in case["experiments"]]
+    assert names[3:] == list(pop["effects"].values())
+    assert pop["bound"] == 4.0 * pop["spread"]["upper"]
+    from sintercal.problem import space_from_case
+    space = space_from_case(case)
+    assert space.population.spread == "fluidity_spread" and space.population.bound == pop["bound"]
+
+
+def test_an_effect_scales_the_shared_parameter_of_its_own_pair_only():
+    """u_i = log 2 on one pair is that pair run with twice the shared fluidity; u = 0 is the
+    shared model (the limit tau -> 0 of the population) to the last bit."""
+    from sintercal import problem
+
+    case = load_case(POOLED)
+    case["scene"]["end_time_s"] = 2.0  # the first measured points are enough to tell
+    shared = copy.deepcopy(case)
+    shared["parameters"] = [p for p in shared["parameters"] if not p.get("role")]
+    shared["population"] = None
+    k = len(case["parameters"])
+    theta = np.zeros((2, k))
+    theta[:, 0] = [1.5, 1.5]
+    theta[:, 1] = [2e-7, 2e-7]
+    theta[:, 2] = 0.4
+    theta[1, 3] = np.log(2.0)  # the first pair's effect in row 1
+    pooled = problem.BatchModel(case).runs(theta)
+    base = problem.BatchModel(shared).runs(np.array([[1.5, 2e-7], [3.0, 2e-7]]))
+    first, second = (e["name"] for e in case["experiments"][:2])
+    assert np.array_equal(pooled[second]["neck_ratio"][0], base[second]["neck_ratio"][0])
+    assert np.array_equal(pooled[first]["neck_ratio"][0], base[first]["neck_ratio"][0])
+    assert np.array_equal(pooled[second]["neck_ratio"][1], base[second]["neck_ratio"][0])
+    assert np.allclose(pooled[first]["neck_ratio"][1], base[first]["neck_ratio"][1], rtol=1e-12, atol=0)
+    assert not np.allclose(pooled[first]["neck_ratio"][1], pooled[first]["neck_ratio"][0])
+
+
+def test_each_pair_takes_its_own_radius():
+    from sintercal.engine import build_scene
+
+    case = load_case(POOLED)
+    radii = [build_scene(case, experiment=e["name"]).radius for e in case["experiments"]]
+    assert radii == [e["scene"]["radius_m"] for e in case["experiments"]]
+    assert len(set(radii)) == len(radii)
+
+
+@pytest.mark.parametrize("edit, key, match", [
+    (lambda t: t.replace("parameter: fluidity", "parameter: viscosity"), "population.parameter",
+     "not a calibrated parameter"),
+    (lambda t: t.replace("spread: {upper: 1.5}", "spread: {upper: 1.5}\n  effect_bound: 2.0"),
+     "population.effect_bound", "twice spread.upper"),
+    (lambda t: t.replace("  scale: log                        # each", "  scale: exp   # each"),
+     "population.scale", "exp"),
+])
+def test_bad_population_blocks_are_refused_naming_the_key(tmp_path, edit, key, match):
+    text = POOLED.read_text()
+    cases = tmp_path / "config" / "cases"
+    cases.mkdir(parents=True)
+    (tmp_path / "config" / "materials").symlink_to(REPO / "config" / "materials")
+    (tmp_path / "data").symlink_to(REPO / "data")
+    path = cases / POOLED.name
+    path.write_text(edit(text))
+    with pytest.raises(ConfigError) as err:
+        load_case(path)
+    assert key in str(err.value) and match in str(err.value)
+
+
+def test_data_check_accepts_real_pairs_past_coalescence_and_refuses_a_diameter_ratio(tmp_path):
+    """The 28.9 um replicate reaches a/R 1.305 (beyond 2^(1/3) = 1.26, as digitised pairs do); a
+    series in a/D x 2 or in percent is still refused, naming the file, the column and the value."""
+    from sintercal.config.experiments import check_plausible, read_series
+
+    path = REPO / "data" / "experimental" / "pa12_isothermal_r28.9um_neck.csv"
+    times, values = read_series(path, "neck_ratio")
+    assert values.max() == pytest.approx(1.305)
+    check_plausible(path, "neck_ratio", times, values, 180.0)
+    bad = tmp_path / "percent.csv"
+    bad.write_text("time_s,neck_ratio\n0.0,0.0\n1.0,49.2\n")
+    t, v = read_series(bad, "neck_ratio")
+    with pytest.raises(ConfigError) as err:
+        check_plausible(bad, "neck_ratio", t, v, 180.0)
+    assert str(bad) in str(err.value) and "neck_ratio" in str(err.value) and "49.2" in str(err.value)
