@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -13,8 +14,21 @@ from ..errors import ConfigError
 COLUMNS = {"neck_ratio": "neck_ratio", "temperature": "temperature_C"}
 
 
+#: Most rows of a measured series: the digitised curves have tens to hundreds of points, and every
+#: row becomes a column of each simulation's output grid (a 1e6-row file asks for tens of GiB).
+MAX_DATA_ROWS = 10_000
+#: Largest data file read [bytes], checked before parsing (well above MAX_DATA_ROWS rows).
+MAX_DATA_BYTES = 4 << 20
+#: What a column name may look like to be quoted in a message: a file that is no data file (a
+#: mistyped path) has its first line taken as the header, which is not echoed.
+_COLUMN_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_ .()\[\]-]{0,63}$")
+
+
 def read_series(path: str | Path, observable: str) -> tuple[np.ndarray, np.ndarray]:
     """Read ``time_s`` and the observable's column from a CSV file.
+
+    The file must be named ``*.csv``, be at most :data:`MAX_DATA_BYTES` large and hold at most
+    :data:`MAX_DATA_ROWS` rows; messages quote column names only, never other content of the file.
 
     Returns
     -------
@@ -25,15 +39,28 @@ def read_series(path: str | Path, observable: str) -> tuple[np.ndarray, np.ndarr
     """
     path = Path(path)
     column = COLUMNS[observable]
+    if path.suffix.lower() != ".csv":
+        raise ConfigError("a data file must be a CSV file named *.csv", file=str(path))
     if not path.is_file():
         raise ConfigError("data file not found", file=str(path))
+    size = path.stat().st_size
+    if size > MAX_DATA_BYTES:
+        raise ConfigError(f"data file is {size} bytes, more than {MAX_DATA_BYTES}; a measured series "
+                          f"has at most {MAX_DATA_ROWS} rows", file=str(path))
     try:
         frame = pd.read_csv(path, comment="#")
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise ConfigError(f"not a readable CSV file: {exc}", file=str(path)) from None
     for col in ("time_s", column):
         if col not in frame.columns:
-            raise ConfigError(f"missing column {col!r}; columns are {list(frame.columns)}", file=str(path), key=col)
+            named = [str(c) for c in frame.columns]
+            found = (f"columns are {named}" if named and all(_COLUMN_NAME.match(c) for c in named)
+                     else "its first line is not a header of column names")
+            raise ConfigError(f"missing column {col!r}; {found}", file=str(path), key=col)
+    if len(frame) > MAX_DATA_ROWS:
+        raise ConfigError(f"{len(frame)} rows, more than {MAX_DATA_ROWS}; thin the series (every row "
+                          "becomes a point of each simulation's output grid)", file=str(path), key=column,
+                          value=len(frame))
     try:
         times = frame["time_s"].to_numpy(dtype=float)
         values = frame[column].to_numpy(dtype=float)

@@ -19,12 +19,98 @@ import yaml
 
 from ..errors import ConfigError
 
+#: Largest YAML file the loader reads [bytes]; case, material and configuration files are a few kB
+#: (measured series live in CSV files), so anything near this is a mistake, not a configuration.
+MAX_YAML_BYTES = 1 << 20
+#: Most aliases (``*name``) in one YAML file: a few are handy, hundreds are an expansion bomb.
+MAX_YAML_ALIASES = 50
+#: Most nodes of one YAML document with every alias expanded (each alias counts its whole node):
+#: bounds what the schema validation and the copies of a case have to walk.
+MAX_YAML_NODES = 100_000
+
+
+class _Refused(yaml.YAMLError):
+    """A YAML document the loader will not construct (what and where, plus the key if known)."""
+
+    def __init__(self, message, key=None):
+        super().__init__(message)
+        self.message, self.key = message, key
+
+
+def _line(node_or_event) -> int:
+    return node_or_event.start_mark.line + 1
+
+
+def _expanded_nodes(root) -> int:
+    """Nodes of the document under ``root`` with every alias expanded (shared nodes counted once per
+    reference), computed once per distinct node; a node that contains itself is refused."""
+    sizes = {}
+
+    def size(node):
+        key = id(node)
+        if key in sizes:
+            if sizes[key] is None:
+                raise _Refused(f"line {_line(node)}: an alias refers to a node that contains it")
+            return sizes[key]
+        sizes[key] = None
+        if isinstance(node, yaml.SequenceNode):
+            children = node.value
+        elif isinstance(node, yaml.MappingNode):
+            children = [n for pair in node.value for n in pair]
+        else:
+            children = []
+        sizes[key] = 1 + sum(size(c) for c in children)
+        return sizes[key]
+
+    return size(root)
+
+
 class _SafeLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that also reads ``1e-6`` and ``1.65e9`` as floats (YAML 1.2 style).
+    """``yaml.SafeLoader`` that also reads ``1e-6`` and ``1.65e9`` as floats (YAML 1.2 style), and
+    refuses duplicate keys and alias bombs.
 
     PyYAML follows YAML 1.1, where an exponent needs a sign and a mantissa a dot, so ``1e-6`` would
-    silently become the *string* "1e-6" -- a trap in a file full of SI values.
+    silently become the *string* "1e-6" -- a trap in a file full of SI values. A repeated key
+    would silently replace the first one (a second ``end_time_s`` wins). Aliases are limited to
+    :data:`MAX_YAML_ALIASES` and the expanded document to :data:`MAX_YAML_NODES` nodes before
+    anything is constructed, so a few kB of nested aliases cannot take minutes and gigabytes.
     """
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._aliases = 0
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            self._aliases += 1
+            if self._aliases > MAX_YAML_ALIASES:
+                raise _Refused(f"line {_line(self.peek_event())}: more than {MAX_YAML_ALIASES} YAML "
+                               "aliases (*name); write the values out instead")
+        return super().compose_node(parent, index)
+
+    def construct_document(self, node):
+        n = _expanded_nodes(node)
+        if n > MAX_YAML_NODES:
+            raise _Refused(f"its aliases expand to {n} nodes, more than {MAX_YAML_NODES}; write the "
+                           "values out instead")
+        return super().construct_document(node)
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            first = {}
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue  # "<<: *base" keys may be overridden: that is what a merge is for
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    if key in first:
+                        raise _Refused(f"duplicate key on line {_line(key_node)} (first on line "
+                                       f"{first[key]}); the second would silently replace the first: "
+                                       "keep one", key=str(key))
+                    first[key] = _line(key_node)
+                except TypeError:
+                    continue  # an unhashable key: the base class reports it
+        return super().construct_mapping(node, deep=deep)
 
 
 _SafeLoader.add_implicit_resolver(
@@ -32,6 +118,7 @@ _SafeLoader.add_implicit_resolver(
     re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?(?:[eE][-+]?[0-9]+)$|^[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?$"),
     list("-+0123456789."),
 )
+
 
 @lru_cache(maxsize=None)
 def _schema(name: str) -> dict:
@@ -45,13 +132,22 @@ def load_yaml(path: str | os.PathLike) -> dict:
     Raises
     ------
     ConfigError
-        If the file is missing, is not valid YAML, or does not hold a mapping.
+        If the file is missing, larger than :data:`MAX_YAML_BYTES`, is not valid YAML, repeats a
+        key, has more aliases than :data:`MAX_YAML_ALIASES` or expands beyond
+        :data:`MAX_YAML_NODES` nodes, or does not hold a mapping.
     """
     path = Path(path)
     if not path.is_file():
         raise ConfigError("file not found", file=str(path))
+    size = path.stat().st_size
+    if size > MAX_YAML_BYTES:
+        raise ConfigError(f"file is {size} bytes, more than the {MAX_YAML_BYTES} bytes (1 MiB) a case, "
+                          "material or configuration file may have; measured series belong in CSV files",
+                          file=str(path))
     try:
         data = yaml.load(path.read_text(), Loader=_SafeLoader)  # noqa: S506 - a SafeLoader subclass
+    except _Refused as exc:
+        raise ConfigError(exc.message, file=str(path), key=exc.key) from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"not valid YAML: {exc}", file=str(path)) from None
     if not isinstance(data, dict):

@@ -1,0 +1,140 @@
+"""Bad input and damaged files a user tried: each is refused with the file, key and value named
+(never a traceback, never a silent wrong result)."""
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sintercal.config import load_case, load_yaml
+from sintercal.config.experiments import MAX_DATA_ROWS
+from sintercal.config.loader import MAX_YAML_ALIASES, MAX_YAML_BYTES
+from sintercal.errors import ConfigError
+
+
+@pytest.fixture
+def project(repo_root, tmp_path):
+    """A copy of the project's config/ and data/experimental/ outside the source tree."""
+    shutil.copytree(repo_root / "config", tmp_path / "config")
+    shutil.copytree(repo_root / "data/experimental", tmp_path / "data/experimental")
+    return tmp_path
+
+
+def _replace(path: Path, old: str, new: str) -> None:
+    text = path.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new, 1))
+
+
+# ------------------------------------------------------------------ YAML: bombs, size, duplicates
+
+
+def test_yaml_alias_bomb_is_refused_before_it_expands(tmp_path):
+    lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x]"]
+    for level in range(1, 10):  # 9 levels of 9 aliases: 9^10 leaves once expanded
+        refs = ", ".join([f"*a{level - 1}"] * 9)
+        lines.append(f"a{level}: &a{level} [{refs}]")
+    bomb = tmp_path / "bomb.yaml"
+    bomb.write_text("\n".join(lines) + "\n")
+    with pytest.raises(ConfigError, match="aliases") as err:
+        load_yaml(bomb)
+    assert str(bomb) in str(err.value)
+
+
+def test_yaml_aliases_that_expand_too_far_are_refused_below_the_alias_count(tmp_path):
+    # 4 levels of 12 aliases: 48 aliases (allowed), 12^4 * 12 leaves (too many)
+    lines = ["a0: &a0 [" + ", ".join(["x"] * 12) + "]"]
+    for level in range(1, 5):
+        lines.append(f"a{level}: &a{level} [" + ", ".join([f"*a{level - 1}"] * 12) + "]")
+    path = tmp_path / "wide.yaml"
+    path.write_text("\n".join(lines) + "\n")
+    assert 4 * 12 <= MAX_YAML_ALIASES
+    with pytest.raises(ConfigError, match="expand to") as err:
+        load_yaml(path)
+    assert str(path) in str(err.value)
+
+
+def test_a_few_yaml_aliases_still_load(tmp_path):
+    path = tmp_path / "ok.yaml"
+    path.write_text("box: &box {lower: 1.0, upper: 2.0}\nother: *box\nmerged: {<<: *box, upper: 3.0}\n")
+    assert load_yaml(path) == {"box": {"lower": 1.0, "upper": 2.0}, "other": {"lower": 1.0, "upper": 2.0},
+                               "merged": {"lower": 1.0, "upper": 3.0}}
+
+
+def test_huge_yaml_file_is_refused_by_its_size(tmp_path):
+    path = tmp_path / "huge.yaml"
+    path.write_text("a: 1\n" + "# padding\n" * (MAX_YAML_BYTES // 10 + 1))
+    with pytest.raises(ConfigError, match="1 MiB") as err:
+        load_yaml(path)
+    assert str(path) in str(err.value)
+
+
+def test_duplicate_key_in_a_case_names_file_key_and_line(project):
+    case_file = project / "config/cases/ps_e19.yaml"
+    _replace(case_file, "  end_time_s: 2.5                   # s, end of the temperature series\n",
+             "  end_time_s: 2.5\n  end_time_s: 9.0\n")
+    text = case_file.read_text().splitlines()
+    second = [i + 1 for i, line in enumerate(text) if "end_time_s" in line][1]
+    with pytest.raises(ConfigError) as err:
+        load_case(case_file)
+    message = str(err.value)
+    assert str(case_file) in message and "key 'end_time_s'" in message
+    assert f"duplicate key on line {second}" in message
+
+
+def test_duplicate_top_level_list_is_refused(project):
+    case_file = project / "config/cases/ps_e19.yaml"
+    case_file.write_text(case_file.read_text() + "parameters: []\n")
+    with pytest.raises(ConfigError, match="duplicate key") as err:
+        load_case(case_file)
+    assert "key 'parameters'" in str(err.value)
+
+
+def test_duplicate_key_in_a_material_is_refused(project):
+    material = project / "config/materials/ps.yaml"
+    material.write_text(material.read_text() + "radius_m: 30.0e-6\n")
+    with pytest.raises(ConfigError, match="duplicate key") as err:
+        load_case(project / "config/cases/ps_e19.yaml")
+    assert "ps.yaml" in str(err.value) and "radius_m" in str(err.value)
+
+
+# ------------------------------------------------------------------ data files
+
+
+def test_data_file_with_a_million_rows_is_refused_naming_file_key_and_count(project):
+    data = project / "data/experimental/ps_e19_neck.csv"
+    t = np.linspace(0.0, 2.0, 1_000_000)
+    with data.open("w") as f:
+        f.write("time_s,neck_ratio\n")
+        np.savetxt(f, np.column_stack([t, np.full_like(t, 0.2)]), fmt="%.6g", delimiter=",")
+    with pytest.raises(ConfigError, match="bytes") as err:
+        load_case(project / "config/cases/ps_e19.yaml")
+    assert str(data.resolve()) in str(err.value)
+
+
+def test_data_file_over_the_row_limit_is_refused_naming_the_count(project):
+    data = project / "data/experimental/ps_e19_neck.csv"
+    n = MAX_DATA_ROWS + 1
+    t = np.linspace(0.0, 2.0, n)
+    with data.open("w") as f:
+        f.write("time_s,neck_ratio\n")
+        np.savetxt(f, np.column_stack([t, np.full_like(t, 0.2)]), fmt="%.8g", delimiter=",")
+    with pytest.raises(ConfigError) as err:
+        load_case(project / "config/cases/ps_e19.yaml")
+    message = str(err.value)
+    assert str(data.resolve()) in message and "key 'neck_ratio'" in message and f"{n} rows" in message
+
+
+def test_a_system_file_as_data_is_refused_without_echoing_it(project, tmp_path):
+    secret = tmp_path / "secret.csv"
+    secret.write_text("root:x:0:0:root:/root:/bin/bash\n1,2\n")
+    case_file = project / "config/cases/ps_e19.yaml"
+    _replace(case_file, "../../data/experimental/ps_e19_neck.csv", str(secret))
+    with pytest.raises(ConfigError, match="not a header") as err:
+        load_case(case_file)
+    assert "root:x" not in str(err.value)
+    _replace(case_file, str(secret), "/etc/passwd")
+    with pytest.raises(ConfigError, match=r"\*\.csv") as err:
+        load_case(case_file)
+    assert "/etc/passwd" in str(err.value) and "root:" not in str(err.value)
