@@ -138,3 +138,45 @@ def test_a_system_file_as_data_is_refused_without_echoing_it(project, tmp_path):
     with pytest.raises(ConfigError, match=r"\*\.csv") as err:
         load_case(case_file)
     assert "/etc/passwd" in str(err.value) and "root:" not in str(err.value)
+
+
+# ------------------------------------------------------------------ schema-valid values out of range
+
+
+@pytest.mark.parametrize("sigma", ["1.0e-300", "1.0e+300"])
+def test_noise_sigma_out_of_range_names_file_and_key(project, sigma):
+    from sintercal.problem import observations_from_case
+
+    case_file = project / "config/cases/ps_e19.yaml"
+    _replace(case_file, "neck_ratio: {scale: 0.01}", f"neck_ratio: {{kind: fixed, sigma: {sigma}}}")
+    case = load_case(case_file)  # schema-valid: sigma > 0
+    with pytest.raises(ConfigError, match="must lie in") as err:
+        observations_from_case(case)
+    message = str(err.value)
+    assert str(case_file) in message and "key 'experiments.0.noise.neck_ratio.sigma'" in message
+    assert f"value {float(sigma)!r}" in message
+
+
+def test_noise_sigma_within_range_is_accepted(project):
+    from sintercal.problem import observations_from_case
+
+    case_file = project / "config/cases/ps_e19.yaml"
+    _replace(case_file, "neck_ratio: {scale: 0.01}", "neck_ratio: {kind: fixed, sigma: 0.005}")
+    obs = observations_from_case(load_case(case_file))
+    assert obs.experiments[0].noise.sigma == 0.005
+
+
+def test_seed_beyond_int63_is_refused_by_the_workflow_schema_and_the_seed_code(repo_root):
+    import yaml
+
+    from sintercal.config.check import config_errors
+    from sintercal.io.seeds import MAX_SEED, case_seed
+
+    schema = repo_root / "workflow/schemas/config.schema.yaml"
+    config = yaml.safe_load((repo_root / "config/config.yaml").read_text())
+    assert config_errors({**config, "seed": MAX_SEED}, schema) == []
+    problems = config_errors({**config, "seed": 1180591620717411303424}, schema)
+    assert len(problems) == 1 and problems[0].startswith("key 'seed'")
+    with pytest.raises(ConfigError, match=r"key 'seed'.*1180591620717411303424"):
+        case_seed(1180591620717411303424, "ps_e19")
+    assert 0 <= case_seed(MAX_SEED, "ps_e19") < 2**31

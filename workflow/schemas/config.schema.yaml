@@ -20,9 +20,11 @@ properties:
   seed:
     description: >-
       Root seed. Every job's seed derives from it and (case, iteration, batch) through
-      numpy SeedSequence; same seed => identical results.
+      numpy SeedSequence; same seed => identical results. An integer in [0, 2^63 - 1]: it is
+      stored as a 64-bit integer in the HDF5 and NetCDF outputs.
     type: integer
     minimum: 0
+    maximum: 9223372036854775807
     default: 0
   iterations:
     description: >-

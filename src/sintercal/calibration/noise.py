@@ -49,6 +49,10 @@ from scipy.special import gammaln
 from sintercal.errors import ConfigError
 
 KINDS = ("fixed", "estimated")
+#: Accepted noise level (sigma or scale) in the series' unit: a/R is of order 0.1-1 and temperatures
+#: rise by 10-300 K, so 1e-9 is far below any measurement and 1e4 far above any signal, while
+#: sigma^2 and S / sigma^2 stay finite in float64 (1e-300 underflowed to "no finite log-weight").
+NOISE_LEVEL_RANGE = (1e-9, 1e4)
 CORRELATIONS = ("none", "ar1")
 
 
@@ -101,7 +105,13 @@ class NoiseModel:
         if self.correlation not in CORRELATIONS:
             raise ConfigError(f"must be one of {CORRELATIONS}", key="noise.correlation",
                               value=self.correlation)
-        positive("sigma" if self.kind == "fixed" else "scale")
+        level = "sigma" if self.kind == "fixed" else "scale"
+        positive(level)
+        lo, hi = NOISE_LEVEL_RANGE
+        if not lo <= getattr(self, level) <= hi:
+            raise ConfigError(f"must lie in [{lo:g}, {hi:g}] in the series' unit (a/R: dimensionless, "
+                              "temperature: K): beyond it sigma^2 under- or overflows the likelihood",
+                              key=f"noise.{level}", value=getattr(self, level))
         positive("shape")
         if self.correlation == "ar1":
             positive("correlation_time_s")

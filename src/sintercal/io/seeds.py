@@ -6,6 +6,10 @@ import zlib
 
 import numpy as np
 
+from ..errors import ConfigError
+
+#: Largest root seed: the HDF5 and NetCDF outputs store it as a signed 64-bit integer.
+MAX_SEED = 2**63 - 1
 #: Named streams so that different job kinds never share a seed.
 STREAMS = {"calibration": 0, "raytrace": 1, "dem": 2, "predictive": 3}
 
@@ -22,7 +26,7 @@ def job_seed(seed: int, case: str, stream: str, *indices: int) -> int:
     Parameters
     ----------
     seed : int
-        The config's root seed.
+        The config's root seed, in [0, :data:`MAX_SEED`].
     case : str
         Case name (hashed with CRC-32, stable across runs and machines).
     stream : str
@@ -36,6 +40,9 @@ def job_seed(seed: int, case: str, stream: str, *indices: int) -> int:
         ``SeedSequence(seed, spawn_key=(crc32(case), stream, *indices)).generate_state(1)[0]``
         masked to 31 bits.
     """
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed <= MAX_SEED:
+        raise ConfigError(f"must be an integer in [0, {MAX_SEED}] (2^63 - 1: outputs store it as a "
+                          "64-bit integer)", key="seed", value=seed)
     if stream not in STREAMS:
         raise ValueError(f"unknown seed stream {stream!r}; known: {sorted(STREAMS)}")
     key = (_key(case), STREAMS[stream], *(_key(i) for i in indices))
