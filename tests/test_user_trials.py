@@ -21,6 +21,13 @@ def project(repo_root, tmp_path):
     return tmp_path
 
 
+def _refusal(call, *args, match=None) -> str:
+    """The message of the ConfigError that ``call(*args)`` raises."""
+    with pytest.raises(ConfigError, match=match) as err:
+        call(*args)
+    return str(err.value)
+
+
 def _replace(path: Path, old: str, new: str) -> None:
     text = path.read_text()
     assert old in text
@@ -76,9 +83,7 @@ def test_duplicate_key_in_a_case_names_file_key_and_line(project):
              "  end_time_s: 2.5\n  end_time_s: 9.0\n")
     text = case_file.read_text().splitlines()
     second = [i + 1 for i, line in enumerate(text) if "end_time_s" in line][1]
-    with pytest.raises(ConfigError) as err:
-        load_case(case_file)
-    message = str(err.value)
+    message = _refusal(load_case, case_file)
     assert str(case_file) in message and "key 'end_time_s'" in message
     assert f"duplicate key on line {second}" in message
 
@@ -120,9 +125,7 @@ def test_data_file_over_the_row_limit_is_refused_naming_the_count(project):
     with data.open("w") as f:
         f.write("time_s,neck_ratio\n")
         np.savetxt(f, np.column_stack([t, np.full_like(t, 0.2)]), fmt="%.8g", delimiter=",")
-    with pytest.raises(ConfigError) as err:
-        load_case(project / "config/cases/ps_e19.yaml")
-    message = str(err.value)
+    message = _refusal(load_case, project / "config/cases/ps_e19.yaml")
     assert str(data.resolve()) in message and "key 'neck_ratio'" in message and f"{n} rows" in message
 
 
@@ -150,9 +153,7 @@ def test_noise_sigma_out_of_range_names_file_and_key(project, sigma):
     case_file = project / "config/cases/ps_e19.yaml"
     _replace(case_file, "neck_ratio: {scale: 0.01}", f"neck_ratio: {{kind: fixed, sigma: {sigma}}}")
     case = load_case(case_file)  # schema-valid: sigma > 0
-    with pytest.raises(ConfigError, match="must lie in") as err:
-        observations_from_case(case)
-    message = str(err.value)
+    message = _refusal(observations_from_case, case, match="must lie in")
     assert str(case_file) in message and "key 'experiments.0.noise.neck_ratio.sigma'" in message
     assert f"value {float(sigma)!r}" in message
 
