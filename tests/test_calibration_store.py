@@ -36,7 +36,7 @@ def test_layout(stored):
     assert sorted(p.name for p in path.iterdir()) == [
         "iteration_000.h5", "iteration_001.h5", "iteration_002.h5", "iteration_003.h5", "run.h5"]
     with h5py.File(path / "run.h5", "r") as f:
-        assert f.attrs["schema_version"] == 2
+        assert f.attrs["schema_version"] == 3
         assert json.loads(f.attrs["settings"])["n_samples"] == 30
         assert f.attrs["root_seed"] == 7 and "scikit_learn_version" in f.attrs
     files = {k: h5py.File(path / f"iteration_{k:03d}.h5", "r") for k in range(4)}

@@ -181,3 +181,91 @@ def test_seed_beyond_int63_is_refused_by_the_workflow_schema_and_the_seed_code(r
     with pytest.raises(ConfigError, match=r"key 'seed'.*1180591620717411303424"):
         case_seed(1180591620717411303424, "ps_e19")
     assert 0 <= case_seed(MAX_SEED, "ps_e19") < 2**31
+
+
+# ------------------------------------------------------------------ calibration store: edited, damaged
+
+SETTINGS = {"likelihood": "grainlearning", "n_samples": 30, "max_num_components": 2}
+
+
+@pytest.fixture(scope="module")
+def toy():
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parent / "data" / "calibration"))
+    import toy as module
+
+    return module
+
+
+@pytest.fixture
+def store(toy, tmp_path):
+    """A finished three-iteration store of the toy problem, and a function that resumes it."""
+    from sintercal.calibration import IterativeFilter
+
+    def resume(iterations=3):
+        return IterativeFilter(toy.space(), toy.observations(), SETTINGS, seed=7).run(
+            toy.model, iterations, store=path)
+
+    path = tmp_path / "store"
+    resume()
+    return path, resume
+
+
+def test_an_iteration_file_copied_over_another_is_refused(store):
+    from sintercal.errors import StoreError
+
+    path, resume = store
+    shutil.copy(path / "iteration_001.h5", path / "iteration_002.h5")
+    with pytest.raises(StoreError) as err:
+        resume()
+    message = str(err.value)
+    assert str(path / "iteration_002.h5") in message and "holds iteration 1, not 2" in message
+    assert "delete" in message
+
+
+@pytest.mark.parametrize("dataset", ["simulations/toy/curves", "analysis/log_likelihood", "params"])
+def test_an_iteration_edited_with_h5py_is_refused_naming_the_file(store, dataset):
+    import h5py
+
+    from sintercal.errors import StoreError
+
+    path, resume = store
+    with h5py.File(path / "iteration_001.h5", "a") as f:
+        ds = f[f"iterations/001/{dataset}"]
+        ds[...] = ds[()] * 1.5
+    with pytest.raises(StoreError, match="does not match the checksum") as err:
+        resume()
+    assert str(path / "iteration_001.h5") in str(err.value)
+
+
+def test_an_untouched_store_resumes_and_its_checksums_verify(store):
+    from sintercal.calibration.store import DirectoryStore
+
+    path, resume = store
+    records = resume(4)  # reads 0-2 back (verifying each), runs one more
+    assert [r.iteration for r in DirectoryStore(path).read()] == [0, 1, 2, 3, 4]
+    assert records[3].analysed
+
+
+@pytest.mark.parametrize("damage", ["garbage", "empty"])
+def test_a_damaged_run_h5_names_the_path_and_what_to_do(store, damage):
+    from sintercal.errors import StoreError
+
+    path, resume = store
+    (path / "run.h5").write_bytes(b"not an HDF5 file\n" * 8 if damage == "garbage" else b"")
+    with pytest.raises(StoreError) as err:
+        resume()
+    message = str(err.value)
+    assert str(path / "run.h5") in message and "delete" in message and str(path) in message
+
+
+def test_a_damaged_step_file_names_its_path(tmp_path):
+    from sintercal.calibration import read_records
+    from sintercal.errors import StoreError
+
+    bad = tmp_path / "iteration_000.h5"
+    bad.write_bytes(b"\x89HDF\r\n\x1a\n" + b"\0" * 40)
+    with pytest.raises(StoreError, match="not a readable HDF5 file") as err:
+        read_records(bad)
+    assert str(bad) in str(err.value)

@@ -35,3 +35,8 @@ class ConfigError(SintercalError, ValueError):
 
 class InputError(SintercalError, ValueError):
     """An argument passed to a library function is out of its physical or logical range."""
+
+
+class StoreError(SintercalError):
+    """A stored result (a calibration store's HDF5 file) is damaged or was changed after it was
+    written; the message names the file and how to recompute it."""

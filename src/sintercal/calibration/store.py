@@ -4,7 +4,7 @@ Layout (all arrays float64 unless noted)::
 
     /                      attrs: schema_version, created_by, *_version (libraries), root_seed,
                                   settings, space, observations (JSON text)
-    /iterations/NNN/       attrs: iteration, root_seed, random_state, n_samples, status
+    /iterations/NNN/       attrs: iteration, root_seed, random_state, n_samples, status, checksum
         params [N, p]          attrs: names, units, scale, lower, upper
         log_proposal [N]       log density of the generating proposal (unit coordinates)
         proposal/              attrs: kind ("uniform" | "gaussian_mixture"), coordinates
@@ -18,6 +18,11 @@ Layout (all arrays float64 unless noted)::
         posterior/             attrs: names, ess, n_total, at_bound
             mean, std, q05, q50, q95, best, mean_se, var_se, q05_se, q50_se, q95_se [p]
 
+``checksum`` is the SHA-256 of everything in the group (its attributes, every dataset's name,
+dtype, shape and bytes, every sub-group's attributes): reading an iteration whose content no longer
+matches it -- curves or log-likelihoods edited afterwards -- raises :class:`StoreError` naming the
+file, instead of using the edited values.
+
 A pipeline job may write a single iteration into its own file; :func:`read_records` merges any
 number of files by iteration index. :class:`DirectoryStore` keeps one such file per iteration in a
 folder and replaces each atomically, so a run killed at any instant resumes from its last
@@ -26,6 +31,7 @@ complete step (one persisted population per iteration).
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import os
@@ -35,11 +41,15 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from ..errors import StoreError
 from .posterior import PosteriorSummary
 from .proposal import Mixture
 from .record import IterationRecord
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3  # 3: per-iteration checksum
+#: what to do about a damaged or edited file, appended to every StoreError
+_RECOVER = ("delete it, or the whole store folder, and rerun: the iterations are recomputed from the "
+            "configuration (same seeds, same results)")
 #: analysis attributes of the bayesian likelihood (absent in grainlearning-only stores)
 _OPTIONAL = ("beta", "ess_pooled", "log_evidence", "log_evidence_se")
 log = logging.getLogger("sintercal.calibration")
@@ -72,10 +82,53 @@ def write_metadata(path, meta: dict):
             f.attrs[k] = v
 
 
+class _Unreadable(StoreError):
+    """An existing file that HDF5 cannot open (truncated, overwritten)."""
+
+
+def _open(path):
+    """``h5py.File(path, "r")``, or a :class:`StoreError` naming the path for a damaged file."""
+    try:
+        return h5py.File(path, "r")
+    except OSError as exc:
+        if not Path(path).exists():
+            raise
+        raise _Unreadable(f"{path}: not a readable HDF5 file ({exc}); {_RECOVER}") from None
+
+
 def read_metadata(path) -> dict:
-    """Root attributes of a store as a plain dict."""
-    with h5py.File(path, "r") as f:
+    """Root attributes of a store as a plain dict.
+
+    Raises
+    ------
+    StoreError
+        For a file that exists but is no readable HDF5 file (truncated, overwritten).
+    """
+    with _open(path) as f:
         return {k: (v.item() if isinstance(v, np.generic) else v) for k, v in f.attrs.items()}
+
+
+def _update(h, name: str, value) -> None:
+    """Feed a name and an attribute's or dataset's value into the hash ``h``."""
+    value = np.asarray(value)
+    h.update(f"{name}|{value.dtype.kind}|{value.shape}|".encode())
+    # strings and lists of strings come back as str or object arrays: hash their text, not pointers
+    h.update(repr(value.tolist()).encode() if value.dtype.kind in "OSU" else value.tobytes())
+
+
+def checksum(group) -> str:
+    """SHA-256 (hex) of an iteration group's content: its attributes but ``checksum``, and every
+    member's name, attributes and (datasets) dtype, shape and bytes, in name order."""
+    h = hashlib.sha256()
+    members = []
+    group.visititems(lambda name, obj: members.append((name, obj)))
+    for name, obj in [("", group), *sorted(members, key=lambda m: m[0])]:
+        for key in sorted(obj.attrs):
+            if not (obj is group and key == "checksum"):
+                _update(h, f"{name}@{key}", obj.attrs[key])
+        if isinstance(obj, h5py.Dataset):
+            _update(h, name, obj[()])
+    return h.hexdigest()
 
 
 def _status(rec):
@@ -130,6 +183,7 @@ def write_record(path, record: IterationRecord, space=None):
                             at_bound=list(post.at_bound))
             for k in PosteriorSummary.ARRAYS:
                 qg.create_dataset(k, data=getattr(post, k))
+        g.attrs["checksum"] = checksum(g)
 
 
 def _read_group(g) -> IterationRecord:
@@ -166,14 +220,27 @@ def _read_group(g) -> IterationRecord:
 def read_records(paths) -> list[IterationRecord]:
     """All iteration records in one or more stores, sorted by iteration.
 
-    Raises ``ValueError`` when two files hold the same iteration.
+    Raises
+    ------
+    ValueError
+        When two files hold the same iteration.
+    StoreError
+        For a file that is no readable HDF5 file, or an iteration whose content does not match its
+        checksum (edited after it was written).
     """
     if isinstance(paths, (str, Path)):
         paths = [paths]
     out = {}
     for path in paths:
-        with h5py.File(path, "r") as f:
+        with _open(path) as f:
             for g in (f["iterations"].values() if "iterations" in f else []):
+                stored = g.attrs.get("checksum")
+                if stored is None:
+                    raise StoreError(f"{path}: iteration group {g.name} has no checksum (written "
+                                     f"before schema version 3, or edited); {_RECOVER}")
+                if stored != checksum(g):
+                    raise StoreError(f"{path}: iteration group {g.name} does not match the checksum "
+                                     f"written with it: the file was edited or damaged; {_RECOVER}")
                 rec = _read_group(g)
                 if rec.iteration in out:
                     raise ValueError(f"iteration {rec.iteration} appears twice ({path})")
@@ -187,8 +254,11 @@ class DirectoryStore:
     ``run.h5`` holds the run's metadata (:func:`run_metadata`); ``iteration_NNN.h5`` one
     :class:`IterationRecord` as written by :func:`write_record`. A file is written next to its
     final name and renamed over it, so readers never see a half-written iteration. An iteration
-    file that cannot be read (truncated or edited by hand) is reported with its name and set aside
-    together with every later iteration (they depend on it), so the run recomputes them.
+    file that cannot be read (truncated) is reported with its name and set aside together with
+    every later iteration (they depend on it), so the run recomputes them. One whose content does
+    not match its checksum (edited), that holds another iteration than its name says (copied over
+    another) or a damaged ``run.h5`` raises :class:`StoreError` naming the file: such a store is not
+    used, nor silently repaired.
     """
 
     def __init__(self, path):
@@ -215,7 +285,10 @@ class DirectoryStore:
         self._atomic(self.metadata_path, lambda tmp: write_metadata(tmp, meta))
 
     def read_metadata(self) -> dict:
-        return read_metadata(self.metadata_path)
+        try:
+            return read_metadata(self.metadata_path)
+        except StoreError as exc:
+            raise StoreError(f"{exc} (store folder {self.path})") from None
 
     def write(self, record: IterationRecord, space=None):
         self._atomic(self.iteration_path(record.iteration),
@@ -230,12 +303,18 @@ class DirectoryStore:
                 if path != self.iteration_path(k):
                     raise OSError(f"iteration {k} is missing before it")
                 (rec,) = read_records(path)
-            except (OSError, KeyError, ValueError) as exc:
+            except (_Unreadable, OSError, KeyError, ValueError) as exc:
+                # cut short (truncated): set it and every later iteration aside and recompute them
                 later = files[k:]
                 log.warning("%s: unreadable (%s); recomputing it and %d later iteration(s)",
                             path, exc, len(later) - 1)
                 for bad in later:
                     bad.rename(bad.with_name(bad.name + ".unreadable"))
                 break
+            except StoreError as exc:  # edited: refused, not repaired behind the user's back
+                raise StoreError(f"{exc} (store folder {self.path})") from None
+            if rec.iteration != k:  # a file copied over another
+                raise StoreError(f"{path}: holds iteration {rec.iteration}, not {k} as its name says "
+                                 f"(copied over?); {_RECOVER} (store folder {self.path})")
             records.append(rec)
         return records
