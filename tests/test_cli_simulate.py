@@ -144,5 +144,5 @@ def test_all_samples_failed_exits_nonzero(repo_root, tmp_path, capsys, monkeypat
     monkeypatch.setattr("sintercal.io.absorption.absorption_table", lambda case, *a, **k: FLAT)
     out = tmp_path / "o.csv"
     case = str(repo_root / "config/cases/ps_e23.yaml")
-    assert main(["simulate", case, "--param", "laser_gain=1e4", "--out", str(out)]) == 2
+    assert main(["simulate", case, "--param", "laser_gain=1e4", "--allow-outside-box", "--out", str(out)]) == 2
     assert "every sample failed" in capsys.readouterr().err and not out.exists()

@@ -269,3 +269,122 @@ def test_a_damaged_step_file_names_its_path(tmp_path):
     with pytest.raises(StoreError, match="not a readable HDF5 file") as err:
         read_records(bad)
     assert str(bad) in str(err.value)
+
+
+# ------------------------------------------------------------------ command line
+
+
+def _refuse_computation(monkeypatch):
+    def refuse(*args, **kwargs):
+        raise AssertionError("computed before the arguments were checked")
+
+    for target in ("sintercal.io.absorption.absorption_table", "sintercal.engine.simulate",
+                   "sintercal.optics.fit.absorption_fit_for_material", "sintercal.optics.tracer.trace_doublet"):
+        monkeypatch.setattr(target, refuse)
+
+
+def test_help_texts_are_plain_text(capsys):
+    from sintercal.cli import COMMANDS, main
+
+    for argv in (["--help"], *([name.replace("_", "-"), "--help"] for name in COMMANDS)):
+        with pytest.raises(SystemExit):
+            main(argv)
+        text = capsys.readouterr().out
+        assert "usage: sintercal" in text
+        assert "``" not in text and ":mod:" not in text, argv
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    assert "The sintercal command line." in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("param", ["fluidity=1e9", "emissivity=0.05"])
+def test_simulate_refuses_a_value_outside_the_box_naming_it(repo_root, tmp_path, capsys, monkeypatch, param):
+    from sintercal.cli import main
+
+    _refuse_computation(monkeypatch)
+    case = repo_root / "config/cases/ps_e19.yaml"
+    assert main(["simulate", str(case), "--param", param, "--out", str(tmp_path / "o.csv")]) == 2
+    err = capsys.readouterr().err
+    name = param.split("=")[0]
+    assert f"--param: {name} = {float(param.split('=')[1])!r} lies outside the case's box" in err
+    box = {"fluidity": "[0.001, 200.0] 1/(Pa s)", "emissivity": "[0.1, 1.0] -"}[name]
+    assert box in err and str(case) in err and "--allow-outside-box" in err
+
+
+def test_simulate_outside_the_box_needs_the_flag_and_physics_still_holds(repo_root, tmp_path, capsys, monkeypatch):
+    from sintercal.cli import main
+
+    calls = []
+    monkeypatch.setattr("sintercal.io.absorption.absorption_table", lambda case, *a, **k: calls.append(1) or
+                        (0.0, 1.0, np.full(2, 0.3), np.full(2, 0.3)))
+
+    def stop(*args, **kwargs):  # reaching the engine is the point: stop there
+        raise SystemExit("simulated")
+
+    monkeypatch.setattr("sintercal.engine.simulate", stop)
+    case, out = str(repo_root / "config/cases/ps_e19.yaml"), str(tmp_path / "o.csv")
+    with pytest.raises(SystemExit, match="simulated"):
+        main(["simulate", case, "--param", "fluidity=1e3", "--allow-outside-box", "--out", out])
+    assert calls == [1]
+    for flags in ([], ["--allow-outside-box"]):  # emissivity 5: impossible, box or not
+        assert main(["simulate", case, "--param", "emissivity=5", *flags, "--out", out]) == 2
+        assert "emissivity must lie in [0, 1], got 5.0" in capsys.readouterr().err
+
+
+def test_simulate_refuses_an_oversized_batch_before_simulating(repo_root, tmp_path, capsys, monkeypatch):
+    from sintercal.cli import main
+    from sintercal.commands.simulate import MAX_BATCH_ROWS
+
+    _refuse_computation(monkeypatch)
+    rows = tmp_path / "rows.csv"
+    n = MAX_BATCH_ROWS + 1
+    rows.write_text("fluidity,separation_distance\n" + "0.1,1e-7\n" * n)
+    case = str(repo_root / "config/cases/pa12_isothermal.yaml")
+    assert main(["simulate", case, "--params-csv", str(rows), "--out", str(tmp_path / "o.csv")]) == 2
+    assert f"{n} rows, more than {MAX_BATCH_ROWS}" in capsys.readouterr().err
+
+
+def test_raytrace_refuses_too_many_rays_before_allocating(tmp_path, capsys, repo_root, monkeypatch):
+    from sintercal.cli import main
+    from sintercal.optics.tracer import MAX_RAYS
+
+    monkeypatch.chdir(repo_root)
+    rc = main(["raytrace", "--material", "ps", "--rays", "100000000000", "--overlap", "0.1",
+               "--out", str(tmp_path / "r.csv")])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "n_rays = 100000000000 is invalid" in err and str(MAX_RAYS) in err
+
+
+@pytest.mark.parametrize("option, name, message", [
+    ("--plot", "p.txt", "ending in .png"),
+    ("--out-h5", "nonexistent/x.h5", "does not exist"),
+    ("--out-csv", "nonexistent/x.csv", "does not exist"),
+])
+def test_absorption_fit_checks_its_outputs_before_tracing(tmp_path, capsys, repo_root, monkeypatch, option, name,
+                                                          message):
+    from sintercal.cli import main
+
+    _refuse_computation(monkeypatch)
+    monkeypatch.chdir(repo_root)
+    path = tmp_path / name
+    assert main(["absorption-fit", "--material", "ps", "--rays", "100", option, str(path)]) == 2
+    err = capsys.readouterr().err
+    assert option in err and message in err
+    assert not path.parent.exists() or path.parent == tmp_path
+
+
+def test_absorption_table_log_does_not_claim_to_trace(repo_root, caplog, tmp_path, monkeypatch):
+    """Fitting a table logs that it fits; only the trace itself (not a cached one) says 'tracing'."""
+    from sintercal.io import absorption
+
+    monkeypatch.setenv("SINTERCAL_CACHE", str(tmp_path))
+    case = load_case(repo_root / "config/cases/ps_e19.yaml")
+
+    def cached(spec):  # stands in for a trace read from the cache
+        raise SystemExit("trace from the cache")
+
+    monkeypatch.setattr(absorption, "traced_sweep", cached)
+    with caplog.at_level("INFO", logger=absorption.log.name), pytest.raises(SystemExit):
+        absorption.absorption_table(case, {"n_rays": 200, "check_convergence": False})
+    assert "fitting one" in caplog.text and "tracing" not in caplog.text

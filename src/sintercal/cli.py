@@ -13,6 +13,7 @@ import logging
 import sys
 
 from . import __version__
+from .commands import plain
 from .errors import SintercalError
 
 #: Subcommand modules under ``sintercal.commands``, in the order ``--help`` lists them.
@@ -20,7 +21,7 @@ COMMANDS = ("simulate", "raytrace", "absorption_fit")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="sintercal", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="sintercal", description=plain(__doc__))
     parser.add_argument("--version", action="version", version=f"sintercal {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     sub = parser.add_subparsers(dest="command", required=True)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 
+from . import check_output, plain
 from .raytrace import add_optics_arguments
 
 log = logging.getLogger(__name__)
@@ -15,6 +16,11 @@ def run(args) -> int:
     from ..optics.io import curve_table, plot_fit, write_csv, write_hdf5
     from ..optics.table6 import table6_comparison
 
+    # every output checked before the trace (seconds to minutes): a mistyped name is reported at once
+    for option, path, suffixes in (("--out-h5", args.out_h5, (".h5", ".hdf5")), ("--out-csv", args.out_csv, (".csv",)),
+                                   ("--plot", args.plot, (".png", ".pdf", ".svg")),
+                                   ("--table6-csv", args.table6_csv, (".csv",))):
+        check_output(option, path, suffixes)
     material = load_material(args.material)
     fit = absorption_fit_for_material(material, n_rays=args.rays, seed=args.seed, method=args.method,
                                       angle_deg=args.angle, sampling=args.sampling)
@@ -35,11 +41,11 @@ def run(args) -> int:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("absorption-fit", help="sweep and fit the absorbed fraction e_abs(δ/2R)",
-                              description=__doc__.splitlines()[0])
+                              description=plain(__doc__))
     add_optics_arguments(p, rays_default=10_000, sampling_default="sobol")
-    p.add_argument("--out-h5", help="HDF5 with /curve, /fit and /table")
-    p.add_argument("--out-csv", help="CSV of the traced curve, fit and residuals")
-    p.add_argument("--plot", help="PNG of curve + fit")
+    p.add_argument("--out-h5", help="HDF5 with /curve, /fit and /table (.h5; its directory must exist)")
+    p.add_argument("--out-csv", help="CSV of the traced curve, fit and residuals (its directory must exist)")
+    p.add_argument("--plot", help="PNG (or .pdf, .svg) of curve + fit (its directory must exist)")
     p.add_argument("--table6-csv", help="CSV comparing the paper's Table 6 (meaningful for PS)")
     p.add_argument("--table-points", type=int, default=2001, help="points of the uniform r table")
     p.set_defaults(func=run)

@@ -7,6 +7,7 @@ import logging
 import re
 
 from ..errors import InputError
+from . import check_output, plain
 
 log = logging.getLogger(__name__)
 COLUMNS = ("overlap_ratio", "e_abs_particle1", "e_abs_particle2", "e_abs_total", "escaped", "std_error", "seconds")
@@ -27,7 +28,8 @@ def add_optics_arguments(p: argparse.ArgumentParser, rays_default: int | None, s
     """Options shared with ``absorption-fit``."""
     p.add_argument("--material", required=True, help="material name, read from ./config/materials/<name>.yaml (pa12, ps), or a YAML path")
     p.add_argument("--rays", type=int, default=rays_default, required=rays_default is None,
-                   help="seed rays per evaluation")
+                   help="seed rays per evaluation (bounded by sintercal.optics.tracer.MAX_RAYS: all rays "
+                        "are held in memory at once)")
     p.add_argument("--seed", type=int, default=0, help="root seed (same seed => identical results)")
     p.add_argument("--method", choices=("exact", "marching"), default="exact",
                    help="exact union intersection (default) or the reference's step marching")
@@ -43,6 +45,7 @@ def run(args) -> int:
     from ..optics.io import write_csv
     from ..optics.tracer import DoubletOptics, trace_doublet
 
+    check_output("--out", args.out, (".csv",))
     overlaps = parse_overlaps(args.overlap)
     optics = DoubletOptics.from_material(load_material(args.material), angle_deg=args.angle)
     rows = [trace_doublet(r, optics, args.rays, args.seed, args.method, args.sampling,
@@ -54,11 +57,11 @@ def run(args) -> int:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("raytrace", help="trace the laser through a particle doublet",
-                              description=__doc__.splitlines()[0])
+                              description=plain(__doc__))
     add_optics_arguments(p, rays_default=None, sampling_default="random")
     p.add_argument("--overlap", required=True, help="comma-separated overlap ratios r = δ/(2R) in [-1, 1]")
     p.add_argument("--step-fraction", type=float, default=0.1, help="marching step / enlarged diameter")
-    p.add_argument("--out", required=True, help="output CSV")
+    p.add_argument("--out", required=True, help="output CSV (its directory must exist)")
     # let "--overlap -0.2,0,0.5" through: argparse takes a leading "-" for an option unless the word
     # looks like a negative number, and its default pattern knows no comma lists
     p._negative_number_matcher = re.compile(r"^-\d*\.?\d+(e[-+]?\d+)?(,[-+.\deE]*)*$")

@@ -12,18 +12,21 @@ import logging
 import math
 import time
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from ..errors import InputError, SintercalError
+from . import check_output
 
 log = logging.getLogger("sintercal.simulate")
 
 #: Meaning of :attr:`sintercal.engine.SimulationResult.status` codes, for the failure message.
 STATUS_TEXT = {1: "non-finite state", 2: "too many adaptive steps", 3: "step-size underflow",
                4: "centres crossed"}
+#: Most rows of a --params-csv batch: every row is a full simulation written at the engine's output
+#: times (2 000 rows: ~25 s and ~85 MB of CSV on two cores; 10 000 rows: gigabytes). Split larger batches.
+MAX_BATCH_ROWS = 5_000
 #: Stands in for the traced table while the parameter values are checked (never simulated).
 UNTRACED = (0.0, 1.0, np.full(2, np.nan), np.full(2, np.nan))
 
@@ -38,12 +41,17 @@ def register(sub) -> None:
     p.add_argument("case", help="case YAML file (config/cases/*.yaml)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="a calibratable parameter of the case, SI units (repeatable); with --params-csv "
-                        "it sets that parameter for every row, and must not also be a column")
+                        "it sets that parameter for every row, and must not also be a column; it must lie "
+                        "in the case's box (lower, upper) unless --allow-outside-box")
     p.add_argument("--params-csv", metavar="FILE",
                    help="batch: one row per sample and a column for every calibratable parameter of the "
                         "case not given by --param, named as the parameter or with its unit suffix "
                         "(SI units); the pipeline's results/<case>/samples.csv is accepted, its other "
-                        "columns are ignored; the output's 'sample' column is the row's index from 0")
+                        "columns are ignored; the output's 'sample' column is the row's index from 0; at "
+                        f"most {MAX_BATCH_ROWS} rows (split larger batches)")
+    p.add_argument("--allow-outside-box", action="store_true",
+                   help="simulate values outside the case's box (lower, upper of its parameters); still "
+                        "refused: values outside a parameter's physical range (e.g. emissivity > 1)")
     p.add_argument("--law", choices=["mercurydpm", "mercurydpm_stable", "paper", "kinetic"],
                    help="override the case's contact law")
     p.add_argument("--out", required=True, help="output CSV (its directory must exist)")
@@ -68,13 +76,23 @@ def _parse_params(items: list[str]) -> dict:
     return values
 
 
-def _check_out(path: str) -> None:
-    out = Path(path)
-    if out.is_dir():
-        raise InputError(f"--out {path}: is a directory; expected a CSV file name")
-    parent = out.parent
-    if not parent.is_dir():
-        raise InputError(f"--out {path}: directory {str(parent)!r} does not exist")
+def _check_box(case: dict, values: dict, source: dict) -> None:
+    """Refuse values outside the case's box, naming the parameter, the box and the case file.
+
+    ``source`` names where each value came from (``--param``, ``--params-csv FILE``).
+    """
+    for i, par in enumerate(case["parameters"]):
+        if par["name"] not in values:
+            continue
+        arr = np.atleast_1d(np.asarray(values[par["name"]], dtype=float))
+        outside = np.flatnonzero((arr < par["lower"]) | (arr > par["upper"]))
+        if outside.size:
+            k = int(outside[0])
+            row = f" (data row {k + 1})" if arr.size > 1 else ""
+            raise InputError(f"{source[par['name']]}: {par['name']} = {float(arr[k])!r}{row} lies outside the case's box "
+                             f"[{par['lower']!r}, {par['upper']!r}] {par['unit']} ({case['source_file']}, key "
+                             f"'parameters.{i}'); the model is checked only there: pass --allow-outside-box "
+                             "to simulate it anyway")
 
 
 def _read_params_csv(path: str, case: dict, given: dict) -> tuple[dict, int]:
@@ -86,6 +104,9 @@ def _read_params_csv(path: str, case: dict, given: dict) -> tuple[dict, int]:
         raise InputError(f"--params-csv {path}: {exc}") from None
     if frame.empty:
         raise InputError(f"--params-csv {path}: no rows (only a header); expected one row per sample")
+    if len(frame) > MAX_BATCH_ROWS:
+        raise InputError(f"--params-csv {path}: {len(frame)} rows, more than {MAX_BATCH_ROWS}; split the batch "
+                         "into several files (each row is a full simulation in the output)")
     params = case["parameters"]
     names = [p["name"] for p in params]
     columns = {}
@@ -130,22 +151,26 @@ def run(args: argparse.Namespace) -> int:
     from ..engine import build_scene, model_values, simulate
     from ..io.absorption import absorption_table
 
-    _check_out(args.out)
+    check_output("--out", args.out)
     given = _parse_params(args.param)
     case = load_case(args.case)
     model_values(case, given)  # unknown names: refused now, before tracing or compiling
     batch = args.params_csv is not None
     values, n = dict(given), 1
+    source = dict.fromkeys(given, "--param")
     if batch:
         columns, n = _read_params_csv(args.params_csv, case, given)
         values.update(columns)
+        source.update(dict.fromkeys(columns, f"--params-csv {args.params_csv}"))
     experiments = [e["name"] for e in case["experiments"]] or [None]
     # the values are checked against each scene before the material's table is traced (a first
     # run of a material traces for several seconds): the check does not depend on the table
     traced = uses_traced_absorption(case)
     scenes = {exp: build_scene(case, experiment=exp, absorption=UNTRACED if traced else None) for exp in experiments}
     for exp, scene in scenes.items():
-        scene.matrix(model_values(case, values, exp), n)
+        scene.matrix(model_values(case, values, exp), n)  # physically impossible values: always refused
+    if not args.allow_outside_box:
+        _check_box(case, values, source)
     if traced:
         table = absorption_table(case)
         scenes = {exp: replace(scene, absorption=table) for exp, scene in scenes.items()}

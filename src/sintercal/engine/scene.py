@@ -156,6 +156,9 @@ def _check_physical(v: dict, scene: PairScene) -> None:
     e = v["restitution"]
     if np.any((e <= 0) | (e > 1)):
         raise InputError(f"{where}: restitution must lie in (0, 1], got {e[(e <= 0) | (e > 1)][0]!r}")
+    eps = v["emissivity"]
+    if np.any(eps > 1):  # a grey body emits at most as a black one
+        raise InputError(f"{where}: emissivity must lie in [0, 1], got {float(eps[eps > 1][0])!r}")
     if np.any(v["k2max_ratio"] <= 1):
         raise InputError(f"{where}: k2max_ratio must exceed 1, got {v['k2max_ratio'].min()!r}")
     x0 = v["initial_neck_ratio"]

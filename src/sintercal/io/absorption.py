@@ -175,6 +175,9 @@ def traced_sweep(spec: dict) -> pd.DataFrame:
                 return sweep
         except (OSError, KeyError) as exc:
             log.warning("%s: unreadable cached trace (%s); tracing again", path, exc)
+    log.info("%s: tracing the absorption with %d rays (%s, %s), once per tracer setting; cached in %s",
+             spec["material"]["name"], spec["settings"]["n_rays"], spec["settings"]["method"],
+             spec["settings"]["sampling"], path)
     sweep = sweep_spec(spec)
     _write_cache_entry(path, lambda tmp: write_raytrace(tmp, None, sweep), {"optics_source": fingerprint})
     return sweep
@@ -368,9 +371,8 @@ def absorption_table(case: dict, raytrace_cfg: dict | None = None, root_seed: in
             log.warning("%s: cached table has another trace spec; tracing again", path)
         except (OSError, InputError) as exc:
             log.warning("%s: unreadable cached table (%s); tracing again", path, exc)
-    log.info("%s: tracing the absorption of %s with %d rays (%s, %s), once per tracer setting; cached in %s",
-             case["name"], spec["material"]["name"], spec["settings"]["n_rays"], spec["settings"]["method"],
-             spec["settings"]["sampling"], path)
+    log.info("%s: no cached absorption table of %s for this tracer setting; fitting one (cached in %s)",
+             case["name"], spec["material"]["name"], path)
     sweep = traced_sweep(spec)
     fit, table, source = fit_sweep(sweep, spec["table_points"])
     written = _write_cache_entry(path, lambda tmp: _write_absorption_h5(tmp, fit, table, source),

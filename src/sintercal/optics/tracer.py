@@ -162,9 +162,14 @@ def validate_overlap(r) -> float:
     return rf
 
 
+#: Most seed rays of one trace: all rays are traced at once, about 120 bytes each (start points,
+#: weights, per-ray tallies), so 1e7 rays take ~1.2 GB and a few minutes; 1e11 would not fit in memory.
+MAX_RAYS = 10_000_000
+
+
 def validate_rays(n_rays) -> int:
-    ok = isinstance(n_rays, (int, np.integer)) and not isinstance(n_rays, bool) and n_rays >= 1
-    _check("n_rays", n_rays, ok, "an integer >= 1")
+    ok = isinstance(n_rays, (int, np.integer)) and not isinstance(n_rays, bool) and 1 <= n_rays <= MAX_RAYS
+    _check("n_rays", n_rays, ok, f"an integer in [1, {MAX_RAYS}] (all rays are held in memory at once)")
     return int(n_rays)
 
 
