@@ -388,3 +388,22 @@ def test_absorption_table_log_does_not_claim_to_trace(repo_root, caplog, tmp_pat
     with caplog.at_level("INFO", logger=absorption.log.name), pytest.raises(SystemExit):
         absorption.absorption_table(case, {"n_rays": 200, "check_convergence": False})
     assert "fitting one" in caplog.text and "tracing" not in caplog.text
+
+
+# ------------------------------------------------------------------ files a user expects
+
+
+def test_license_and_citation_match_the_package(repo_root):
+    import tomllib
+
+    import yaml
+
+    project = tomllib.loads((repo_root / "pyproject.toml").read_text())["project"]
+    assert project["license"]["text"] == "BSD-3-Clause"
+    license_text = (repo_root / "LICENSE").read_text()
+    assert license_text.startswith("BSD 3-Clause License") and "the sintercal developers" in license_text
+    citation = yaml.safe_load((repo_root / "CITATION.cff").read_text())
+    assert citation["license"] == "BSD-3-Clause" and citation["version"] == project["version"]
+    (paper,) = citation["references"]
+    assert paper["title"] == "Contact rheological DEM model for visco-elastic powders during laser sintering"
+    assert [a["family-names"] for a in paper["authors"]] == ["Alvarez", "Nijkamp", "Cheng", "Luding", "Weinhart"]

@@ -5,7 +5,7 @@
 # Heat: the engine's lumped balance.
 # - h is bounded below by conduction into still gas, Nu = h (2R) / k_gas = 2, i.e. h >= k_gas / R:
 #   k_air(155 degC) = 0.0356 W/(m K), R = 125 um -> h >= 285 W/(m^2 K).
-# - emissivity fixed at 0.9 (polymers in the thermal infrared): radiation is ~3 % of the loss, so
+# - emissivity fixed at 0.9 (polymers in the thermal infrared): radiation is ~1.5 % of the loss, so
 #   the data cannot identify it.
 # - laser_gain: one reconciliation factor of E_in with the thermometry for PA12 (the lumped particle
 #   needs several times the irradiated energy to show the measured rise); report absorbed/irradiated.

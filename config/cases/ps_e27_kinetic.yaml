@@ -6,7 +6,7 @@
 # Heat: the engine's lumped balance.
 # - h is bounded below by conduction into still gas, Nu = h (2R) / k_gas = 2, i.e. h >= k_gas / R:
 #   k_air(60 degC) = 0.0287 W/(m K), R = 60 um -> h >= 478 W/(m^2 K).
-# - emissivity fixed at 0.9 (polymers in the thermal infrared): radiation is ~3 % of the loss, so
+# - emissivity fixed at 0.9 (polymers in the thermal infrared): radiation is ~1.5 % of the loss, so
 #   the data cannot identify it.
 # - laser_gain: one reconciliation factor of E_in with the thermometry, the same box as the joint case;
 #   report absorbed/irradiated (energy.csv, table5.csv). Its box ends at 20 (PA12's is ~7): above,

@@ -12,8 +12,8 @@ heat_capacity_J_kgK: 1320.0           # J/(kg K) [T1]
 surface_tension_N_m: 0.0356           # N/m (35.6 mN/m) [T1]
 youngs_modulus_Pa: 1.226e9            # Pa (1226 MPa) [T1]
 poisson_ratio: 0.35                   # - [T1]
-melting_temperature_C: 100.0          # degC, T_melt ~ 100 degC [M5]
-glass_transition_temperature_C: 62.0  # degC, T_g ~ 62 degC [M5]
+melting_temperature_C: 100.0          # degC, the paper's "T_melt ~ 100 degC" [M5]: amorphous PS does not melt, this is its T_g
+glass_transition_temperature_C: 100.0 # degC, bulk T_g of atactic PS [TG]; the seed paper prints 62 degC [M5] (read by no equation here)
 softening_range_K: 10.0               # K, T_var of Eq. 8 (paper section 4.2: 10 degC)
 optics:
   refractive_index: 1.5997            # - [T2]
@@ -30,6 +30,6 @@ viscosity:                            # zero-shear viscosity eta(T) of the kinet
   sources: >-
     [WLF] M.L. Williams, R.F. Landel, J.D. Ferry, J. Am. Chem. Soc. 77 (1955) 3701-3707 (universal
     constants referenced to T_g). [TG] T_g of atactic PS ~ 100 degC (J.D. Ferry, Viscoelastic Properties
-    of Polymers, 3rd ed., Wiley 1980); the seed paper's 'T_g ~ 62 degC' is kept above as printed.
+    of Polymers, 3rd ed., Wiley 1980), used for T_g above too; the seed paper's 'T_g ~ 62 degC' is not used.
     [EG] eta(T_g) ~ 1e12 Pa s, the conventional viscosity at the glass transition (C.A. Angell,
     Science 267 (1995) 1924-1935).
