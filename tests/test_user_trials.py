@@ -407,3 +407,47 @@ def test_license_and_citation_match_the_package(repo_root):
     (paper,) = citation["references"]
     assert paper["title"] == "Contact rheological DEM model for visco-elastic powders during laser sintering"
     assert [a["family-names"] for a in paper["authors"]] == ["Alvarez", "Nijkamp", "Cheng", "Luding", "Weinhart"]
+
+
+# ------------------------------------------------------------------ smaller trials
+
+
+def test_an_infinite_upper_bound_is_reported_on_upper(project):
+    case_file = project / "config/cases/ps_e19.yaml"
+    _replace(case_file, "lower: 100.0, upper: 1000.0", "lower: 100.0, upper: .inf")
+    message = _refusal(load_case, case_file, match="finite")
+    assert "key 'parameters.3.upper'" in message and "value inf" in message
+
+
+def test_case_schema_enums_list_each_name_once(repo_root):
+    import json
+
+    def enums(node):
+        if isinstance(node, dict):
+            if isinstance(node.get("enum"), list):
+                yield node["enum"]
+            for value in node.values():
+                yield from enums(value)
+        elif isinstance(node, list):
+            for value in node:
+                yield from enums(value)
+
+    schema = json.loads((repo_root / "src/sintercal/schemas/case.schema.json").read_text())
+    found = list(enums(schema))
+    assert any("neck_heating" in e for e in found)
+    assert [e for e in found if len(e) != len(set(e))] == []
+
+
+def test_a_batch_write_cut_short_leaves_no_temporary_file(tmp_path, monkeypatch):
+    import h5py
+
+    from sintercal.io.batch import write_batch
+
+    def full_disk(self, *args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(h5py.Group, "create_dataset", full_disk)
+    with pytest.raises(OSError, match="No space"):
+        write_batch(tmp_path / "dem_003.h5", case="c", iteration=3, batch=0, rows=slice(0, 1),
+                    samples=np.zeros((1, 1)), names=["a"], units=["m"], runs={})
+    assert list(tmp_path.iterdir()) == []

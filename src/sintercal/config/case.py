@@ -30,7 +30,11 @@ def _check_parameters(case: dict, file: str) -> None:
         if par["unit"] != unit:
             raise ConfigError(f"unit must be {unit!r} (SI)", file=file, key=f"{key}.unit", value=par["unit"])
         lo, hi = par["lower"], par["upper"]
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        for bound, v in (("lower", lo), ("upper", hi)):
+            if not math.isfinite(v):
+                raise ConfigError("must be a finite number (the box is sampled uniformly)", file=file,
+                                  key=f"{key}.{bound}", value=v)
+        if not lo < hi:
             raise ConfigError(f"needs lower < upper, got [{lo}, {hi}]", file=file, key=f"{key}.lower", value=lo)
         if par["scale"] == "log" and lo <= 0:
             raise ConfigError("log scale needs lower > 0", file=file, key=f"{key}.lower", value=lo)

@@ -49,6 +49,16 @@ def write_batch(path, *, case: str, iteration: int, batch: int, rows: slice, sam
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        _write_batch_file(tmp, case=case, iteration=iteration, batch=batch, rows=rows, samples=samples,
+                          names=names, units=units, runs=runs, temperature_mode=temperature_mode)
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # a full disk or a kill mid-write leaves no stale half file
+        raise
+    os.replace(tmp, path)
+
+
+def _write_batch_file(tmp, *, case, iteration, batch, rows, samples, names, units, runs, temperature_mode):
     with h5py.File(tmp, "w") as f:
         f.attrs.update(case=case, iteration=int(iteration), batch=int(batch), start=int(rows.start),
                        stop=int(rows.stop), n_samples=int(len(samples)), unit_system="SI")
@@ -63,7 +73,6 @@ def write_batch(path, *, case: str, iteration: int, batch: int, rows: slice, sam
                 d = g.create_dataset(key, data=run[key])
                 d.attrs["unit"] = unit
             g["pair_temperature_K"].attrs["mode"] = temperature_mode
-    os.replace(tmp, path)
 
 
 def read_batches(paths) -> tuple[np.ndarray, dict]:
