@@ -204,9 +204,10 @@ def write_case_outputs(case, space, obs, settings, store, out, *, workflow_confi
     from sintercal.io.results import write_calibration
     from sintercal.io.tables import read_csv, write_csv
     from sintercal.calibration.summary import resample_equal_weights
+    from sintercal.calibration.checks import series_checks
     from sintercal.problem import (DERIVED_DRAWS, HOLDOUT_DRAWS, BatchModel, add_measurement_band,
                                    case_predictive_table, case_rmse_table, energy_table, noise_sums,
-                                   posterior_runs, regimes_of)
+                                   posterior_runs, regimes_of, sigma_draws)
 
     import tempfile
 
@@ -246,6 +247,16 @@ def write_case_outputs(case, space, obs, settings, store, out, *, workflow_confi
     write_csv(predictive, out["predictive"])
     write_csv(correlation_table(space, pool), out["correlation"])
     rmse = case_rmse_table(predictive)
+    if all(exp.noise is not None for exp in obs):
+        checks = series_checks(obs, predictive, sigma_draws(obs, pool["curves"], draws,
+                                                            np.random.default_rng([root_seed, 3])))
+        rmse = rmse.merge(checks, on="series", how="left")
+        for row in checks[checks["flags"] != ""].itertuples():
+            log.warning("%s %s fails its posterior-predictive checks: %s (lag-1 innovation "
+                        "autocorrelation %.2f against +-%.2f, runs z %.2f, sigma %.3g against a prior "
+                        "scale %.3g)", case["name"], row.series, row.flags.replace(";", ", "),
+                        row.lag1_innovation, row.lag1_limit, row.runs_z, row.sigma_q50,
+                        row.sigma_prior_scale)
     write_csv(rmse, out["rmse"])
     write_csv(evidence_table(case["name"], records), out["evidence"])
     write_inference_data(out["netcdf"], space, obs, records, pool, seed=root_seed)

@@ -296,7 +296,8 @@ REPORT_UNITS = {"neck_ratio": ("neck_ratio", "-", 0.0), "temperature_K": ("tempe
 DERIVED_DRAWS = 32
 
 
-def posterior_runs(model: BatchModel, theta, weights, log_likelihood, n_draws: int, seed: int = 0):
+def posterior_runs(model: BatchModel, theta, weights, log_likelihood, n_draws: int, seed: int = 0,
+                   new_pair: str | None = None):
     """The engine's full output for the pooled best sample and equal-weight posterior draws.
 
     Parameters
@@ -309,12 +310,17 @@ def posterior_runs(model: BatchModel, theta, weights, log_likelihood, n_draws: i
         Systematic-resampling draws; each distinct sample is simulated once.
     seed : int
         Seed of the resampling.
+    new_pair : str, optional
+        A case with a ``population``: the experiment of ``model`` that is a pair not calibrated
+        (a hold-out). Every draw then gets its own new effect from the population, u ~ N(0, tau^2)
+        with tau of that draw (the best sample: u = 0, the population's typical pair), so
+        repeated draws are simulated once each, as their effects differ.
 
     Returns
     -------
     runs : dict
         :func:`simulate_samples` output; row 0 is the best sample (largest log-likelihood), rows
-        1.. the distinct draws.
+        1.. the distinct draws (with ``new_pair`` or a population: every draw).
     weights : ndarray
         Row weights: 0 for the best sample, each draw's multiplicity for the others.
     """
@@ -323,10 +329,26 @@ def posterior_runs(model: BatchModel, theta, weights, log_likelihood, n_draws: i
     theta = np.asarray(theta, dtype=float)
     w = np.where(np.isfinite(weights), np.asarray(weights, dtype=float), 0.0)
     draws = resample_equal_weights(w / w.sum(), n_draws, np.random.default_rng(seed))
-    unique, counts = np.unique(draws, return_counts=True)
     ll = np.where(np.isfinite(log_likelihood), log_likelihood, -np.inf)
-    rows = np.r_[int(np.argmax(ll)), unique]
-    return model.runs(theta[rows]), np.r_[0.0, counts.astype(float)]
+    best = int(np.argmax(ll))
+    pop = model.case.get("population")
+    if pop is None:
+        unique, counts = np.unique(draws, return_counts=True)
+        rows = np.r_[best, unique]
+        return model.runs(theta[rows]), np.r_[0.0, counts.astype(float)]
+    # one row per draw, so that the calibrated and the new pair's runs share their rows
+    rows = np.r_[best, np.sort(draws)]
+    theta = theta[rows]
+    if new_pair is not None:
+        from sintercal.calibration.population import PopulationPrior
+
+        names = [p["name"] for p in model.case["parameters"]]
+        prior = PopulationPrior(pop["spread_name"], tuple(pop["effects"].values()), pop["bound"])
+        tau = theta[:, names.index(pop["spread_name"])]
+        u = prior.draw_new(tau, np.random.default_rng([seed, 2]))
+        u[0] = 0.0
+        theta = np.c_[theta, u]
+    return model.runs(theta), np.r_[0.0, np.ones(len(rows) - 1)]
 
 
 def regimes_of(runs) -> dict:
@@ -421,7 +443,16 @@ def holdout_case(case: dict) -> dict | None:
     exp = case.get("holdout_experiment")
     if exp is None:
         return None
-    return {**case, "experiments": [exp], "holdout": None, "holdout_experiment": None}
+    out = {**case, "experiments": [exp], "holdout": None, "holdout_experiment": None}
+    pop = case.get("population")
+    if pop is not None:
+        # a new pair: its effect is one more column, drawn from the population per draw
+        # (posterior_runs(new_pair=...)); the calibrated pairs' effects do not apply to it
+        effect = f"{pop['parameter']}_effect_{exp['name']}"
+        template = next(p for p in case["parameters"] if p.get("role") == "effect")
+        out["parameters"] = [*case["parameters"], {**template, "name": effect, "experiments": [exp["name"]]}]
+        out["population"] = {**pop, "effects": {**pop["effects"], exp["name"]: effect}}
+    return out
 
 
 def laser_energy_J(case: dict, experiment: dict) -> float:
@@ -449,6 +480,24 @@ def noise_sums(observations, simulations) -> dict:
                                        np.asarray(simulations[exp.name][1], float), exp.times))
               for exp in observations]
     return {key: (s, n) for key, (_, s, n, _) in grouped_sums(series).items()}
+
+
+def sigma_draws(observations, simulations, draws, rng) -> dict:
+    """``{series: sigma[len(draws)]}``: one draw of each series' noise sigma [unit of the series]
+    per equal-weight posterior draw, from its posterior given that row's sums (its noise group's,
+    where it shares one; :meth:`~sintercal.calibration.noise.NoiseModel.draw_sigma_given`)."""
+    from sintercal.calibration.likelihood import noise_key
+
+    sums = noise_sums(observations, simulations)
+    out, by_key = {}, {}
+    for exp in observations:
+        key = noise_key(exp)
+        if key not in by_key:
+            s, n = sums[key]
+            s = np.asarray(s, dtype=float)[draws]
+            by_key[key] = exp.noise.draw_sigma_given(s[np.isfinite(s)], n, rng)
+        out[exp.name] = by_key[key]
+    return out
 
 
 def add_measurement_band(table, observations, simulations, draws, rng, learned=None) -> None:
@@ -527,7 +576,8 @@ def holdout_table(case: dict, theta, weights, log_likelihood, absorption=None,
     if predict is None:
         raise ValueError(f"case {case['name']!r} has no holdout")
     model = BatchModel(predict, absorption, temperature_mode)
-    runs, row_weights = posterior_runs(model, theta, weights, log_likelihood, n_draws, seed)
+    new_pair = predict["experiments"][0]["name"] if predict.get("population") else None
+    runs, row_weights = posterior_runs(model, theta, weights, log_likelihood, n_draws, seed, new_pair)
     pool = {"weights": row_weights, "best_index": 0, "curves": to_simulations(predict, runs)}
     observations = observations_from_case(predict)
     table = case_predictive_table(observations, pool, regimes_of(runs))

@@ -180,6 +180,12 @@ class NoiseModel:
         return innovation_sum_of_squares(residuals, times, self.correlation, self.correlation_time_s,
                                          self.correlation_breaks_s)
 
+    def innovations(self, residuals, times) -> np.ndarray:
+        """Independent innovations of residuals ``r[n]`` at ``times[n]`` [s] under this model's
+        correlation (:func:`innovations`)."""
+        return innovations(residuals, times, self.correlation, self.correlation_time_s,
+                           self.correlation_breaks_s)
+
     def log_likelihood_of_sums(self, s, n: int, log_det: float) -> np.ndarray:
         """Log-likelihood ``[N]`` from the (decorrelated) sums of squares ``s[N]`` of ``n`` points
         with the correlation term ``log_det``: one series, or a group's sums added."""
@@ -246,10 +252,26 @@ def innovation_sum_of_squares(residuals, times, correlation="none", tau=None, br
     if correlation == "none":
         return np.sum(r * r, axis=1), 0.0
     phi, one_minus = _ar1_steps(times, tau, breaks)
+    e = _decorrelate(r, phi, one_minus)
+    return np.sum(e * e, axis=1), -0.5 * float(np.sum(np.log(one_minus)))
+
+
+def _decorrelate(r, phi, one_minus):
+    """Innovations ``e[N, n]`` of AR(1) residuals ``r[N, n]`` (unit variance ratio to sigma)."""
     e = np.empty_like(r)
     e[:, 0] = r[:, 0]
     e[:, 1:] = (r[:, 1:] - phi * r[:, :-1]) / np.sqrt(one_minus)
-    return np.sum(e * e, axis=1), -0.5 * float(np.sum(np.log(one_minus)))
+    return e
+
+
+def innovations(residuals, times, correlation="none", tau=None, breaks=()) -> np.ndarray:
+    """The independent innovations of residuals ``r[n]`` (or ``[N, n]``) under the correlation
+    model: the residuals themselves without correlation, the AR(1)-decorrelated ones with it."""
+    r = np.asarray(residuals, dtype=float)
+    if correlation == "none":
+        return r.copy()
+    phi, one_minus = _ar1_steps(times, tau, breaks)
+    return _decorrelate(np.atleast_2d(r), phi, one_minus).reshape(r.shape)
 
 
 def effective_points(times, correlation="none", tau=None, breaks=()) -> float:

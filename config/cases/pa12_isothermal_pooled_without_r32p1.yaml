@@ -1,0 +1,9 @@
+# Leave-one-pair-out check of pa12_isothermal_pooled: the shared parameters and the population spread
+# are calibrated on the other three replicate pairs, and the pa12_r32p1 pair is predicted as a new pair
+# of the population (its effect drawn from N(0, tau^2) per posterior draw), with the band of a new
+# measurement, in results/pa12_isothermal_pooled_without_r32p1/holdout.csv (docs/calibration.md,
+# "Pairs that differ").
+extends: pa12_isothermal_pooled.yaml
+name: pa12_isothermal_pooled_without_r32p1
+description: Isothermal PA12 replicates pooled, calibrated without pa12_r32p1; that pair predicted as a new one
+holdout: pa12_r32p1

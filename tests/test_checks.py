@@ -1,0 +1,88 @@
+"""Posterior-predictive checks: each flag is raised by the misfit it names and not by white noise."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from sintercal.calibration import Experiment, Observations
+from sintercal.calibration.checks import band_limit, lag1_autocorrelation, runs_test, series_checks
+from sintercal.calibration.noise import NoiseModel, innovation_sum_of_squares, innovations
+
+
+def _case(residual, noise, band=None, sigma=None):
+    """One series of 40 points whose posterior-median prediction misses the data by ``residual``."""
+    t = np.linspace(0.1, 4.0, 40)
+    y = 0.2 + 0.1 * t
+    obs = Observations([Experiment("pair.neck_ratio", t, ("neck_ratio",), y, noise=noise)])
+    q50 = y + residual
+    table = pd.DataFrame({"series": "pair.neck_ratio", "grid": "data", "time_s": t, "experiment": y,
+                          "q50": q50})
+    if band is not None:
+        table["q05_measured"], table["q95_measured"] = q50 - band, q50 + band
+    scale = noise.get("scale", noise.get("sigma"))
+    return series_checks(obs, table, {"pair.neck_ratio": np.full(200, scale if sigma is None else sigma)})
+
+
+def test_white_residuals_pass_every_check():
+    rng = np.random.default_rng(11)
+    out = _case(rng.normal(0, 0.01, 40), {"scale": 0.01}, band=0.0165)
+    row = out.iloc[0]
+    assert row["flags"] == "", row.to_dict()
+    assert abs(row["lag1_innovation"]) < row["lag1_limit"] == pytest.approx(2 / np.sqrt(40))
+    assert abs(row["runs_z"]) < 2
+
+
+def test_a_shifted_curve_is_autocorrelated_has_few_runs_and_inflates_sigma():
+    """The gross-misfit trial: the data lie 0.3 above the model over the first half and 0.3 below
+    over the second; sigma grows to absorb it and the band of a measurement covers the points,
+    so only the residuals' shape and the sigma tell."""
+    rng = np.random.default_rng(2)
+    r = np.r_[np.full(20, -0.3), np.full(20, 0.3)] + rng.normal(0, 0.005, 40)
+    sigma = np.sqrt(np.mean(r ** 2))
+    out = _case(r, {"scale": 0.01}, band=2 * sigma, sigma=sigma)
+    flags = set(out.iloc[0]["flags"].split(";"))
+    assert flags == {"autocorrelated", "few_runs", "sigma_inflated"}, flags
+    assert out.iloc[0]["runs"] == 2
+
+
+def test_alternating_residuals_have_too_many_runs():
+    r = 0.01 * (-1.0) ** np.arange(40)
+    flags = set(_case(r, {"scale": 0.01}, band=0.02).iloc[0]["flags"].split(";"))
+    assert flags == {"autocorrelated", "many_runs"}  # lag-1 of an alternation is -1
+
+
+def test_a_band_too_narrow_for_the_points_undercovers():
+    rng = np.random.default_rng(5)
+    out = _case(rng.normal(0, 0.01, 40), {"scale": 0.01}, band=0.004)
+    assert out.iloc[0]["flags"] == "band_undercovers"
+    assert out.iloc[0]["inside_90_limit"] == pytest.approx(band_limit(40))
+
+
+def test_a_fixed_sigma_is_never_called_inflated():
+    rng = np.random.default_rng(6)
+    out = _case(rng.normal(0, 0.01, 40), {"kind": "fixed", "sigma": 0.001}, sigma=0.001)
+    assert "sigma_inflated" not in out.iloc[0]["flags"]
+
+
+def test_ar1_innovations_are_what_the_likelihood_sums():
+    """The checks read the same innovations the AR(1) likelihood squares and sums, so a series
+    that the likelihood decorrelates is checked decorrelated."""
+    rng = np.random.default_rng(3)
+    t = np.sort(rng.uniform(0, 2, 30))
+    r = rng.normal(0, 1, (4, 30))
+    e = innovations(r, t, "ar1", 0.2, (1.0,))
+    s, _ = innovation_sum_of_squares(r, t, "ar1", 0.2, (1.0,))
+    assert np.allclose(np.sum(e * e, axis=1), s, rtol=1e-13)
+    noise = NoiseModel(correlation="ar1", correlation_time_s=0.2, correlation_breaks_s=(1.0,), scale=1.0)
+    assert np.array_equal(noise.innovations(r[0], t), e[0])
+    assert np.array_equal(innovations(r[0], t), r[0])
+
+
+def test_runs_and_lag1_of_known_sequences():
+    assert runs_test([1, 1, -1, -1, 1])[0] == 3
+    runs, mu, z = runs_test([1, -1] * 10)
+    assert runs == 20 and mu == pytest.approx(11.0) and z > 3
+    assert np.isnan(runs_test([1, 2, 3])[2])
+    assert lag1_autocorrelation(np.ones(10)) == pytest.approx(0.9)
