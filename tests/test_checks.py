@@ -86,3 +86,37 @@ def test_runs_and_lag1_of_known_sequences():
     assert runs == 20 and mu == pytest.approx(11.0) and z > 3
     assert np.isnan(runs_test([1, 2, 3])[2])
     assert lag1_autocorrelation(np.ones(10)) == pytest.approx(0.9)
+
+
+def test_conduction_floor_of_the_shipped_scenes():
+    """Nu = 2 in still air: PS (R = 60 um, 53 degC) h >= 470 W/(m^2 K), PA12 (R = 125 um, 155 degC)
+    h >= 286 W/(m^2 K); air's conductivity from the power law at 300 K and 400 K."""
+    from sintercal.plausibility import air_conductivity_W_mK, conduction_floor_W_m2K
+
+    assert air_conductivity_W_mK(300.0) == pytest.approx(0.0263)
+    assert air_conductivity_W_mK(400.0) == pytest.approx(0.0338, rel=0.01)  # tabulated 0.0338
+    assert conduction_floor_W_m2K(60e-6, 326.15) == pytest.approx(470.0, rel=0.01)
+    assert conduction_floor_W_m2K(125e-6, 428.15) == pytest.approx(286.0, rel=0.01)
+
+
+def test_table5_flags_what_breaks_physics():
+    """Table 5 of a PS case whose h sits below the floor and whose absorbed energy exceeds the
+    irradiated one flags both rows, and a parameter against its box as at_bound."""
+    from pathlib import Path
+
+    from sintercal.config import load_case
+    from sintercal.io.tables import table5_rows
+
+    case = load_case(Path(__file__).resolve().parents[1] / "config" / "cases" / "ps_e23.yaml")
+    names = [p["name"] for p in case["parameters"]]
+    post = pd.DataFrame({"parameter": names, "unit": [p["unit"] for p in case["parameters"]],
+                         "mean": 1.0, "std": 0.1, "q05": 0.9, "q50": 1.0, "q95": 1.1, "best": 1.0,
+                         "at_bound": [n == "emissivity" for n in names], "at_posterior": True})
+    post.loc[post["parameter"] == "convection", ["q50"]] = 139.0
+    energy = pd.DataFrame({"energy_uJ": [23.0], "mean": [6.3], "std": [0.5], "q05": [5.5],
+                           "q50": [6.3], "q95": [7.5], "best": [6.2]})
+    rows = table5_rows(case, post, energy).set_index("parameter")["flags"]
+    assert rows["convection"] == "below_conduction_floor"
+    assert rows["absorbed_over_irradiated"] == "absorbed_exceeds_irradiated"
+    assert rows["emissivity"] == "at_bound"
+    assert rows["surface_tension"] == ""

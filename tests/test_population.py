@@ -206,3 +206,38 @@ def test_data_check_accepts_real_pairs_past_coalescence_and_refuses_a_diameter_r
     with pytest.raises(ConfigError) as err:
         check_plausible(bad, "neck_ratio", t, v, 180.0)
     assert str(bad) in str(err.value) and "neck_ratio" in str(err.value) and "49.2" in str(err.value)
+
+
+def test_a_held_out_pair_is_a_new_draw_from_the_population():
+    """The hold-out of a pooled case gets an effect column of its own, drawn per posterior draw
+    from N(0, tau^2) with that draw's tau (the best sample: u = 0); the calibrated pairs' effects
+    do not reach it."""
+    from sintercal.problem import holdout_case, posterior_runs
+
+    case = load_case(REPO / "config" / "cases" / "pa12_isothermal_pooled_without_r30p4.yaml")
+    assert case["holdout_experiment"]["name"] == "pa12_r30p4"
+    assert "pa12_r30p4" not in case["population"]["effects"]
+    predict = holdout_case(case)
+    assert predict["population"]["effects"]["pa12_r30p4"] == "fluidity_effect_pa12_r30p4"
+    assert predict["parameters"][-1]["experiments"] == ["pa12_r30p4"]
+
+    class Recorder:  # stands in for the engine: returns the rows it was asked to run
+        def __init__(self, case):
+            self.case = case
+
+        def runs(self, theta):
+            return theta
+
+    k = len(case["parameters"])
+    n = 4000
+    theta = np.zeros((n, k))
+    theta[:, 0] = 1.5
+    theta[:, 2] = np.where(np.arange(n) < n // 2, 0.2, 0.6)  # two spreads, half of the draws each
+    rows, weights = posterior_runs(Recorder(predict), theta, np.ones(n), np.arange(n, dtype=float),
+                                   2000, seed=4, new_pair="pa12_r30p4")
+    assert rows.shape == (2001, k + 1) and weights[0] == 0 and np.all(weights[1:] == 1)
+    assert rows[0, -1] == 0.0 and rows[0, 2] == 0.6  # the best sample (the last): the typical pair
+    u, tau = rows[1:, -1], rows[1:, 2]
+    for spread in (0.2, 0.6):
+        sd = np.std(u[tau == spread])
+        assert sd == pytest.approx(spread, rel=0.1)

@@ -17,7 +17,7 @@ FLOAT_FORMAT = "%.12g"
 
 TABLE5_COLUMNS = ["case", "material", "energy_uJ", "parameter", "unit", "mean", "std", "q05",
                   "q50", "q95", "best", "mean_se", "q05_se", "q50_se", "q95_se", "at_bound",
-                  "at_posterior"]
+                  "at_posterior", "flags"]
 
 
 def write_csv(frame: pd.DataFrame, path) -> Path:
@@ -73,4 +73,23 @@ def table5_rows(case: dict, posterior: pd.DataFrame, absorbed: pd.DataFrame | No
         if "at_posterior" in out:
             derived["at_posterior"] = out["at_posterior"].iloc[0]
         out = pd.concat([out, derived], ignore_index=True)
+    out["flags"] = _flags(case, out)
     return out[[c for c in TABLE5_COLUMNS if c in out.columns]]
+
+
+def _flags(case: dict, rows: pd.DataFrame) -> list:
+    """Each row's flags, ``;``-separated: ``at_bound`` and the physical-plausibility flags of
+    :func:`sintercal.plausibility.parameter_flags` (radius and chamber temperature of the case)."""
+    from sintercal.plausibility import parameter_flags
+
+    model = {p["name"]: p.get("model") for p in case["parameters"]}
+    model[ABSORBED_ROW] = ABSORBED_ROW
+    radius = float(case["scene"].get("radius_m", case["material"]["radius_m"]))
+    temperature = float(case["scene"]["chamber_temperature_C"]) + 273.15
+    out = []
+    for row in rows.itertuples():
+        flags = ["at_bound"] if bool(getattr(row, "at_bound", False)) else []
+        flags += parameter_flags(model.get(row.parameter), float(row.q50), radius_m=radius,
+                                 temperature_K=temperature)
+        out.append(";".join(flags))
+    return out
