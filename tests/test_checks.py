@@ -120,3 +120,45 @@ def test_table5_flags_what_breaks_physics():
     assert rows["absorbed_over_irradiated"] == "absorbed_exceeds_irradiated"
     assert rows["emissivity"] == "at_bound"
     assert rows["surface_tension"] == ""
+
+
+def test_a_grid_of_correlation_times_averages_the_likelihoods_it_holds():
+    """With correlation_time_s a list, the likelihood is the mean over the grid of each time's
+    own likelihood (0: independent residuals), for a marginalised sigma too; a group adds its
+    members' sums per grid time before the average."""
+    from sintercal.calibration.likelihood import grouped_sums
+
+    rng = np.random.default_rng(8)
+    t = np.sort(rng.uniform(0, 3, 25))
+    r = np.cumsum(rng.normal(0, 0.01, (6, 25)), axis=1)  # random walks: strongly correlated
+    grid = NoiseModel(scale=0.01, correlation="ar1", correlation_time_s=[0.0, 0.3, 1.0])
+    each = [NoiseModel(scale=0.01, correlation="ar1", correlation_time_s=tau).log_likelihood(r, t)
+            for tau in (0.3, 1.0)]
+    each.insert(0, NoiseModel(scale=0.01).log_likelihood(r, t))
+    expect = np.log(np.mean(np.exp(np.array(each)), axis=0))
+    assert np.allclose(grid.log_likelihood(r, t), expect, rtol=0, atol=1e-10)
+    assert np.mean(each[2]) > np.mean(each[0]) + 5  # random walks prefer the correlation
+    exps = [Experiment(f"s{i}", t, ("y",), np.zeros(25),
+                       noise={"scale": 0.01, "correlation": "ar1", "correlation_time_s": [0.0, 0.3, 1.0],
+                              "group": "g"}) for i in range(2)]
+    sums = grouped_sums([(exps[0], r[:, None, :]), (exps[1], r[::-1, None, :])])
+    noise, s, n, log_det = sums[("group", "g")]
+    joint = [NoiseModel(scale=0.01, correlation="ar1", correlation_time_s=tau) if tau else NoiseModel(scale=0.01)
+             for tau in (0.0, 0.3, 1.0)]
+    parts = [m.sum_of_squares(r, t) for m in joint]
+    parts_rev = [m.sum_of_squares(r[::-1], t) for m in joint]
+    per = [m.log_likelihood_of_sums(a[0] + b[0], 50, a[1] + b[1]) for m, a, b in zip(joint, parts, parts_rev)]
+    assert np.allclose(noise.log_likelihood_of_sums(s, n, log_det),
+                       np.log(np.mean(np.exp(np.array(per)), axis=0)), atol=1e-10)
+    draws = noise.draw_sigma_given(s, n, np.random.default_rng(0), log_det)
+    assert draws.shape == (6,) and np.all(draws > 0)
+
+
+def test_a_bad_grid_of_correlation_times_is_refused():
+    from sintercal.errors import ConfigError
+
+    for grid in ([0.2], [0.2, 0.2], [-0.1, 0.2]):
+        with pytest.raises(ConfigError, match="correlation_time_s"):
+            NoiseModel(scale=0.01, correlation="ar1", correlation_time_s=grid)
+    with pytest.raises(ConfigError, match="needs correlation ar1"):
+        NoiseModel(scale=0.01, correlation_time_s=[0.0, 0.2])

@@ -471,15 +471,16 @@ NOISE_DRAWS = 25
 
 
 def noise_sums(observations, simulations) -> dict:
-    """``{noise_key: (S[N], n)}``: the (decorrelated) sums of squares of every simulated row and
-    the point count of each noise group or ungrouped series
+    """``{noise_key: (S[N], n, log_det)}``: the (decorrelated) sums of squares of every simulated
+    row, the point count and the correlation term of each noise group or ungrouped series
+    (``S[N, G]`` and ``log_det[G]`` for a grid of correlation times)
     (:func:`sintercal.calibration.likelihood.grouped_sums`)."""
     from sintercal.calibration.likelihood import grouped_sums, interpolate_curves
 
     series = [(exp, interpolate_curves(np.asarray(simulations[exp.name][0], float),
                                        np.asarray(simulations[exp.name][1], float), exp.times))
               for exp in observations]
-    return {key: (s, n) for key, (_, s, n, _) in grouped_sums(series).items()}
+    return {key: (s, n, log_det) for key, (_, s, n, log_det) in grouped_sums(series).items()}
 
 
 def sigma_draws(observations, simulations, draws, rng) -> dict:
@@ -493,9 +494,10 @@ def sigma_draws(observations, simulations, draws, rng) -> dict:
     for exp in observations:
         key = noise_key(exp)
         if key not in by_key:
-            s, n = sums[key]
+            s, n, log_det = sums[key]
             s = np.asarray(s, dtype=float)[draws]
-            by_key[key] = exp.noise.draw_sigma_given(s[np.isfinite(s)], n, rng)
+            finite = np.all(np.isfinite(s.reshape(len(s), -1)), axis=1)
+            by_key[key] = exp.noise.draw_sigma_given(s[finite], n, rng, log_det)
         out[exp.name] = by_key[key]
     return out
 
@@ -532,9 +534,10 @@ def add_measurement_band(table, observations, simulations, draws, rng, learned=N
             sigma = exp.noise.draw_sigma(len(x) * NOISE_DRAWS, rng)
         else:
             s = np.asarray(sums[0], dtype=float)[draws]
-            keep &= np.isfinite(s)
+            keep &= np.all(np.isfinite(s.reshape(len(s), -1)), axis=1)
             x = x[keep]
-            sigma = exp.noise.draw_sigma_given(np.repeat(s[keep], NOISE_DRAWS), sums[1], rng)
+            sigma = exp.noise.draw_sigma_given(np.repeat(s[keep], NOISE_DRAWS, axis=0), sums[1], rng,
+                                               sums[2])
         noisy = np.repeat(x, NOISE_DRAWS, axis=0) + sigma[:, None] * rng.standard_normal((len(sigma), x.shape[1]))
         q05, q95 = np.quantile(noisy, [0.05, 0.95], axis=0)
         rows = (table["series"] == exp.name) & (table["grid"] == "data")

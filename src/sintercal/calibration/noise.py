@@ -44,7 +44,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy.special import gammaln
+from scipy.special import gammaln, logsumexp
 
 from sintercal.errors import ConfigError
 
@@ -113,7 +113,19 @@ class NoiseModel:
                               "temperature: K): beyond it sigma^2 under- or overflows the likelihood",
                               key=f"noise.{level}", value=getattr(self, level))
         positive("shape")
-        if self.correlation == "ar1":
+        grid = self.correlation_time_s
+        if isinstance(grid, (list, tuple)):
+            if self.correlation != "ar1":
+                raise ConfigError("a grid of correlation times needs correlation ar1",
+                                  key="noise.correlation_time_s", value=list(grid))
+            ok = all(not isinstance(v, bool) and isinstance(v, (int, float)) and np.isfinite(v) and v >= 0
+                     for v in grid)
+            if not ok or len(grid) < 2 or len(set(grid)) != len(grid):
+                raise ConfigError("a grid of correlation times needs at least two distinct times "
+                                  ">= 0 [s] (0: independent residuals)", key="noise.correlation_time_s",
+                                  value=list(grid))
+            object.__setattr__(self, "correlation_time_s", tuple(sorted(float(v) for v in grid)))
+        elif self.correlation == "ar1":
             positive("correlation_time_s")
         breaks = self.correlation_breaks_s
         if breaks is None or isinstance(breaks, (str, bytes)) or not hasattr(breaks, "__iter__"):
@@ -143,9 +155,17 @@ class NoiseModel:
         """What members of one group must share: kind, scale, shape and one_curve."""
         return self.kind, self.scale, self.shape, self.one_curve
 
+    @property
+    def correlation_grid(self) -> tuple:
+        """The correlation times [s] the likelihood averages over (uniform prior): the grid of
+        ``correlation_time_s``, or () for a single time or no correlation."""
+        return self.correlation_time_s if isinstance(self.correlation_time_s, tuple) else ()
+
     def to_dict(self) -> dict:
         d = asdict(self)
         d["correlation_breaks_s"] = list(self.correlation_breaks_s)
+        if self.correlation_grid:
+            d["correlation_time_s"] = list(self.correlation_grid)
         return d
 
     @classmethod
@@ -172,23 +192,45 @@ class NoiseModel:
         if self.correlation != "ar1":
             return np.zeros(0, dtype=int)
         t = np.asarray(times, dtype=float)
-        phi, _ = _ar1_steps(t, self.correlation_time_s, self.correlation_breaks_s)
-        return np.flatnonzero((np.diff(t) < fraction * self.correlation_time_s) & (phi > 0))
+        tau = max(self.correlation_grid or (self.correlation_time_s,))
+        phi, _ = _ar1_steps(t, tau, self.correlation_breaks_s)
+        return np.flatnonzero((np.diff(t) < fraction * tau) & (phi > 0))
 
     def sum_of_squares(self, residuals, times) -> tuple:
-        """``(S[N], log_det)`` of residuals ``r[N, n]`` under this model's correlation."""
-        return innovation_sum_of_squares(residuals, times, self.correlation, self.correlation_time_s,
-                                         self.correlation_breaks_s)
+        """``(S[N], log_det)`` of residuals ``r[N, n]`` under this model's correlation; with a grid
+        of correlation times ``(S[N, G], log_det[G])``, one column per time."""
+        if not self.correlation_grid:
+            return innovation_sum_of_squares(residuals, times, self.correlation,
+                                             self.correlation_time_s, self.correlation_breaks_s)
+        pairs = [innovation_sum_of_squares(residuals, times, "ar1", tau, self.correlation_breaks_s)
+                 for tau in self.correlation_grid]
+        return np.stack([s for s, _ in pairs], axis=-1), np.array([d for _, d in pairs])
 
     def innovations(self, residuals, times) -> np.ndarray:
         """Independent innovations of residuals ``r[n]`` at ``times[n]`` [s] under this model's
-        correlation (:func:`innovations`)."""
-        return innovations(residuals, times, self.correlation, self.correlation_time_s,
-                           self.correlation_breaks_s)
+        correlation (:func:`innovations`); with a grid, at the correlation time the residuals
+        make most likely."""
+        tau = self.correlation_time_s
+        if self.correlation_grid:
+            s, log_det = self.sum_of_squares(np.atleast_2d(residuals), times)
+            ll = self._log_likelihood_each(s, np.asarray(residuals).shape[-1], log_det)
+            tau = self.correlation_grid[int(np.argmax(ll[0]))]
+        return innovations(residuals, times, self.correlation, tau, self.correlation_breaks_s)
 
-    def log_likelihood_of_sums(self, s, n: int, log_det: float) -> np.ndarray:
+    def log_likelihood_of_sums(self, s, n: int, log_det) -> np.ndarray:
         """Log-likelihood ``[N]`` from the (decorrelated) sums of squares ``s[N]`` of ``n`` points
-        with the correlation term ``log_det``: one series, or a group's sums added."""
+        with the correlation term ``log_det``: one series, or a group's sums added. With a grid of
+        correlation times (``s[N, G]``, ``log_det[G]``) the average over the grid (a uniform
+        prior on its times), in log space."""
+        ll = self._log_likelihood_each(s, n, log_det)
+        if np.ndim(ll) == 2:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ll = logsumexp(ll, axis=1) - np.log(ll.shape[1])
+            ll = np.where(np.isfinite(ll), ll, -np.inf)
+        return ll
+
+    def _log_likelihood_each(self, s, n: int, log_det) -> np.ndarray:
+        """The log-likelihood of each row (and grid column) of the sums, elementwise."""
         s = np.asarray(s, dtype=float)
         if self.kind == "fixed":
             ll = -0.5 * s / self.sigma ** 2 - n * np.log(self.sigma) - 0.5 * n * np.log(2 * np.pi)
@@ -200,11 +242,18 @@ class NoiseModel:
         ll = ll + log_det
         return np.where(np.isfinite(ll), ll, -np.inf)
 
-    def draw_sigma_given(self, s, n: int, rng) -> np.ndarray:
+    def draw_sigma_given(self, s, n: int, rng, log_det=None) -> np.ndarray:
         """One draw of sigma [unit] per row from its posterior given sums of squares ``s[N]`` of
         ``n`` points: sigma^2 ~ InvGamma(shape + n/2, shape scale^2 + s/2); the fixed sigma if
-        fixed."""
+        fixed. With a grid (``s[N, G]``, ``log_det[G]``) each row first draws its correlation
+        time from its posterior over the grid."""
         s = np.asarray(s, dtype=float)
+        if s.ndim == 2:
+            ll = self._log_likelihood_each(s, n, np.zeros(s.shape[1]) if log_det is None else log_det)
+            p = np.exp(ll - np.max(ll, axis=1, keepdims=True))
+            cum = np.cumsum(p / p.sum(axis=1, keepdims=True), axis=1)
+            pick = np.minimum((rng.random((len(s), 1)) > cum).sum(axis=1), s.shape[1] - 1)
+            s = s[np.arange(len(s)), pick]
         if self.kind == "fixed":
             return np.full(s.shape, float(self.sigma))
         a = float(self.shape)
@@ -220,21 +269,13 @@ class NoiseModel:
         a = float(self.shape)
         return np.sqrt(a * float(self.scale) ** 2 / rng.gamma(a, 1.0, size=n))
 
-    def sigma_posterior_mode(self, residuals, times) -> np.ndarray:
-        """Most probable sigma given the residuals of each row [unit]; the fixed sigma if fixed."""
-        r = np.atleast_2d(np.asarray(residuals, dtype=float))
-        if self.kind == "fixed":
-            return np.full(r.shape[0], float(self.sigma))
-        s, _ = innovation_sum_of_squares(r, times, self.correlation, self.correlation_time_s)
-        a = float(self.shape)
-        b = a * float(self.scale) ** 2
-        return np.sqrt((b + 0.5 * s) / (a + 0.5 * r.shape[1] + 1.0))
-
 
 def _ar1_steps(times, tau, breaks=()):
     """``(phi_i, 1 - phi_i^2)`` between neighbouring times; 0 and 1 across a break."""
     t = np.asarray(times, dtype=float)
     dt = np.diff(t)
+    if float(tau) == 0.0:  # a grid's independent member
+        return np.zeros_like(dt), np.ones_like(dt)
     phi = np.exp(-dt / float(tau))
     one_minus = -np.expm1(-2.0 * dt / float(tau))  # 1 - phi^2 without cancellation
     for b in breaks:
