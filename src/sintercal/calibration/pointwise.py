@@ -1,0 +1,92 @@
+"""Pointwise log-likelihood: one term per measured point whose sum is the series' log-likelihood.
+
+For a per-point model check (PSIS-LOO, WAIC) a series' log-likelihood
+(:meth:`sintercal.calibration.noise.NoiseModel.log_likelihood`) is split by the chain rule,
+``log p(r) = sum_i log p(r_i | r_1 .. r_{i-1})``, so the terms add up exactly to what the filter
+weighted:
+
+* AR(1) correlation: the term of point i is that of its innovation
+  ``e_i = (r_i - phi_i r_{i-1}) / sqrt(1 - phi_i^2)`` with its share ``-1/2 log(1 - phi_i^2)`` of
+  the log-determinant (point 1 and the first point after a correlation break: ``e_i = r_i``);
+* fixed sigma: ``log N(e_i; 0, sigma^2)``;
+* sigma marginalised under InvGamma(a, b): a Student-t of the innovation given the earlier ones
+  of its series (or of its noise group, whose members share sigma, in order),
+  ``t_{2 a_i}(e_i; 0, b_i / a_i)`` with ``a_i = a + (i-1)/2`` and ``b_i = b + S_{<i}/2``.
+
+The terms are conditionals given earlier points, not the leave-one-out conditionals
+``log p(r_i | r_{-i})`` of a non-factorising model: with correlated residuals or a marginalised
+sigma, LOO on them approximates leaving one point out (exact for fixed sigma, no correlation).
+A ``one_curve`` group's copies add nothing to the likelihood and get no terms.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import gammaln
+
+from .likelihood import interpolate_curves, is_copy, noise_key
+
+
+def innovations(noise, residuals, times) -> tuple[np.ndarray, np.ndarray]:
+    """``(e[N, n], log_det[n])``: the decorrelated residuals of ``residuals[N, n]`` at ``times[n]``
+    [s] under ``noise``'s correlation, and each point's share of the log-determinant term (its
+    sum is ``NoiseModel.sum_of_squares``'s ``log_det``; zeros without correlation)."""
+    r = np.atleast_2d(np.asarray(residuals, dtype=float))
+    if noise.correlation == "none":
+        return r, np.zeros(r.shape[1])
+    t = np.asarray(times, dtype=float)
+    dt = np.diff(t)
+    carried = np.ones(dt.size, dtype=bool)
+    for b in noise.correlation_breaks_s:  # no correlation from a point at or before b to one after
+        carried &= ~((t[:-1] <= b) & (t[1:] > b))
+    tau = float(noise.correlation_time_s)
+    phi = np.where(carried, np.exp(-dt / tau), 0.0)
+    one_minus = np.where(carried, -np.expm1(-2.0 * dt / tau), 1.0)  # 1 - phi^2, no cancellation
+    e = r.copy()
+    e[:, 1:] = (r[:, 1:] - phi * r[:, :-1]) / np.sqrt(one_minus)
+    return e, np.r_[0.0, -0.5 * np.log(one_minus)]
+
+
+def chained_terms(noise, e, log_det) -> np.ndarray:
+    """Per-point terms ``[N, n]`` of innovations ``e[N, n]`` that share one sigma, in order
+    (see the module docstring); ``log_det[n]`` is added point by point."""
+    e = np.atleast_2d(np.asarray(e, dtype=float))
+    e2 = e * e
+    if noise.kind == "fixed":
+        sigma = float(noise.sigma)
+        terms = -0.5 * e2 / sigma ** 2 - np.log(sigma) - 0.5 * np.log(2 * np.pi)
+    else:
+        a = float(noise.shape) + 0.5 * np.arange(e.shape[1])
+        b = float(noise.shape) * float(noise.scale) ** 2 + 0.5 * (np.cumsum(e2, axis=1) - e2)
+        terms = (gammaln(a + 0.5) - gammaln(a) + a * np.log(b) - (a + 0.5) * np.log(b + 0.5 * e2)
+                 - 0.5 * np.log(2 * np.pi))
+    return terms + np.asarray(log_det, dtype=float)
+
+
+def pointwise_log_likelihood(noise, residuals, times) -> np.ndarray:
+    """Pointwise log-likelihood ``[N, n]`` of one series' residuals ``r[N, n]`` (model minus data,
+    in the series' unit) at ``times[n]`` [s]; row sums equal ``noise.log_likelihood``."""
+    return chained_terms(noise, *innovations(noise, residuals, times))
+
+
+def observations_pointwise(observations, simulations) -> dict:
+    """``{series: terms[N, T]}`` of simulated ``{series: (times[T_sim], curves[N, 1, T_sim])}``
+    against ``observations`` (the ``bayesian`` likelihood; curves interpolated onto the measured
+    times as there). Members of a noise group are chained in order, so the terms of all series add
+    up to :func:`sintercal.calibration.likelihood.compute_log_likelihood`; a ``one_curve`` group's
+    copies are left out."""
+    chains = {}  # noise key -> (noise, [(name, e, log_det)])
+    for exp in observations:
+        if is_copy(exp, chains):
+            continue
+        times, curves = simulations[exp.name]
+        x = interpolate_curves(np.asarray(times, float), np.asarray(curves, float), exp.times)
+        e, log_det = innovations(exp.noise, x[:, 0, :] - exp.values[0][None], exp.times)
+        chains.setdefault(noise_key(exp), (exp.noise, []))[1].append((exp.name, e, log_det))
+    out = {}
+    for noise, members in chains.values():
+        terms = chained_terms(noise, np.concatenate([m[1] for m in members], axis=1),
+                              np.concatenate([m[2] for m in members]))
+        ends = np.cumsum([m[1].shape[1] for m in members])[:-1]
+        out.update({m[0]: t for m, t in zip(members, np.split(terms, ends, axis=1))})
+    return {exp.name: out[exp.name] for exp in observations if exp.name in out}
