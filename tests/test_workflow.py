@@ -343,45 +343,6 @@ def test_comparison_overlay_lists_both_models_and_every_holdout():
     assert counts["calibrate"] == str(2 + 2 * 5 + 2 + 5)  # PA12 x2 laws, PS 5 energies x2, joints, holdouts
 
 
-@pytest.mark.slow
-def test_posterior_netcdf_opens_in_arviz(tmp_path):
-    """posterior.nc of a (library-level) calibration is an ArviZ InferenceData with the posterior
-    draws, the observed data, the posterior predictive and the weighted samples."""
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FutureWarning)
-        import arviz as az
-    from sintercal.calibration import Experiment, IterativeFilter, ParameterSpace, pooled
-    from sintercal.io.netcdf import write_inference_data
-
-    x = np.linspace(0, 1, 9)
-    y = 0.3 + 2.0 * x
-    space = ParameterSpace([{"name": "a", "lower": -1, "upper": 1, "unit": "m"},
-                            {"name": "b", "lower": 0, "upper": 4, "unit": "m/s"}])
-    obs = Experiment("line.neck_ratio", x, ("neck_ratio",), y,
-                     noise={"kind": "fixed", "sigma": 0.05})
-
-    def model(theta):
-        return {"line.neck_ratio": (x, (theta[:, :1] + theta[:, 1:] * x[None])[:, None, :])}
-
-    f = IterativeFilter(space, obs, {"n_samples": 100, "max_num_components": 1}, seed=0)
-    recs = [r for r in f.run(model, 12) if r.analysed]
-    write_inference_data(tmp_path / "posterior.nc", space, f.observations, recs, pooled(recs))
-    idata = az.from_netcdf(tmp_path / "posterior.nc")
-    assert {"posterior", "posterior_predictive", "observed_data", "weighted_samples"} <= set(
-        idata.groups())
-    post = idata.posterior
-    assert post["a"].attrs["units"] == "m" and post["a"].shape[0] == 1
-    assert abs(float(post["b"].mean()) - 2.0) < 0.2
-    np.testing.assert_array_equal(idata.observed_data["line__neck_ratio"].values, y)
-    assert idata.posterior_predictive["line__neck_ratio"].shape[-1] == x.size
-    w = idata.weighted_samples["weight"].values
-    assert w.size == sum(r.n_samples for r in recs) and abs(w.sum() - 1) < 1e-12
-    summary = az.summary(idata, var_names=["a", "b"], kind="stats")
-    assert list(summary.index) == ["a", "b"]
-
-
 def _tables(root: Path, case: str) -> dict:
     """The result tables of a case, without wall-clock columns."""
     out = {}

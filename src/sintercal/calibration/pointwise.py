@@ -27,6 +27,19 @@ from scipy.special import gammaln
 from .likelihood import interpolate_curves, is_copy, noise_key
 
 
+def _ar1_steps(noise, times) -> tuple[np.ndarray, np.ndarray]:
+    """``(phi_i, 1 - phi_i^2)`` of the steps between ``times`` [s] under ``noise``'s AR(1)
+    correlation: 0 and 1 across a correlation break."""
+    t = np.asarray(times, dtype=float)
+    dt = np.diff(t)
+    carried = np.ones(dt.size, dtype=bool)
+    for b in noise.correlation_breaks_s:  # no correlation from a point at or before b to one after
+        carried &= ~((t[:-1] <= b) & (t[1:] > b))
+    tau = float(noise.correlation_time_s)
+    return (np.where(carried, np.exp(-dt / tau), 0.0),
+            np.where(carried, -np.expm1(-2.0 * dt / tau), 1.0))  # 1 - phi^2, no cancellation
+
+
 def innovations(noise, residuals, times) -> tuple[np.ndarray, np.ndarray]:
     """``(e[N, n], log_det[n])``: the decorrelated residuals of ``residuals[N, n]`` at ``times[n]``
     [s] under ``noise``'s correlation, and each point's share of the log-determinant term (its
@@ -34,17 +47,23 @@ def innovations(noise, residuals, times) -> tuple[np.ndarray, np.ndarray]:
     r = np.atleast_2d(np.asarray(residuals, dtype=float))
     if noise.correlation == "none":
         return r, np.zeros(r.shape[1])
-    t = np.asarray(times, dtype=float)
-    dt = np.diff(t)
-    carried = np.ones(dt.size, dtype=bool)
-    for b in noise.correlation_breaks_s:  # no correlation from a point at or before b to one after
-        carried &= ~((t[:-1] <= b) & (t[1:] > b))
-    tau = float(noise.correlation_time_s)
-    phi = np.where(carried, np.exp(-dt / tau), 0.0)
-    one_minus = np.where(carried, -np.expm1(-2.0 * dt / tau), 1.0)  # 1 - phi^2, no cancellation
+    phi, one_minus = _ar1_steps(noise, times)
     e = r.copy()
     e[:, 1:] = (r[:, 1:] - phi * r[:, :-1]) / np.sqrt(one_minus)
     return e, np.r_[0.0, -0.5 * np.log(one_minus)]
+
+
+def measurement_noise(noise, sigma, times, rng) -> np.ndarray:
+    """Draws ``[N, n]`` of measurement noise at ``times[n]`` [s], row k with standard deviation
+    ``sigma[k]`` [unit of the series] and ``noise``'s correlation (the inverse of
+    :func:`innovations`)."""
+    sigma = np.asarray(sigma, dtype=float)
+    out = sigma[:, None] * rng.standard_normal((sigma.size, np.asarray(times).size))
+    if noise.correlation == "ar1":
+        phi, one_minus = _ar1_steps(noise, times)
+        for i in range(1, out.shape[1]):
+            out[:, i] = phi[i - 1] * out[:, i - 1] + np.sqrt(one_minus[i - 1]) * out[:, i]
+    return out
 
 
 def chained_terms(noise, e, log_det) -> np.ndarray:

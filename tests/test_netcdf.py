@@ -1,0 +1,101 @@
+"""posterior.nc: ArviZ's standard groups, units on every variable, az.loo and az.summary on it."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from sintercal.calibration import Experiment, IterativeFilter, ParameterSpace, pooled
+from sintercal.calibration.likelihood import compute_log_likelihood
+
+
+@pytest.fixture(scope="module")
+def calibrated(tmp_path_factory):
+    """A line fitted to two series: a neck ratio with fixed sigma and AR(1) residuals, and a
+    temperature [K] whose sigma is marginalised."""
+    from sintercal.io.netcdf import write_inference_data
+
+    x, t = np.linspace(0, 1, 9), np.linspace(0, 1, 7)
+    y, temp = 0.3 + 2.0 * x, 300.0 + 20.0 * t + np.array([0.5, -0.4, 0.2, 0.0, -0.3, 0.6, -0.1])
+    space = ParameterSpace([{"name": "a", "lower": -1, "upper": 1, "unit": "-"},
+                            {"name": "b", "lower": 0, "upper": 4, "unit": "1/s"}])
+    obs = [Experiment("line.neck_ratio", x, ("neck_ratio",), y,
+                      noise={"kind": "fixed", "sigma": 0.05, "correlation": "ar1",
+                             "correlation_time_s": 0.1}),
+           Experiment("line.temperature_K", t, ("temperature_K",), temp,
+                      noise={"kind": "estimated", "scale": 1.0})]
+
+    def model(theta):
+        return {"line.neck_ratio": (x, (theta[:, :1] + theta[:, 1:] * x[None])[:, None, :]),
+                "line.temperature_K": (t, (300.0 + 10 * theta[:, 1:] * t[None])[:, None, :])}
+
+    f = IterativeFilter(space, obs, {"n_samples": 100, "max_num_components": 1}, seed=0)
+    recs = [r for r in f.run(model, 12) if r.analysed]
+    path = tmp_path_factory.mktemp("nc") / "posterior.nc"
+    write_inference_data(path, space, f.observations, recs, pooled(recs), seed=3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # FutureWarning of ArviZ 0.2x, unknown groups
+        import arviz as az
+
+        idata = az.from_netcdf(path)
+    return az, idata, f.observations, recs, model
+
+
+def test_standard_groups_and_units_on_every_variable(calibrated):
+    _, idata, obs, recs, _ = calibrated
+    assert {"posterior", "log_likelihood", "sample_stats", "posterior_predictive",
+            "observed_data"} <= set(idata.groups())
+    units = {"a": "1", "b": "1/s", "line.neck_ratio": "1", "line.temperature": "K"}
+    for group in idata.groups():
+        ds = idata[group]
+        for name, var in {**ds.data_vars, **ds.coords}.items():
+            if var.dtype.kind in "fiub":
+                assert "units" in var.attrs, (group, name)
+            if name in units and group != "weighted_samples":
+                assert var.attrs["units"] == units[name], (group, name)
+    assert idata.observed_data["line.temperature_time"].attrs["units"] == "s"
+    assert idata.log_likelihood["time_s"].attrs["units"] == "s"
+    np.testing.assert_array_equal(idata.observed_data["line.temperature"].values,
+                                  obs["line.temperature_K"].values[0])
+    assert idata.posterior["a"].shape[0] == 1 and abs(float(idata.posterior["b"].mean()) - 2.0) < 0.2
+
+
+def test_pointwise_log_likelihood_sums_to_the_filter_s(calibrated):
+    _, idata, obs, recs, model = calibrated
+    ll = idata.log_likelihood["measurements"]
+    assert ll.shape == (1, idata.posterior.sizes["draw"], 9 + 7)
+    assert list(np.unique(ll["series"].values)) == ["line.neck_ratio", "line.temperature"]
+    total = idata.sample_stats["log_likelihood"].values[0]
+    np.testing.assert_allclose(ll.values[0].sum(axis=1), total, rtol=1e-12, atol=1e-9)
+    # and both equal the likelihood of the drawn parameters, recomputed from scratch
+    theta = np.column_stack([idata.posterior["a"].values[0], idata.posterior["b"].values[0]])
+    np.testing.assert_allclose(total, compute_log_likelihood(obs, model(theta), len(theta)),
+                               rtol=1e-12, atol=1e-9)
+    lp = idata.sample_stats["lp"].values[0]
+    np.testing.assert_array_equal(lp, total)  # every draw inside the box: log prior 0
+    w = idata.weighted_samples["weight"].values
+    assert w.size == sum(r.n_samples for r in recs) and abs(w.sum() - 1) < 1e-12
+
+
+def test_replicated_measurements_scatter_around_the_model(calibrated):
+    _, idata, _, _, _ = calibrated
+    pp = idata.posterior_predictive["line.neck_ratio"].values[0]
+    model = idata.model_prediction["line.neck_ratio"].values[0]
+    resid = pp - model
+    assert abs(resid.std() - 0.05) < 0.005  # the fixed sigma
+    assert 0.1 < np.corrcoef(resid[:, :-1].ravel(), resid[:, 1:].ravel())[0, 1] < 0.5  # phi 0.29
+
+
+def test_loo_and_summary_run(calibrated):
+    az, idata, _, _, _ = calibrated
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Pareto k of a 100-sample toy
+        loo = az.loo(idata, pointwise=True)
+    assert loo["n_data_points"] == 16 and np.isfinite(loo["elpd_loo"])
+    ll = idata.log_likelihood["measurements"].values[0]
+    lppd = float(np.sum(np.log(np.mean(np.exp(ll), axis=0))))
+    assert loo["elpd_loo"] <= lppd + 1e-9 and loo["p_loo"] > 0
+    summary = az.summary(idata, var_names=["a", "b"], kind="stats")
+    assert list(summary.index) == ["a", "b"]
+    np.testing.assert_allclose(summary.loc["b", "mean"], float(idata.posterior["b"].mean()),
+                               atol=1e-3)
