@@ -53,6 +53,14 @@ def test_layout(stored):
         assert g["simulations/toy/curves"].shape == (30, 2, 101)
         assert g["analysis"].attrs["ess"] == pytest.approx(0.3, abs=0.01)
         assert g["analysis"].attrs["sigma"] == recs[1].sigma
+        # one attribute name, plain CF strings: units of every array, at_bound names as strings
+        assert g["simulations/toy/times"].attrs["units"] == "s"
+        assert g["simulations/toy/curves"].attrs["units"] == "1"
+        assert all(g[f"analysis/{k}"].attrs["units"] == "1" for k in ("chi2", "log_likelihood", "weights"))
+        assert list(g["posterior/q50"].attrs["units"]) == ["m", "s", "K"]
+        assert list(g["posterior/var_se"].attrs["units"]) == ["(m)^2", "(s)^2", "(K)^2"]
+        assert g["posterior"].attrs["at_bound"].dtype.kind in "OSU"
+        assert not any("unit" in d.attrs for d in (g["params"], g["simulations/toy/curves"]))
         for name in ("mean", "std", "q05", "q50", "q95", "best"):
             assert g[f"posterior/{name}"].shape == (3,)
         assert files[0]["iterations/000/proposal"].attrs["kind"] == "uniform"
@@ -159,10 +167,11 @@ def test_tables(tmp_path, stored):
     _, recs = stored
     space = toy.space()
     it = iterations_table(recs)
-    assert list(it.iteration) == [0, 1, 2] and np.allclose(it.ess, 0.3, atol=0.01)
+    assert list(it.iteration) == [0, 1, 2] and np.allclose(it.ess_per_iteration_n, 0.3, atol=0.01)
+    np.testing.assert_allclose(it.ess_pooled, it.ess_per_iteration_n * it.n_samples, rtol=1e-12)
     assert it.sigma.tolist() == [r.sigma for r in recs[:3]]
-    assert list(it.columns[:14]) == ["iteration", "n_samples", "n_failed", "beta", "sigma", "ess",
-                                     "ess_target", "ess_pooled", "at_posterior", "log_evidence",
+    assert list(it.columns[:14]) == ["iteration", "n_samples", "n_failed", "beta", "sigma",
+                                     "ess_per_iteration_n", "ess_target", "ess_pooled", "at_posterior", "log_evidence",
                                      "log_evidence_se", "n_components", "converged", "root_seed"]
     assert {"q05_a", "q50_b", "q95_c"} <= set(it.columns)
     assert it.converged.tolist() == [r.converged for r in recs[:3]]

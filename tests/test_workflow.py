@@ -223,14 +223,14 @@ def test_tiny_real_run_rerun_and_moved_project(tmp_path):
         for name in CASE_FILES:
             assert (d / name).is_file(), f"missing {d / name}"
         it = pd.read_csv(d / "iterations.csv")
-        for col in ("iteration", "n_samples", "beta", "ess", "ess_target", "ess_pooled",
+        for col in ("iteration", "n_samples", "beta", "ess_per_iteration_n", "ess_target", "ess_pooled",
                     "log_evidence", "log_evidence_se", "n_components", "converged"):
             assert col in it.columns
         assert it["iteration"].tolist() == list(range(len(it))) and len(it) <= max_iterations
         assert (it["n_samples"] == n).all()
         beta = it["beta"].to_numpy()
         assert np.all(np.diff(beta) >= 0) and 0 < beta[0] and beta[-1] <= 1
-        ess, target = it["ess"].to_numpy(), it["ess_target"].to_numpy()
+        ess, target = it["ess_per_iteration_n"].to_numpy(), it["ess_target"].to_numpy()
         rose = (beta < 1) & (np.diff(beta, prepend=0.0) > 0)  # a tempering step: ESS on target
         stayed = (beta < 1) & ~rose  # beta could not rise: the ESS is short of its target
         assert np.all(np.abs(ess[rose] - target[rose]) <= 1e-6)
@@ -266,11 +266,40 @@ def test_tiny_real_run_rerun_and_moved_project(tmp_path):
         assert list(ev.columns[:4]) == ["case", "log_evidence", "mc_error", "n_simulations"]
         assert ev["n_simulations"].iloc[0] == n * len(it)
         assert ev["log_evidence"].iloc[0] == it["log_evidence"].iloc[-1]
+        # one naming convention: a series is named by what it observes, its unit is a column
+        assert set(pred["series"].str.split(".").str[1]) == {"neck_ratio", "temperature"}
+        assert set(rmse["series"]) == set(pred["series"])
         with h5py.File(d / "calibration.h5", "r") as f:
             assert f.attrs["unit_system"] == "SI" and f.attrs["likelihood"] == "bayesian"
             assert {"raytrace", "absorption_fit", "experiment", "iterations", "posterior",
                     "evidence"} <= set(f)
             assert len(f["iterations"]) == len(it)
+            assert set(f["experiment"]) == set(pred["series"])
+            assert set(f["iterations/000/simulations"]) == set(pred["series"])
+            temperature = next(s for s in f["experiment"] if s.endswith(".temperature"))
+            assert f[f"experiment/{temperature}/values"].attrs["units"] == "K"
+            assert f[f"experiment/{temperature}/times_s"].attrs["units"] == "s"
+            pg = f["posterior"]
+            assert pg["samples"].shape[1] == len(post) and list(pg["samples"].attrs["names"]) == list(post["parameter"])
+            assert len(pg["samples"].attrs["units"]) == len(post) and "-" not in list(pg.attrs["units"])
+            assert pg["weights"].attrs["units"] == "1"
+            np.testing.assert_array_equal(pg.attrs["at_bound"], post["at_bound"].to_numpy(bool))
+
+            def one_units_name(name, obj):  # our datasets: "units", never "unit" or JSON text
+                if isinstance(obj, h5py.Dataset) and not name.startswith(("raytrace", "absorption_fit")):
+                    assert "unit" not in obj.attrs and not str(obj.attrs.get("units", "")).startswith("["), name
+            f.visititems(one_units_name)
+        # posterior.nc in ArviZ's groups: az.loo and az.summary run on the file
+        import warnings
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            import arviz as az
+            idata = az.from_netcdf(d / "posterior.nc")
+            loo = az.loo(idata)
+        assert loo["n_data_points"] == (pred["grid"] == "data").sum() and np.isfinite(loo["elpd_loo"])
+        assert list(az.summary(idata, kind="stats").index) == list(post["parameter"])
+        np.testing.assert_allclose(idata.log_likelihood["measurements"].sum("observation"),
+                                   idata.sample_stats["log_likelihood"], rtol=1e-10)
     t5 = pd.read_csv(root / "results/table5.csv")
     assert list(t5.columns[:11]) == ["case", "material", "energy_uJ", "parameter", "unit", "mean",
                                      "std", "q05", "q50", "q95", "best"]

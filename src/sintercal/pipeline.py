@@ -199,6 +199,7 @@ def write_case_outputs(case, space, obs, settings, store, out, *, workflow_confi
     ``predictive, corner, iterations, absorption`` to PNG paths (or None)."""
     from sintercal.calibration import (correlation_table, evidence_table, iterations_table,
                                        pooled, posterior_table, samples_table)
+    from sintercal.calibration.naming import series_name
     from sintercal.io.batch import read_wall_times_of_store
     from sintercal.io.netcdf import write_inference_data
     from sintercal.io.results import write_calibration
@@ -227,7 +228,8 @@ def write_case_outputs(case, space, obs, settings, store, out, *, workflow_confi
                       root_seed=root_seed, space=space, observations=obs, settings=settings,
                       records=records, pool=pool, raytrace_path=raytrace_path,
                       absorption_path=absorption_path)
-    write_csv(iterations_table(records, read_wall_times_of_store(store.path)), out["iterations"])
+    write_csv(iterations_table(records, read_wall_times_of_store(store.path),
+                               posterior_ess=settings.posterior_ess), out["iterations"])
     write_csv(posterior_table(space, last), out["posterior"])
     write_csv(samples_table(space, records), out["samples"])
     # the best sample and a few posterior draws rerun once: the store keeps the observables only,
@@ -243,6 +245,7 @@ def write_case_outputs(case, space, obs, settings, store, out, *, workflow_confi
         rng = np.random.default_rng([root_seed, 2])
         draws = resample_equal_weights(w / w.sum(), HOLDOUT_DRAWS, rng)
         add_measurement_band(predictive, obs, pool["curves"], draws, rng, noise_sums(obs, pool["curves"]))
+    predictive["series"] = predictive["series"].map(series_name)  # the unit is in its own column
     write_csv(predictive, out["predictive"])
     write_csv(correlation_table(space, pool), out["correlation"])
     rmse = case_rmse_table(predictive)
@@ -283,6 +286,7 @@ def predict_holdout(case_path, samples_csv, absorption_path, out_csv, plot_path=
     """``results/{case}/holdout.csv`` (and its figure): the held-out experiment of a case
     predicted from the pooled posterior samples of its ``samples.csv``."""
     from sintercal.calibration import column_name
+    from sintercal.calibration.naming import series_name
     from sintercal.config import load_case
     from sintercal.io.tables import read_csv, write_csv
     from sintercal.problem import case_rmse_table, holdout_table
@@ -293,6 +297,7 @@ def predict_holdout(case_path, samples_csv, absorption_path, out_csv, plot_path=
     table = holdout_table(case, theta, samples["weight"].to_numpy(float),
                           samples["log_likelihood"].to_numpy(float), absorption_path,
                           temperature_mode, seed=seed)
+    table["series"] = table["series"].map(series_name)  # the unit is in its own column
     write_csv(table, out_csv)
     from sintercal.comparison import inside_90
 

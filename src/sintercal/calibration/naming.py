@@ -18,6 +18,12 @@ def cf_unit(unit) -> str:
     return "1" if unit in ("", "-") else unit
 
 
+def squared_unit(unit) -> str:
+    """CF unit of a squared quantity (a variance): ``"N/m" -> "(N/m)^2"``, ``"-" -> "1"``."""
+    unit = cf_unit(unit)
+    return "1" if unit == "1" else f"({unit})^2"
+
+
 def split_observable(observable: str) -> tuple[str, str]:
     """``(name, unit)`` of an observable: ``"temperature_K" -> ("temperature", "K")``,
     ``"neck_ratio" -> ("neck_ratio", "1")``."""

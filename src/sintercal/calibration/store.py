@@ -5,17 +5,17 @@ Layout (all arrays float64 unless noted)::
     /                      attrs: schema_version, created_by, *_version (libraries), root_seed,
                                   settings, space, observations (JSON text)
     /iterations/NNN/       attrs: iteration, root_seed, random_state, n_samples, status
-        params [N, p]          attrs: names, units, scale, lower, upper
+        params [N, p]          attrs: names, units (CF, one per column), scale, lower, upper
         log_proposal [N]       log density of the generating proposal (unit coordinates)
         proposal/              attrs: kind ("uniform" | "gaussian_mixture"), coordinates
             weights [K], means [K, p], covariances [K, p, p]
         simulations/<exp>/     attrs: name
-            times [T_sim], curves [N, d, T_sim]
+            times [T_sim] (units "s"), curves [N, d, T_sim] (units: the series')
         analysis/              attrs: sigma, ess, ess_target, reachable, converged, n_data, log_det,
                                       beta, ess_pooled, log_evidence, log_evidence_se
             chi2 [N], failed [N] (bool), log_likelihood [N],
             weights [N_tot]    pooled weights of iterations 0..NNN in iteration order
-        posterior/             attrs: names, ess, n_total, at_bound
+        posterior/             attrs: names, ess, n_total, at_bound (names, strings)
             mean, std, q05, q50, q95, best, mean_se, var_se, q05_se, q50_se, q95_se [p]
 
 A pipeline job may write a single iteration into its own file; :func:`read_records` merges any
@@ -35,6 +35,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from .naming import cf_unit, series_unit, squared_unit
 from .posterior import PosteriorSummary
 from .proposal import Mixture
 from .record import IterationRecord
@@ -94,9 +95,9 @@ def write_record(path, record: IterationRecord, space=None):
                        status=_status(record))
         ds = g.create_dataset("params", data=record.samples)
         if space is not None:
-            ds.attrs.update(names=list(space.names), units=list(space.units),
+            ds.attrs.update(names=list(space.names), units=[cf_unit(u) for u in space.units],
                             scale=list(space.scales), lower=space.lower, upper=space.upper)
-        g.create_dataset("log_proposal", data=record.log_proposal)
+        g.create_dataset("log_proposal", data=record.log_proposal).attrs["units"] = "1"
         pg = g.create_group("proposal")
         pg.attrs["coordinates"] = "logit of unit coordinates"
         if record.proposal is None:
@@ -110,8 +111,9 @@ def write_record(path, record: IterationRecord, space=None):
             for exp, (times, curves) in record.simulations.items():
                 eg = sg.create_group(exp)
                 eg.attrs["name"] = exp
-                eg.create_dataset("times", data=np.asarray(times, dtype=float))
-                eg.create_dataset("curves", data=np.asarray(curves, dtype=float))
+                eg.create_dataset("times", data=np.asarray(times, dtype=float)).attrs["units"] = "s"
+                eg.create_dataset("curves", data=np.asarray(curves, dtype=float)).attrs["units"] = \
+                    series_unit(exp)
         if record.analysed:
             ag = g.create_group("analysis")
             ag.attrs.update(sigma=record.sigma, ess=record.ess, ess_target=record.ess_target,
@@ -121,15 +123,19 @@ def write_record(path, record: IterationRecord, space=None):
                 if getattr(record, k) is not None:
                     ag.attrs[k] = float(getattr(record, k))
             for k in ("chi2", "log_likelihood", "weights"):
-                ag.create_dataset(k, data=getattr(record, k))
+                ag.create_dataset(k, data=getattr(record, k)).attrs["units"] = "1"
             ag.create_dataset("failed", data=~np.isfinite(record.chi2))
         if record.posterior is not None:
             post = record.posterior
             qg = g.create_group("posterior")
+            # a string array even when empty (a plain empty list is stored as float64)
             qg.attrs.update(names=list(post.names), ess=post.ess, n_total=post.n_total,
-                            at_bound=list(post.at_bound))
+                            at_bound=np.array(post.at_bound, dtype=h5py.string_dtype()))
             for k in PosteriorSummary.ARRAYS:
-                qg.create_dataset(k, data=getattr(post, k))
+                ds = qg.create_dataset(k, data=getattr(post, k))
+                if space is not None:  # the parameters' units; var_se is in their squares
+                    ds.attrs["units"] = [squared_unit(u) if k == "var_se" else cf_unit(u)
+                                         for u in space.units]
 
 
 def _read_group(g) -> IterationRecord:

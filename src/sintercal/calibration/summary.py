@@ -106,10 +106,14 @@ def rmse_table(predictive: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def iterations_table(records, wall_times=None) -> pd.DataFrame:
+def iterations_table(records, wall_times=None, posterior_ess=None) -> pd.DataFrame:
     """One row per analysed iteration: beta (or sigma), ESS, evidence, components, convergence.
 
-    ``wall_times``: optional ``{iteration: simulation wall time [s]}``.
+    ``ess_per_iteration_n`` is the ESS of the pooled weights at the iteration's beta over the
+    samples per iteration N (what the tempering step holds at ``ess_target``; above 1 once several
+    iterations pool), ``ess_pooled`` the same ESS in samples. ``wall_times``: optional
+    ``{iteration: simulation wall time [s]}``; ``posterior_ess`` (the stopping rule's pooled ESS,
+    in samples) adds a column of that name.
     """
     rows = []
     for r in analysed(records):
@@ -117,8 +121,10 @@ def iterations_table(records, wall_times=None) -> pd.DataFrame:
         rows.append({
             "iteration": r.iteration, "n_samples": r.n_samples,
             "n_failed": int(np.sum(~np.isfinite(r.chi2))),
-            "beta": r.beta, "sigma": r.sigma, "ess": r.ess, "ess_target": r.ess_target,
-            "ess_pooled": r.ess_pooled, "at_posterior": r.at_posterior,
+            "beta": r.beta, "sigma": r.sigma, "ess_per_iteration_n": r.ess,
+            "ess_target": r.ess_target, "ess_pooled": r.ess_pooled,
+            **({} if posterior_ess is None else {"posterior_ess": float(posterior_ess)}),
+            "at_posterior": r.at_posterior,
             "log_evidence": r.log_evidence, "log_evidence_se": r.log_evidence_se,
             "n_components": r.n_components, "converged": bool(r.converged),
             "root_seed": r.root_seed, "random_state": r.random_state,

@@ -1,17 +1,22 @@
 """``results/{case}/calibration.h5``: the whole run in one file.
 
-``calibration.h5`` layout (SI units; unit attributes on datasets)::
+``calibration.h5`` layout (SI units; a CF-style ``units`` attribute on every dataset: one string,
+or for a dataset of several parameters or columns an array of strings, one per column, beside
+``names``; series named ``<experiment>.<observable>``, :mod:`sintercal.calibration.naming`)::
 
     /                attrs: schema_version, sintercal_version, git_commit, unit_system="SI",
                             seed, root_seed, case, workflow_config (YAML), case_file (text),
                             plus the calibration store's run metadata (settings, space, observations)
     /raytrace/       copy of raytrace.h5
     /absorption_fit/ copy of absorption_fit.h5
-    /experiment/<dataset>/   times_s, values (attrs: unit, observable, inverse_weight)
-    /iterations/NNN/ sintercal.calibration.store layout (write_record)
-    /posterior/      mean, std, q05, q50, q95, best and their MC errors [p] (attrs: names,
-                     units, beta, sigma, at_posterior, converged, ess, at_bound);
-                     samples [M, p], weights [M] (pooled deterministic-mixture weights)
+    /experiment/<series>/    times_s [T] (units "s"), values [d, T] (attrs: units, observables;
+                             group attrs: inverse_weights, noise)
+    /iterations/NNN/ sintercal.calibration.store layout (write_record), simulations by series name
+    /posterior/      mean, std, q05, q50, q95, best and their MC errors [p] (attrs: names, units);
+                     samples [M, p] (attrs: names, units), weights [M] (pooled
+                     deterministic-mixture weights, units "1");
+                     group attrs: names, units, beta, sigma, at_posterior, converged, ess (pooled,
+                     in samples), n_total, at_bound (bool [p], per parameter of names), iteration
     /evidence/       attrs: log_evidence, mc_error, n_simulations, at_posterior
 """
 
@@ -57,6 +62,7 @@ def write_calibration(path, *, case: dict, workflow_config: dict, seed: int, roo
     ``pool`` is :func:`sintercal.calibration.pooled` of ``records``.
     """
     from sintercal.calibration import write_metadata, write_record
+    from sintercal.calibration.naming import cf_unit, series_name, split_observable
     from sintercal.calibration.store import run_metadata
 
     path = Path(path)
@@ -82,31 +88,38 @@ def write_calibration(path, *, case: dict, workflow_config: dict, seed: int, roo
                        likelihood=settings.likelihood,
                        workflow_config=yaml.safe_dump(workflow_config, sort_keys=True),
                        case_file=Path(case["source_file"]).read_text())
+        for g in f["iterations"].values():  # the simulations under the series' output names
+            for old in [k for k in g.get("simulations", {}) if series_name(k) != k]:
+                g["simulations"].move(old, series_name(old))
+                g["simulations"][series_name(old)].attrs["name"] = series_name(old)
         _copy_file(f.create_group("raytrace"), raytrace_path)
         _copy_file(f.create_group("absorption_fit"), absorption_path)
         eg = f.create_group("experiment")
         for exp in observations:
-            g = eg.create_group(exp.name)
-            g.create_dataset("times_s", data=exp.times).attrs["unit"] = "s"
+            g = eg.create_group(series_name(exp.name))
+            g.create_dataset("times_s", data=exp.times).attrs["units"] = "s"
             d = g.create_dataset("values", data=exp.values)
-            d.attrs.update(unit=json.dumps(["K" if o.startswith("temperature") else "-"
-                                            for o in exp.observables]),
-                           observables=list(exp.observables))
+            names, units = zip(*map(split_observable, exp.observables))
+            d.attrs.update(units=units[0] if len(units) == 1 else list(units),
+                           observables=list(names))
             g.attrs["inverse_weights"] = exp.inverse_weights
             g.attrs["noise"] = json.dumps(None if exp.noise is None else exp.noise.to_dict())
         pg = f.create_group("posterior")
-        pg.attrs.update(names=list(space.names), units=list(space.units),
+        units = [cf_unit(u) for u in space.units]
+        pg.attrs.update(names=list(space.names), units=units,
                         beta=number(last.beta), sigma=number(last.sigma),
                         at_posterior=bool(last.at_posterior), converged=bool(last.converged),
                         ess=float(post.ess * post.n_total), n_total=int(post.n_total),
-                        at_bound=list(post.at_bound), iteration=int(last.iteration),
+                        at_bound=np.array([n in post.at_bound for n in space.names]),
+                        iteration=int(last.iteration),
                         weighting="deterministic mixture over all iterations")
         for k in ("mean", "std", "q05", "q50", "q95", "best", "mean_se", "q05_se", "q50_se",
                   "q95_se"):
-            ds = pg.create_dataset(k, data=getattr(post, k))
-            ds.attrs["units"] = json.dumps(list(space.units))
-        pg.create_dataset("samples", data=pool["theta"])
-        pg.create_dataset("weights", data=pool["weights"])
+            pg.create_dataset(k, data=getattr(post, k)).attrs.update(names=list(space.names),
+                                                                     units=units)
+        pg.create_dataset("samples", data=pool["theta"]).attrs.update(names=list(space.names),
+                                                                       units=units)
+        pg.create_dataset("weights", data=pool["weights"]).attrs["units"] = "1"
         ev = f.create_group("evidence")
         ev.attrs.update(log_evidence=number(last.log_evidence),
                         mc_error=number(last.log_evidence_se),
