@@ -359,7 +359,8 @@ def test_summary_shows_temperatures(figures, tmp_path):
 
 
 def _iterations(mean, std, q05, q50, q95):
-    return pd.DataFrame({"iteration": [0, 1, 2], "sigma": [1.0, 0.3, 0.1], "ess": [0.3, 0.3, 0.3],
+    return pd.DataFrame({"iteration": [0, 1, 2], "sigma": [1.0, 0.3, 0.1],
+                         "ess_per_iteration_n": [0.3, 0.3, 0.3], "ess_pooled": [9.0, 9.0, 9.0],
                          "ess_target": [0.3, 0.3, 0.3], "mean_fluidity": mean, "std_fluidity": std,
                          "q05_fluidity": q05, "q50_fluidity": q50, "q95_fluidity": q95})
 
@@ -370,14 +371,14 @@ def test_iterations_plot_never_draws_a_log_scale_parameter_negative(figures, tmp
     # a log-uniform posterior over [1e-3, 200]: mean 17, std 38 -> mean - std < 0
     it = _iterations([17.0, 9.0, 3.0], [38.0, 20.0, 6.0], [2e-3, 5e-3, 0.05], [0.3, 0.5, 0.8], [100.0, 50.0, 15.0])
     plot_iterations(it, ["fluidity"], tmp_path / "i.png", log_scale=["fluidity"])
-    ax = figures[0].axes[2]
+    ax = figures[0].axes[3]
     assert ax.get_yscale() == "log" and ax.get_ylim()[0] > 0
     assert "[1/(Pa s)]" in ax.get_ylabel()
     bars = [c for c in ax.collections]
     segments = np.concatenate([np.asarray(s) for c in bars for s in c.get_segments()])
     assert segments[:, 1].min() == pytest.approx(2e-3) and segments[:, 1].max() == pytest.approx(100.0)
     plot_iterations(it, ["fluidity"], tmp_path / "i.png")  # scale not given: the range spans 4.7 decades
-    assert figures[1].axes[2].get_yscale() == "log"
+    assert figures[1].axes[3].get_yscale() == "log"
 
 
 def test_corner_plot_has_units_and_ticks_that_do_not_overlap(figures, tmp_path):
@@ -403,3 +404,32 @@ def test_corner_plot_has_units_and_ticks_that_do_not_overlap(figures, tmp_path):
                    for b in [t.get_window_extent(renderer)])
     assert len(boxes) >= 6
     assert all(a[1] <= b[0] + 0.5 for a, b in zip(boxes, boxes[1:])), boxes
+
+
+def test_corner_and_summary_show_the_posterior_in_units_with_the_box_marked(figures, tmp_path):
+    """A posterior 120-160 in a box 100-1000: the histogram spans the posterior, not the box, and
+    names the box; summary.png draws each parameter in its unit, not as a box fraction."""
+    from sintercal.report.plots import plot_corner, plot_summary
+
+    rng = np.random.default_rng(1)
+    x = np.r_[rng.uniform(120.0, 160.0, 400), rng.uniform(100.0, 1000.0, 100)]
+    w = np.r_[np.ones(400), np.zeros(100)]  # the box's samples carry no weight
+    samples = pd.DataFrame({"convection": x, "emissivity": rng.uniform(0.1, 1.0, 500), "weight": w})
+    plot_corner(samples, ["convection", "emissivity"], tmp_path / "c.png", weight_column="weight",
+                bounds={"convection": (100.0, 1000.0), "emissivity": (0.1, 1.0)})
+    hist = np.array(figures[0].axes).reshape(2, 2)[0][0]
+    lo, hi = hist.get_xlim()
+    assert 110.0 < lo < 122.0 and 158.0 < hi < 170.0  # the 99 % interval widened by 10 %
+    assert hist.get_title() == "box 100 – 1e+03"
+    assert [line.get_xdata()[0] for line in hist.get_lines()] == []  # no bound in view
+
+    post = pd.DataFrame({"parameter": ["convection", "fluidity"], "unit": ["W/(m^2 K)", "1/(Pa s)"],
+                         "lower": [100.0, 1e-3], "upper": [1000.0, 200.0],
+                         "scale": ["linear", "log"], "q05": [120.0, 0.01], "q50": [140.0, 0.1],
+                         "q95": [160.0, 1.0], "best": [141.0, 0.1]})
+    plot_summary({"a": post}, {"a": _pulse_predictive()}, tmp_path / "s.png")
+    by_title = {ax.get_title().split("\n")[0]: ax for ax in figures[1].axes if ax.get_title()}
+    conv, flu = by_title["convection [W/(m^2 K)]"], by_title["fluidity [1/(Pa s)]"]
+    assert conv.get_yscale() == "linear" and 100.0 < conv.get_ylim()[0] < 120.0 < 160.0 < conv.get_ylim()[1] < 200.0
+    assert flu.get_yscale() == "log" and 1e-3 < flu.get_ylim()[0] < 0.01 and 1.0 < flu.get_ylim()[1] < 200.0
+    assert "box 0.001 – 2e+02" in flu.get_title()

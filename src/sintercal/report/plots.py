@@ -28,6 +28,8 @@ REGIME_COLOURS = {"no contact": "0.85", "adhesive": "C7", "visco-elastic": "C1",
                   "cap": "C4"}
 #: height of that strip, as a fraction of the axes
 REGIME_STRIP = 0.04
+#: a log axis spanning less than this ratio is labelled like a linear one
+FEW_DECADES = 30.0
 
 
 def _save(fig, path) -> Path:
@@ -140,21 +142,36 @@ def _regime_strip(ax, t, regime) -> None:
         seen.add(name)
 
 
+def _figure_legend(fig, axes, where="outside lower center", fontsize=7) -> None:
+    """One legend for the figure with every label of every panel once (each panel may draw
+    stages or bands the others lack); needs a constrained layout for ``outside`` places."""
+    entries = {}
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            entries.setdefault(label, handle)
+    if entries:
+        fig.legend(list(entries.values()), list(entries), loc=where, fontsize=fontsize,
+                   ncol=min(len(entries), 4), frameon=False)
+
+
 def plot_predictive(predictive: pd.DataFrame, path, title: str = "") -> Path:
     """Neck ratio and temperature vs time: experiment, posterior median and 5–95 % band, best sample
     (the model on its own output grid, :func:`sintercal.problem.case_predictive_table`)."""
     groups = list(predictive.groupby(["dataset", "observable"], sort=True))
-    fig, axes = plt.subplots(1, len(groups), figsize=(5 * len(groups), 3.8), squeeze=False)
+    fig, axes = plt.subplots(1, len(groups), figsize=(5 * len(groups), 4.4), squeeze=False,
+                             layout="constrained")
     for ax, ((ds, obs), g) in zip(axes[0], groups):
         _predictive_axes(ax, g, obs, f"{ds}: {obs}")
-    axes[0][0].legend(fontsize=7)
+    _figure_legend(fig, axes[0])
     fig.suptitle(title)
-    fig.tight_layout()
     return _save(fig, path)
 
 
-def _parameter_axis(axis, log: bool) -> None:
-    """Few, short tick labels: three per linear axis, decades on a log axis."""
+def _parameter_axis(axis, log: bool, view=None) -> None:
+    """Few, short tick labels: three per linear axis, decades on a log axis (three plain ones
+    where the axis, ``view = (low, high)``, spans less than :data:`FEW_DECADES`)."""
+    if log and view is not None and view[1] < FEW_DECADES * view[0]:
+        log = False  # a posterior narrower than that holds no decade to label
     if log:
         axis.set_major_locator(ticker.LogLocator(base=10.0, numticks=4))
         axis.set_major_formatter(ticker.LogFormatterSciNotation(base=10.0))
@@ -162,23 +179,53 @@ def _parameter_axis(axis, log: bool) -> None:
         axis.set_minor_locator(ticker.NullLocator())
     else:
         axis.set_major_locator(ticker.MaxNLocator(3))
+        axis.set_minor_locator(ticker.NullLocator())  # a log axis' minor labels would crowd them
         # three significant digits on every label: no offset text ("x10^-2") to collide with the label
         axis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:.3g}"))
 
 
+def posterior_range(x, w, log: bool = False, mass: float = 0.99, pad: float = 0.1) -> tuple:
+    """The axis range of a weighted posterior: its central ``mass`` interval widened by ``pad``
+    of its width on each side (in log for a log-scale parameter), so that one heavy sample's
+    spike does not squeeze the posterior into a pixel of the box."""
+    from sintercal.calibration.posterior import weighted_quantiles
+
+    x, w = np.asarray(x, float), np.asarray(w, float)
+    ok = np.isfinite(x) & (w > 0) & ((x > 0) if log else True)
+    v = np.log(x[ok]) if log else x[ok]
+    lo, hi = weighted_quantiles(v, w[ok] / w[ok].sum(), [(1 - mass) / 2, (1 + mass) / 2])
+    width = hi - lo if hi > lo else max(abs(hi), 1.0) * 1e-3
+    lo, hi = lo - pad * width, hi + pad * width
+    return (float(np.exp(lo)), float(np.exp(hi))) if log else (float(lo), float(hi))
+
+
+def _mark_box(ax, bounds, view, log: bool) -> None:
+    """The calibration box on a posterior's axis: a dashed line at each bound in view, and the
+    box in the panel's title (the axis shows the posterior, not the box)."""
+    lo, hi = bounds
+    for b in (lo, hi):
+        if view[0] <= b <= view[1]:
+            ax.axvline(b, color="0.4", ls="--", lw=0.8, label="box bound")
+    fmt = (lambda v: f"{v:.2g}") if log else (lambda v: f"{v:.3g}")
+    ax.set_title(f"box {fmt(lo)} – {fmt(hi)}", fontsize=7)
+
+
 def plot_corner(samples: pd.DataFrame, names, path, weight_column: str = "posterior_weight",
-                log_scale=(), units: dict | None = None) -> Path:
+                log_scale=(), units: dict | None = None, bounds: dict | None = None) -> Path:
     """Weighted corner plot of the pooled samples (marker size and colour ~ weight).
 
-    Axis labels carry each parameter's unit (``units``, else the parameter registry's); log-scale
+    Every axis spans the posterior's range (:func:`posterior_range`), not the calibration box;
+    ``bounds`` (``{name: (lower, upper)}``) marks the box on the diagonal's histograms. Axis
+    labels carry each parameter's unit (``units``, else the parameter registry's); log-scale
     parameters are drawn on log axes.
     """
     names = list(names)
     w = samples[weight_column].to_numpy(float)
     w = np.where(np.isfinite(w), w, 0.0)
     order = np.argsort(w)
+    view = {n: posterior_range(samples[n], w, n in log_scale) for n in names}
     p = len(names)
-    fig, axes = plt.subplots(p, p, figsize=(2.0 * p + 1.2, 2.0 * p + 1.2), squeeze=False)
+    fig, axes = plt.subplots(p, p, figsize=(2.4 * p + 1.2, 2.4 * p + 1.2), squeeze=False)
     for i, yi in enumerate(names):
         for j, xj in enumerate(names):
             ax = axes[i][j]
@@ -187,37 +234,43 @@ def plot_corner(samples: pd.DataFrame, names, path, weight_column: str = "poster
                 continue
             x = samples[xj].to_numpy(float)
             if i == j:
-                bins = (np.geomspace(x.min(), x.max(), 20) if xj in log_scale and x.min() > 0
-                        else 20)
-                ax.hist(x, bins=bins, weights=w, color="C0")
+                lo, hi = view[xj]
+                bins = np.geomspace(lo, hi, 25) if xj in log_scale else np.linspace(lo, hi, 25)
+                inside = (x >= lo) & (x <= hi)
+                ax.hist(x[inside], bins=bins, weights=w[inside], color="C0")
                 ax.set_yticks([])
+                if bounds and xj in bounds:
+                    _mark_box(ax, bounds[xj], view[xj], xj in log_scale)
             else:
                 y = samples[yi].to_numpy(float)
                 ax.scatter(x[order], y[order], c=w[order], s=4 + 60 * w[order] / max(w.max(), 1e-300),
                            cmap="viridis", lw=0)
                 if yi in log_scale:
                     ax.set_yscale("log")
-                _parameter_axis(ax.yaxis, yi in log_scale)
+                ax.set_ylim(*view[yi])
+                _parameter_axis(ax.yaxis, yi in log_scale, view[yi])
             if xj in log_scale:
                 ax.set_xscale("log")
-            _parameter_axis(ax.xaxis, xj in log_scale)
+            ax.set_xlim(*view[xj])
+            _parameter_axis(ax.xaxis, xj in log_scale, view[xj])
             if i == p - 1:
-                ax.set_xlabel(_parameter_label(xj, units), fontsize=7)
+                ax.set_xlabel(_parameter_label(xj, units), fontsize=9)
                 ax.tick_params(axis="x", labelrotation=45)
             else:
                 ax.set_xticklabels([])
             if j == 0 and i > 0:
-                ax.set_ylabel(_parameter_label(yi, units), fontsize=7)
+                ax.set_ylabel(_parameter_label(yi, units), fontsize=9)
             elif j > 0 and i != j:
                 ax.set_yticklabels([])
-            ax.tick_params(labelsize=6)
+            ax.tick_params(labelsize=8)
     fig.tight_layout(h_pad=0.3, w_pad=0.3)
     return _save(fig, path)
 
 
 def plot_iterations(iterations: pd.DataFrame, names, path, log_scale=None,
                     units: dict | None = None) -> Path:
-    """β (or σ) and ESS vs target per iteration, and each parameter's posterior per iteration.
+    """β (or σ), the tempering rule (pooled ESS / N vs its target), the stopping rule (pooled
+    ESS vs ``posterior_ess`` at β = 1) per iteration, and each parameter's posterior per iteration.
 
     A parameter is drawn as its median with the 5–95 % range (``q05_``/``q50_``/``q95_`` columns of
     :func:`sintercal.io.tables.iterations_table`),
@@ -226,7 +279,7 @@ def plot_iterations(iterations: pd.DataFrame, names, path, log_scale=None,
     over the iterations spans more than two decades) are drawn on log axes.
     """
     names = list(names)
-    n_panels = 2 + len(names)
+    n_panels = 3 + len(names)
     ncols = min(n_panels, 5)
     nrows = (n_panels + ncols - 1) // ncols
     fig, grid = plt.subplots(nrows, ncols, figsize=(2.8 * ncols, 2.8 * nrows), squeeze=False)
@@ -236,25 +289,43 @@ def plot_iterations(iterations: pd.DataFrame, names, path, log_scale=None,
     it = iterations["iteration"].to_numpy()
     ax = axes[0][0]
     beta = iterations["beta"].to_numpy(float) if "beta" in iterations else np.full(it.size, np.nan)
-    if np.all(np.isfinite(beta)):  # bayesian: the tempering exponent, 1 at the posterior
+    bayesian = bool(np.all(np.isfinite(beta)))
+    if bayesian:  # the tempering exponent, 1 at the posterior
         ax.plot(it, beta, "o-")
-        ax.axhline(1.0, color="k", ls="--", lw=0.8)
+        ax.axhline(1.0, color="k", ls="--", lw=0.8, label="β = 1: the posterior")
         ax.set_ylim(0, 1.05)
         ax.set_ylabel("tempering exponent β [-]")
+        ax.legend(fontsize=6, loc="lower right")
     else:  # grainlearning: the ESS-chosen noise multiplier
         ax.semilogy(it, iterations["sigma"], "o-")
         ax.set_ylabel("σ [-]")
     ax.set_xlabel("iteration [-]")
-    ax = axes[0][1]
-    ax.plot(it, iterations["ess"], "o-", label="ESS / N")
-    ax.plot(it, iterations["ess_target"], "k--", label="target")
-    ax.set_ylim(0, max(1.0, float(np.nanmax(iterations["ess"])) * 1.05))
+    ax = axes[0][1]  # the tempering rule: each step raises beta until ESS / N falls to the target
+    ess = iterations["ess_per_iteration_n"].to_numpy(float)
+    ax.plot(it, ess, "o-", label="ESS / N per iteration")
+    ax.plot(it, iterations["ess_target"], "k--", label="tempering target")
+    ax.set_ylim(0, max(1.0, float(np.nanmax(ess)) * 1.05))
     ax.set_xlabel("iteration [-]")
-    ax.set_ylabel("ESS / samples per iteration [-]")  # pooled: may exceed 1
-    ax.legend(fontsize=7)
+    ax.set_ylabel("pooled ESS / N [-]")  # N: samples per iteration; pooled, so it may exceed 1
+    ax.legend(fontsize=6)
+    ax = axes[0][2]  # the stopping rule: beta = 1 and a pooled ESS of posterior_ess samples
+    pooled = iterations["ess_pooled"].to_numpy(float)
+    ax.plot(it, pooled, "o-", color="C0", label="pooled ESS")
+    at_one = beta == 1.0 if bayesian else np.zeros(it.size, dtype=bool)
+    ax.plot(it[at_one], pooled[at_one], "o", color="C2", label="pooled ESS at β = 1")
+    if "posterior_ess" in iterations:
+        ax.axhline(float(iterations["posterior_ess"].iloc[0]), color="k", ls="--", lw=0.8,
+                   label="stop: ≥ posterior_ess at β = 1")
+    done = iterations["converged"].to_numpy(bool) if "converged" in iterations else at_one & False
+    if done.any():
+        ax.axvline(it[done][0], color="C2", ls=":", lw=1, label=f"stopped (iteration {it[done][0]})")
+    ax.set_ylim(bottom=0)
+    ax.set_xlabel("iteration [-]")
+    ax.set_ylabel("pooled ESS [samples]")
+    ax.legend(fontsize=6)
     for ax in axes[0]:
         ax.xaxis.set_major_locator(ticker.MaxNLocator(integer=True))
-    for ax, name in zip(axes[0][2:], names):
+    for ax, name in zip(axes[0][3:], names):
         mid = iterations[f"q50_{name}"].to_numpy(float)
         lo, hi = iterations[f"q05_{name}"].to_numpy(float), iterations[f"q95_{name}"].to_numpy(float)
         log = (name in log_scale) if log_scale is not None else \
@@ -267,7 +338,7 @@ def plot_iterations(iterations: pd.DataFrame, names, path, log_scale=None,
         ax.set_ylabel(f"[{parameter_unit(name, units) or '-'}]", fontsize=7)
         ax.tick_params(labelsize=6)
     if names:
-        axes[0][2].legend(fontsize=6)
+        axes[0][3].legend(fontsize=6)
     fig.tight_layout()
     return _save(fig, path)
 
@@ -290,57 +361,80 @@ def plot_absorption(raytrace: pd.DataFrame, table: pd.DataFrame, path, title: st
     return _save(fig, path)
 
 
-def _unit(values, lower, upper, scale):
-    v, lo, hi = (np.asarray(a, float) for a in (values, lower, upper))
-    log = np.asarray(scale) == "log"
-    out = (v - lo) / (hi - lo)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out_log = (np.log(v) - np.log(lo)) / (np.log(hi) - np.log(lo))
-    return np.where(log, out_log, out)
-
-
-def plot_summary(posteriors: dict, predictives: dict, path) -> Path:
+def plot_summary(posteriors: dict, predictives: dict, path, units: dict | None = None) -> Path:
     """One page across cases: neck-ratio and temperature predictives per case, and every posterior
-    in its box.
+    in physical units.
 
     Parameters
     ----------
     posteriors : dict
-        ``{case: posterior_summary DataFrame}`` (needs lower, upper, scale, q05, q50, q95, best).
+        ``{case: posterior_summary DataFrame}`` (needs parameter, lower, upper, scale, q05, q50,
+        q95, best; ``unit`` where present labels the axes).
     predictives : dict
         ``{case: predictive DataFrame}``.
+    units : dict, optional
+        ``{parameter: unit}`` where the tables have no ``unit`` column (else the registry's).
 
-    The lower panel shows q05–q95 and the median of each parameter in unit coordinates of its
-    calibration box (log-scaled where the parameter is): a bar spanning the box means the data do
-    not pin the parameter down.
+    The lower panels show, one per parameter, each case's median and q05–q95 (x: the best
+    sample) in the parameter's unit, on a log axis for log-scale parameters. The axis spans the
+    intervals; a bound of the calibration box in view is drawn dashed, and the box is in the
+    title: an interval reaching a dashed line is set by the box, not by the data.
     """
     cases = list(predictives)
     panels = [(case, obs, ds, gd) for case in cases
               for obs in ("neck_ratio", "temperature")
               for ds, gd in predictives[case][predictives[case]["observable"] == obs].groupby("dataset")]
-    ncol = 4
+    params = list(dict.fromkeys(p for t in posteriors.values() for p in t["parameter"]))
+    ncol, pcol = 4, 6
     nrow = max((len(panels) + ncol - 1) // ncol, 1)
-    fig = plt.figure(figsize=(14, 2.9 * nrow + 3.5))
-    gs = fig.add_gridspec(nrow + 1, ncol)
+    prow = max((len(params) + pcol - 1) // pcol, 1)
+    fig = plt.figure(figsize=(14, 2.9 * nrow + 2.4 * prow + 0.8), layout="constrained")
+    top, bottom = fig.subfigures(2, 1, height_ratios=[2.9 * nrow + 0.5, 2.4 * prow + 0.3])
+    gs = top.add_gridspec(nrow, ncol)
+    axes = []
     for k, (case, obs, ds, gd) in enumerate(panels):
-        ax = fig.add_subplot(gs[k // ncol, k % ncol])
+        ax = top.add_subplot(gs[k // ncol, k % ncol])
         _predictive_axes(ax, gd, obs, case if ds == case else f"{case}: {ds}")
         ax.tick_params(labelsize=7)
-        if k == 0:
-            ax.legend(fontsize=6)
-    ax = fig.add_subplot(gs[nrow, :])
-    params = list(dict.fromkeys(p for t in posteriors.values() for p in t["parameter"]))
-    n = len(cases)
-    for k, case in enumerate(cases):
-        t = posteriors[case]
-        xs = np.array([params.index(p) for p in t["parameter"]]) + 0.8 * ((k + 0.5) / n - 0.5)
-        args = (t["lower"], t["upper"], t["scale"])
-        q05, q50, q95 = (_unit(t[c], *args) for c in ("q05", "q50", "q95"))
-        ax.errorbar(xs, q50, yerr=[q50 - q05, q95 - q50], fmt="o", ms=3, capsize=2, label=case)
-        ax.plot(xs, _unit(t["best"], *args), "x", color="k", ms=4)
-    ax.set_xticks(range(len(params)), params, fontsize=8)
-    ax.set_ylim(-0.02, 1.02)
-    ax.set_ylabel("position in box [-]\n(median, 5–95 %; x = best)")
-    ax.legend(fontsize=7, ncol=min(n, 6))
-    fig.tight_layout()
+        axes.append(ax)
+    _figure_legend(top, axes, where="outside lower center", fontsize=7)
+    colours = {case: f"C{k % 10}" for k, case in enumerate(cases)}
+    grid = bottom.subplots(prow, pcol, squeeze=False)
+    for ax in grid.ravel()[len(params):]:
+        ax.set_axis_off()
+    for ax, name in zip(grid.ravel(), params):
+        rows = [(k, case, posteriors[case][posteriors[case]["parameter"] == name].iloc[0])
+                for k, case in enumerate(cases)
+                if case in posteriors and (posteriors[case]["parameter"] == name).any()]
+        log = rows[0][2]["scale"] == "log"
+        for k, case, r in rows:
+            ax.errorbar([k], [r["q50"]], yerr=[[r["q50"] - r["q05"]], [r["q95"] - r["q50"]]],
+                        fmt="o", ms=3, capsize=2, color=colours[case])
+            ax.plot([k], [r["best"]], "x", color="k", ms=4)
+        if log:
+            ax.set_yscale("log")
+        lo = min(min(r["q05"], r["best"]) for _, _, r in rows)
+        hi = max(max(r["q95"], r["best"]) for _, _, r in rows)
+        if log and lo > 0:
+            f = (hi / lo) ** 0.1 if hi > lo else 1.5
+            view = (lo / f, hi * f)
+        else:
+            d = 0.1 * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 0.05
+            view = (lo - d, hi + d)
+        ax.set_ylim(*view)
+        box = (min(r["lower"] for _, _, r in rows), max(r["upper"] for _, _, r in rows))
+        for b in box:
+            if view[0] <= b <= view[1]:
+                ax.axhline(b, color="0.4", ls="--", lw=0.8)
+        unit = rows[0][2]["unit"] if "unit" in rows[0][2] else parameter_unit(name, units)
+        fmt = "{:.2g}" if log else "{:.3g}"
+        ax.set_title(f"{name} [{unit or '-'}]\nbox {fmt.format(box[0])} – {fmt.format(box[1])}",
+                     fontsize=7)
+        ax.set_xticks([k for k, _, _ in rows], [case for _, case, _ in rows], fontsize=6,
+                      rotation=45, ha="right")
+        ax.set_xlim(-0.6, len(cases) - 0.4)
+        _parameter_axis(ax.yaxis, log, view)
+        ax.tick_params(axis="y", labelsize=7)
+    bottom.suptitle("posterior per parameter: median, 5–95 % (x: best sample); dashed: a bound "
+                    "of the box", fontsize=8)
     return _save(fig, path)
