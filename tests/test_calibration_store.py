@@ -218,6 +218,9 @@ def test_engine_diagnostics_are_written_whole_and_a_damaged_one_is_skipped(tmp_p
         write_batch(tmp_path / f"dem_{i:03d}.h5", case="c", iteration=i, batch=0, rows=slice(0, 2),
                     samples=np.zeros((2, 1)), names=["a"], units=["m"], runs={"e": run})
     assert sorted(p.name for p in tmp_path.iterdir()) == ["dem_000.h5", "dem_001.h5", "dem_002.h5"]
+    with h5py.File(tmp_path / "dem_000.h5", "r") as f:  # the one units convention of every file
+        assert f["e/neck_ratio"].attrs["units"] == "1" and f["e/temperature_K"].attrs["units"] == "K"
+        assert f["e/times_s"].attrs["units"] == "s" and "unit" not in f["e/lag"].attrs
     with open(tmp_path / "dem_001.h5", "r+b") as f:
         f.truncate(96)
     assert read_wall_times_of_store(tmp_path) == {0: 0.25, 2: 0.25}

@@ -285,9 +285,12 @@ def test_tiny_real_run_rerun_and_moved_project(tmp_path):
             assert pg["weights"].attrs["units"] == "1"
             np.testing.assert_array_equal(pg.attrs["at_bound"], post["at_bound"].to_numpy(bool))
 
-            def one_units_name(name, obj):  # our datasets: "units", never "unit" or JSON text
+            def one_units_name(name, obj):  # our float datasets: "units", never "unit" or JSON text
                 if isinstance(obj, h5py.Dataset) and not name.startswith(("raytrace", "absorption_fit")):
-                    assert "unit" not in obj.attrs and not str(obj.attrs.get("units", "")).startswith("["), name
+                    assert "unit" not in obj.attrs, name
+                    units = obj.attrs.get("units")
+                    assert units is not None or obj.dtype.kind != "f", name
+                    assert not (isinstance(units, str) and units.startswith("[")), name
             f.visititems(one_units_name)
         # posterior.nc in ArviZ's groups: az.loo and az.summary run on the file
         import warnings

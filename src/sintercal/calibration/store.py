@@ -104,8 +104,8 @@ def write_record(path, record: IterationRecord, space=None):
             pg.attrs["kind"] = "uniform"
         else:
             pg.attrs["kind"] = "gaussian_mixture"
-            for k, v in record.proposal.to_dict().items():
-                pg.create_dataset(k, data=v)
+            for k, v in record.proposal.to_dict().items():  # in logit coordinates
+                pg.create_dataset(k, data=v).attrs["units"] = "1"
         if record.simulations:
             sg = g.create_group("simulations")
             for exp, (times, curves) in record.simulations.items():

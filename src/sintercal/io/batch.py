@@ -5,13 +5,13 @@ Layout of ``batch_BBB.h5``::
     /            attrs: case, iteration, batch, start, stop, n_samples, unit_system="SI"
     params [n, p]        attrs: names, units
     <experiment>/        attrs: wall_time_s
-        times_s [K]              attrs: unit="s"
-        neck_ratio [n, K]        attrs: unit="-"
-        temperature_K [n, 2, K]  attrs: unit="K"
-        pair_temperature_K [n, K] attrs: unit="K", mode
+        times_s [K]              attrs: units="s"
+        neck_ratio [n, K]        attrs: units="1"
+        temperature_K [n, 2, K]  attrs: units="K"
+        pair_temperature_K [n, K] attrs: units="K", mode
         status [n] (int64)       0 ok, non-zero: failed sample (rows NaN)
-        handover_s [n]           attrs: unit="s"; when the sample went quasi-static (0: throughout, inf: never)
-        lag [n]                  attrs: unit="-"; validity number of its quasi-static part (NaN: none)
+        handover_s [n]           attrs: units="s"; when the sample went quasi-static (0: throughout, inf: never)
+        lag [n]                  attrs: units="1"; validity number of its quasi-static part (NaN: none)
     <experiment> attrs also: dt_s, fidelity (the model requested: auto, dynamic or quasistatic)
 """
 
@@ -26,8 +26,9 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-_UNITS = {"times_s": "s", "neck_ratio": "-", "temperature_K": "K", "pair_temperature_K": "K",
-          "status": "-", "handover_s": "s", "lag": "-"}
+#: CF units of the datasets (sintercal.calibration.naming)
+_UNITS = {"times_s": "s", "neck_ratio": "1", "temperature_K": "K", "pair_temperature_K": "K",
+          "status": "1", "handover_s": "s", "lag": "1"}
 
 
 def batch_slices(n_samples: int, batch_size: int) -> list[slice]:
@@ -46,6 +47,8 @@ def write_batch(path, *, case: str, iteration: int, batch: int, rows: slice, sam
                 names, units, runs: dict, temperature_mode: str = "mean") -> None:
     """Write one batch (``runs`` from :func:`sintercal.problem.simulate_samples`), atomically: to a
     temporary file renamed into place, so that a run killed while writing leaves no half file."""
+    from sintercal.calibration.naming import cf_unit
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
@@ -53,7 +56,7 @@ def write_batch(path, *, case: str, iteration: int, batch: int, rows: slice, sam
         f.attrs.update(case=case, iteration=int(iteration), batch=int(batch), start=int(rows.start),
                        stop=int(rows.stop), n_samples=int(len(samples)), unit_system="SI")
         ds = f.create_dataset("params", data=np.asarray(samples, dtype=float))
-        ds.attrs.update(names=list(names), units=list(units))
+        ds.attrs.update(names=list(names), units=[cf_unit(u) for u in units])
         for exp, run in runs.items():
             g = f.create_group(exp)
             g.attrs["wall_time_s"] = float(run["wall_time_s"])
@@ -61,7 +64,7 @@ def write_batch(path, *, case: str, iteration: int, batch: int, rows: slice, sam
             g.attrs["fidelity"] = str(run.get("fidelity", "dynamic"))
             for key, unit in _UNITS.items():
                 d = g.create_dataset(key, data=run[key])
-                d.attrs["unit"] = unit
+                d.attrs["units"] = unit
             g["pair_temperature_K"].attrs["mode"] = temperature_mode
     os.replace(tmp, path)
 
