@@ -223,14 +223,14 @@ def test_tiny_real_run_rerun_and_moved_project(tmp_path):
         for name in CASE_FILES:
             assert (d / name).is_file(), f"missing {d / name}"
         it = pd.read_csv(d / "iterations.csv")
-        for col in ("iteration", "n_samples", "beta", "ess", "ess_target", "ess_pooled",
+        for col in ("iteration", "n_samples", "beta", "ess_per_iteration_n", "ess_target", "ess_pooled",
                     "log_evidence", "log_evidence_se", "n_components", "converged"):
             assert col in it.columns
         assert it["iteration"].tolist() == list(range(len(it))) and len(it) <= max_iterations
         assert (it["n_samples"] == n).all()
         beta = it["beta"].to_numpy()
         assert np.all(np.diff(beta) >= 0) and 0 < beta[0] and beta[-1] <= 1
-        ess, target = it["ess"].to_numpy(), it["ess_target"].to_numpy()
+        ess, target = it["ess_per_iteration_n"].to_numpy(), it["ess_target"].to_numpy()
         rose = (beta < 1) & (np.diff(beta, prepend=0.0) > 0)  # a tempering step: ESS on target
         stayed = (beta < 1) & ~rose  # beta could not rise: the ESS is short of its target
         assert np.all(np.abs(ess[rose] - target[rose]) <= 1e-6)
@@ -266,11 +266,43 @@ def test_tiny_real_run_rerun_and_moved_project(tmp_path):
         assert list(ev.columns[:4]) == ["case", "log_evidence", "mc_error", "n_simulations"]
         assert ev["n_simulations"].iloc[0] == n * len(it)
         assert ev["log_evidence"].iloc[0] == it["log_evidence"].iloc[-1]
+        # one naming convention: a series is named by what it observes, its unit is a column
+        assert set(pred["series"].str.split(".").str[1]) == {"neck_ratio", "temperature"}
+        assert set(rmse["series"]) == set(pred["series"])
         with h5py.File(d / "calibration.h5", "r") as f:
             assert f.attrs["unit_system"] == "SI" and f.attrs["likelihood"] == "bayesian"
             assert {"raytrace", "absorption_fit", "experiment", "iterations", "posterior",
                     "evidence"} <= set(f)
             assert len(f["iterations"]) == len(it)
+            assert set(f["experiment"]) == set(pred["series"])
+            assert set(f["iterations/000/simulations"]) == set(pred["series"])
+            temperature = next(s for s in f["experiment"] if s.endswith(".temperature"))
+            assert f[f"experiment/{temperature}/values"].attrs["units"] == "K"
+            assert f[f"experiment/{temperature}/times_s"].attrs["units"] == "s"
+            pg = f["posterior"]
+            assert pg["samples"].shape[1] == len(post) and list(pg["samples"].attrs["names"]) == list(post["parameter"])
+            assert len(pg["samples"].attrs["units"]) == len(post) and "-" not in list(pg.attrs["units"])
+            assert pg["weights"].attrs["units"] == "1"
+            np.testing.assert_array_equal(pg.attrs["at_bound"], post["at_bound"].to_numpy(bool))
+
+            def one_units_name(name, obj):  # our float datasets: "units", never "unit" or JSON text
+                if isinstance(obj, h5py.Dataset) and not name.startswith(("raytrace", "absorption_fit")):
+                    assert "unit" not in obj.attrs, name
+                    units = obj.attrs.get("units")
+                    assert units is not None or obj.dtype.kind != "f", name
+                    assert not (isinstance(units, str) and units.startswith("[")), name
+            f.visititems(one_units_name)
+        # posterior.nc in ArviZ's groups: az.loo and az.summary run on the file
+        import warnings
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            import arviz as az
+            idata = az.from_netcdf(d / "posterior.nc")
+            loo = az.loo(idata)
+        assert loo["n_data_points"] == (pred["grid"] == "data").sum() and np.isfinite(loo["elpd_loo"])
+        assert list(az.summary(idata, kind="stats").index) == list(post["parameter"])
+        np.testing.assert_allclose(idata.log_likelihood["measurements"].sum("observation"),
+                                   idata.sample_stats["log_likelihood"], rtol=1e-10)
     t5 = pd.read_csv(root / "results/table5.csv")
     assert list(t5.columns[:11]) == ["case", "material", "energy_uJ", "parameter", "unit", "mean",
                                      "std", "q05", "q50", "q95", "best"]
@@ -341,45 +373,6 @@ def test_comparison_overlay_lists_both_models_and_every_holdout():
     counts = _job_counts(out)
     assert counts["holdout"] == "5" and counts["model_comparison"] == "1"
     assert counts["calibrate"] == str(2 + 2 * 5 + 2 + 5)  # PA12 x2 laws, PS 5 energies x2, joints, holdouts
-
-
-@pytest.mark.slow
-def test_posterior_netcdf_opens_in_arviz(tmp_path):
-    """posterior.nc of a (library-level) calibration is an ArviZ InferenceData with the posterior
-    draws, the observed data, the posterior predictive and the weighted samples."""
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FutureWarning)
-        import arviz as az
-    from sintercal.calibration import Experiment, IterativeFilter, ParameterSpace, pooled
-    from sintercal.io.netcdf import write_inference_data
-
-    x = np.linspace(0, 1, 9)
-    y = 0.3 + 2.0 * x
-    space = ParameterSpace([{"name": "a", "lower": -1, "upper": 1, "unit": "m"},
-                            {"name": "b", "lower": 0, "upper": 4, "unit": "m/s"}])
-    obs = Experiment("line.neck_ratio", x, ("neck_ratio",), y,
-                     noise={"kind": "fixed", "sigma": 0.05})
-
-    def model(theta):
-        return {"line.neck_ratio": (x, (theta[:, :1] + theta[:, 1:] * x[None])[:, None, :])}
-
-    f = IterativeFilter(space, obs, {"n_samples": 100, "max_num_components": 1}, seed=0)
-    recs = [r for r in f.run(model, 12) if r.analysed]
-    write_inference_data(tmp_path / "posterior.nc", space, f.observations, recs, pooled(recs))
-    idata = az.from_netcdf(tmp_path / "posterior.nc")
-    assert {"posterior", "posterior_predictive", "observed_data", "weighted_samples"} <= set(
-        idata.groups())
-    post = idata.posterior
-    assert post["a"].attrs["units"] == "m" and post["a"].shape[0] == 1
-    assert abs(float(post["b"].mean()) - 2.0) < 0.2
-    np.testing.assert_array_equal(idata.observed_data["line__neck_ratio"].values, y)
-    assert idata.posterior_predictive["line__neck_ratio"].shape[-1] == x.size
-    w = idata.weighted_samples["weight"].values
-    assert w.size == sum(r.n_samples for r in recs) and abs(w.sum() - 1) < 1e-12
-    summary = az.summary(idata, var_names=["a", "b"], kind="stats")
-    assert list(summary.index) == ["a", "b"]
 
 
 def _tables(root: Path, case: str) -> dict:
