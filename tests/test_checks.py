@@ -162,3 +162,17 @@ def test_a_bad_grid_of_correlation_times_is_refused():
             NoiseModel(scale=0.01, correlation="ar1", correlation_time_s=grid)
     with pytest.raises(ConfigError, match="needs correlation ar1"):
         NoiseModel(scale=0.01, correlation_time_s=[0.0, 0.2])
+
+
+def test_checks_find_a_series_under_its_output_name():
+    """The output files name a series without its unit (``pair.temperature``) while the
+    likelihood's series is ``pair.temperature_K``: the checks match them and report the output
+    name."""
+    t = np.linspace(0.1, 4.0, 30)
+    y = 330.0 + t
+    obs = Observations([Experiment("pair.temperature_K", t, ("temperature_K",), y, noise={"scale": 1.5})])
+    table = pd.DataFrame({"series": "pair.temperature", "grid": "data", "time_s": t,
+                          "experiment": y - 273.15, "q50": y - 273.15 + 5.0})
+    out = series_checks(obs, table, {"pair.temperature_K": np.full(50, 5.0)})
+    assert list(out["series"]) == ["pair.temperature"]
+    assert set(out.iloc[0]["flags"].split(";")) == {"autocorrelated", "sigma_inflated"}

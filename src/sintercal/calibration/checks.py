@@ -87,12 +87,16 @@ def series_checks(observations, predictive, sigma_draws: dict) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        One row per series; ``flags`` lists the failed checks, separated by ``;`` (empty: passed).
+        One row per series (named as in the output files); ``flags`` lists the failed checks,
+        separated by ``;`` (empty: passed).
     """
+    from .naming import series_name
+
     data = predictive[predictive["grid"] == "data"] if "grid" in predictive else predictive
     rows = []
     for exp in observations:
-        g = data[data["series"] == exp.name]
+        name = series_name(exp.name)  # the output files name a series without its unit
+        g = data[data["series"].isin([exp.name, name])]
         if g.empty:
             continue
         r = (g["q50"].to_numpy(float) - g["experiment"].to_numpy(float))
@@ -119,7 +123,7 @@ def series_checks(observations, predictive, sigma_draws: dict) -> pd.DataFrame:
                 flags.append("band_undercovers")
         if exp.noise is not None and exp.noise.kind != "fixed" and q50 > SIGMA_INFLATION * scale:
             flags.append("sigma_inflated")
-        rows.append({"series": exp.name, "lag1_innovation": lag1, "lag1_limit": limit, "runs": runs,
+        rows.append({"series": name, "lag1_innovation": lag1, "lag1_limit": limit, "runs": runs,
                      "runs_expected": expected, "runs_z": z, "sigma_q05": q05, "sigma_q50": q50,
                      "sigma_q95": q95, "sigma_prior_scale": scale, "inside_90_limit": inside_limit,
                      "flags": ";".join(flags)})
