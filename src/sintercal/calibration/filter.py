@@ -29,7 +29,7 @@ from .record import IterationRecord
 from .settings import FilterSettings
 from .sigma import solve_sigma
 from .space import ParameterSpace, initial_samples
-from .tempering import log_evidence, solve_beta
+from .tempering import batch_error, iteration_log_evidence, log_evidence, solve_beta
 from .store import DirectoryStore, run_metadata
 from .weights import effective_sample_size, normalize_log_weights
 
@@ -154,13 +154,19 @@ def _analyse_tempered(space, observations, settings, record, sims, pool, theta, 
     post = summarize(space, theta, log_w, log_prior + ll, settings.pileup_edge,
                      settings.pileup_mass, warn=False)
     ev = log_evidence(ll, log_base)
+    mc_error = ev.mc_error
+    if sol.beta == 1.0:  # the spread between the proposals at the posterior, where there are two
+        at_one = [(h.samples, h.log_proposal, h.log_likelihood) for h in pool[:-1] if h.beta == 1.0]
+        at_one.append((record.samples, record.log_proposal, ll_new))
+        between = batch_error([iteration_log_evidence(space.log_prior(s), q, l) for s, q, l in at_one])
+        mc_error = float(np.nanmax([mc_error, between]))
     ess_pooled = effective_sample_size(w) * w.size
     return dataclasses.replace(
         record, simulations=sims, chi2=np.where(np.isfinite(ll_new), -2.0 * ll_new, np.nan),
         n_data=counted_points(observations), log_det=0.0, sigma=float("nan"),
         ess=sol.ess, ess_target=settings.ess_target, reachable=sol.beta == 1.0, weights=w,
         log_likelihood=ll_new, posterior=post, beta=sol.beta, ess_pooled=float(ess_pooled),
-        log_evidence=ev.log_evidence, log_evidence_se=ev.mc_error,
+        log_evidence=ev.log_evidence, log_evidence_se=mc_error,
         converged=bool(sol.beta == 1.0 and ess_pooled >= settings.posterior_ess))
 
 

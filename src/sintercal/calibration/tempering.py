@@ -12,6 +12,14 @@ Evidence: the mean of the unnormalised weights at beta = 1 estimates ``Z = ∫ p
 
 with relative Monte-Carlo error ``sqrt(sum w_i^2 - 1/N_tot)`` (w normalised; the delta method for
 the mean of the importance weights), which is also the standard error of ``log Z``.
+
+That error assumes independent draws from a fixed proposal. The proposals are fitted to the same
+samples, and a proposal that misses part of the posterior leaves weights whose spread
+understates the error (a hierarchical twin saw z-scores with a standard deviation near 2). Each
+iteration k at beta = 1 gives an estimate of its own, ``log Z_k = logsumexp(log prior - log q_k +
+l) - log N_k`` over its samples and its own proposal q_k, unbiased given q_k; their spread over
+the K >= 2 iterations at beta = 1 is the error one sees between proposals, ``sd(log Z_k) / sqrt(K)``
+(:func:`batch_error`). The stated error is the larger of the two.
 """
 
 from __future__ import annotations
@@ -106,3 +114,22 @@ def log_evidence(log_likelihood, log_base) -> Evidence:
     w = np.exp(log_w - total)
     rel = float(np.sqrt(max(np.sum(w * w) - 1.0 / m, 0.0)))
     return Evidence(float(total - np.log(m)), rel, int(m))
+
+
+def iteration_log_evidence(log_prior, log_proposal, log_likelihood) -> float:
+    """``log Z_k`` of one iteration's samples under its own proposal (unit coordinates)."""
+    log_w = (np.asarray(log_prior, dtype=float) - np.asarray(log_proposal, dtype=float)
+             + np.asarray(log_likelihood, dtype=float))
+    log_w = np.where(np.isfinite(log_w), log_w, -np.inf)
+    return float(logsumexp(log_w) - np.log(log_w.size))
+
+
+def batch_error(log_z_iterations) -> float:
+    """Standard error of the pooled ``log Z`` from the spread of the per-iteration estimates
+    ``log Z_k`` (:func:`iteration_log_evidence`) of the iterations at beta = 1: ``sd / sqrt(K)``;
+    NaN for fewer than two (or non-finite) estimates."""
+    z = np.asarray(log_z_iterations, dtype=float)
+    z = z[np.isfinite(z)]
+    if z.size < 2:
+        return float("nan")
+    return float(np.std(z, ddof=1) / np.sqrt(z.size))

@@ -1,0 +1,58 @@
+"""A hierarchical normal model with an exact posterior, for the pooled filter's tests and the
+evidence-error benchmark (benchmarks/evidence_error.py).
+
+y_jk = mu + u_j + N(0, sigma^2), u_j ~ N(0, tau^2), sigma known; mu uniform on (-3, 3), tau
+uniform on (0, 2), the u_j under the space's population prior truncated at 8.
+"""
+
+import numpy as np
+
+from sintercal.calibration import Experiment, ParameterSpace
+
+
+def problem(seed=3):
+    """y_jk = mu + u_j + N(0, sigma^2), u_j ~ N(0, tau^2), sigma known: integrating the u_j out
+    analytically leaves ybar_j ~ N(mu, tau^2 + sigma^2 / n_j), so the posterior of (mu, tau)
+    and the evidence follow from a two-dimensional quadrature."""
+    rng = np.random.default_rng(seed)
+    sigma, tau_true, mu_true = 0.1, 0.5, 0.3
+    sizes = [6, 9, 4, 7]
+    effects = rng.normal(0.0, tau_true, len(sizes))
+    data = [mu_true + u + rng.normal(0.0, sigma, n) for u, n in zip(effects, sizes)]
+    bound = 8.0
+    names = [f"u_{j}" for j in range(len(sizes))]
+    space = ParameterSpace([{"name": "mu", "lower": -3.0, "upper": 3.0},
+                            {"name": "tau", "lower": 0.0, "upper": 2.0},
+                            *({"name": n, "lower": -bound, "upper": bound} for n in names)],
+                           population={"spread": "tau", "effects": names, "bound": bound})
+    obs = [Experiment(f"g{j}", np.arange(len(y), dtype=float), ("y",), y,
+                      noise={"kind": "fixed", "sigma": sigma}) for j, y in enumerate(data)]
+
+    def model(theta):
+        return {f"g{j}": (np.arange(len(y), dtype=float),
+                          np.repeat((theta[:, 0] + theta[:, 2 + j])[:, None, None], len(y), axis=2))
+                for j, y in enumerate(data)}
+
+    # quadrature of p(mu, tau | y) with the u_j integrated out (their truncation at 8 >= 4 tau_max
+    # removes < 1e-4 of the mass)
+    mu = np.linspace(-3.0, 3.0, 1201)
+    tau = np.linspace(1e-4, 2.0, 1200)
+    M, T = np.meshgrid(mu, tau, indexing="ij")
+    log_post = np.zeros_like(M)
+    log_c = 0.0
+    shrink_num = []
+    for y in data:
+        n, ybar = len(y), float(np.mean(y))
+        var = T ** 2 + sigma ** 2 / n
+        log_post += -0.5 * (ybar - M) ** 2 / var - 0.5 * np.log(2 * np.pi * var)
+        log_c += (-0.5 * (n - 1) * np.log(2 * np.pi * sigma ** 2) - 0.5 * np.log(n)
+                  - 0.5 * np.sum((y - ybar) ** 2) / sigma ** 2)
+        shrink_num.append((T ** 2 / var) * (ybar - M))  # E[u_j | mu, tau, y]
+    peak = log_post.max()
+    p = np.exp(log_post - peak)
+    dmu, dtau = mu[1] - mu[0], tau[1] - tau[0]
+    z = p.sum() * dmu * dtau
+    truth = {"mu": float((p * M).sum() * dmu * dtau / z), "tau": float((p * T).sum() * dmu * dtau / z),
+             "effects": [float((p * s).sum() * dmu * dtau / z) for s in shrink_num],
+             "log_z": float(np.log(z) + peak + log_c - np.log(6.0) - np.log(2.0))}
+    return space, obs, model, truth
