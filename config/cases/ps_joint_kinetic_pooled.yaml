@@ -1,0 +1,15 @@
+# ps_joint_kinetic with the pairs allowed to differ (partial pooling): each of the five PS energies is
+# a different pair, and a pair's neck rate is set by more than the energy (first necks 0.147 ... 0.247
+# before the laser acts; rates that fall by different shares during the pulse). Each pair scales the
+# shared glass viscosity eta_g by exp(u_i), u_i ~ N(0, tau^2), with the spread tau calibrated: a
+# per-pair log-rate offset (docs/calibration.md, "Pairs that differ"). The temperature curve is one
+# reconstruction counted once (as in ps_joint_kinetic): it cannot tell one pair from another.
+# The neck residuals of a shared fit are correlated (lag-1 0.35-0.85): the neck noise averages the
+# likelihood over a grid of AR(1) correlation times, independent residuals among them.
+extends: ps_joint_kinetic.yaml
+name: ps_joint_kinetic_pooled
+description: PS pairs at 19-27 uJ, kinetic law, shared parameters with a per-pair viscosity effect (partial pooling)
+population:
+  parameter: viscosity
+  scale: log                        # each pair: eta_g exp(u_i), u_i in natural-log units
+  spread: {upper: 3.0}              # tau uniform on (0, 3): up to a factor 20 in rate (1 sd)
