@@ -198,3 +198,19 @@ def test_a_held_out_pair_is_a_new_draw_from_the_population():
     for spread in (0.2, 0.6):
         sd = np.std(u[tau == spread])
         assert sd == pytest.approx(spread, rel=0.1)
+
+
+@pytest.mark.slow
+def test_sbc_smoke_run_of_the_pooled_filter():
+    """Twenty replicates of benchmarks/pooled_coverage.py (truths, spread, effects, sigma and the
+    noise's correlation time drawn from the prior the analysis assumes): every run reaches the
+    posterior, and the 50 % and 90 % coverage of the shared parameters, the spread and the effects
+    lie inside the binomial 99 % band (the 200-replicate run: docs/verification.md)."""
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    import pooled_coverage
+
+    rows = pooled_coverage.run(20, processes=1)
+    assert rows.groupby("replicate")["converged"].first().all()
+    summary = pooled_coverage.summarise(rows)
+    assert set(summary["quantity"]) == {"c", "x0", "tau", "u (effects)"}
+    assert summary["inside_band"].all(), summary

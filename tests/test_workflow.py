@@ -316,6 +316,35 @@ def test_tiny_real_run_rerun_and_moved_project(tmp_path):
     assert absorbed.loc["pa12_e192", "energy_uJ"] == pytest.approx(192.0)
     assert absorbed.loc["pa12_e192", "q50"] > 1.0
     assert (root / "results/summary.png").is_file()
+    assert "flags" in t5.columns
+    # the posterior-predictive checks of every series, and each series' learned sigma
+    for case in test_cfg["cases"]:
+        rmse = pd.read_csv(root / "results" / case / "rmse.csv")
+        for col in ("lag1_innovation", "lag1_limit", "runs_z", "sigma_q50", "sigma_prior_scale", "flags"):
+            assert col in rmse.columns, col
+        assert (rmse["sigma_q05"] <= rmse["sigma_q50"]).all() and (rmse["sigma_q50"] <= rmse["sigma_q95"]).all()
+    # a calibrated parameter set runs again from the case's own tables: the best sample's curve is
+    # predictive.csv's 'best', and posterior.nc's draws run as a batch with their values beside them
+    from sintercal.cli import main as cli
+
+    d = root / "results" / "ps_e19"
+    out = tmp_path / "best.csv"
+    case_file = str(root / "config/cases/ps_e19.yaml")
+    assert cli(["simulate", case_file, "--from", str(d / "posterior_summary.csv"), "--stat", "best",
+                "--out", str(out)]) == 0
+    run = pd.read_csv(out)
+    pred = pd.read_csv(d / "predictive.csv")
+    model = pred[(pred["grid"] == "model") & (pred["observable"] == "neck_ratio")]
+    best = np.interp(model["time_s"], run["time_s"], run["neck_ratio"])
+    assert np.max(np.abs(best - model["best"].to_numpy())) < 1e-9
+    used = pd.read_csv(tmp_path / "best.parameters.csv")
+    post = pd.read_csv(d / "posterior_summary.csv")
+    assert len(used) == 1 and used.shape[1] == 1 + len(post)
+    draws = tmp_path / "draws.csv"
+    assert cli(["simulate", case_file, "--from", str(d / "posterior.nc"), "--draws", "3",
+                "--out", str(draws)]) == 0
+    assert sorted(pd.read_csv(draws)["sample"].unique()) == [0, 1, 2]
+    assert len(pd.read_csv(tmp_path / "draws.parameters.csv")) == 3
 
     again = snakemake(*TINY, "--cores", "2", cwd=root)
     assert again.returncode == 0, again.stderr[-3000:]

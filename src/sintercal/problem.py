@@ -202,7 +202,6 @@ def simulate_samples(case: dict, samples: np.ndarray, scene_by_experiment: dict,
     for exp_name, scene in scene_by_experiment.items():
         columns = {n: samples[:, j].copy() for j, n in enumerate(names)}
         values = model_values(case, columns, experiment=exp_name)
-        apply_effect(case, values, columns, exp_name)
         t0 = time.perf_counter()
         res = simulate(scene, values, n=len(samples))
         wall = time.perf_counter() - t0
@@ -219,18 +218,6 @@ def simulate_samples(case: dict, samples: np.ndarray, scene_by_experiment: dict,
                          "lag": np.asarray(res.lag, dtype=float),
                          "dt_s": float(scene.dt), "wall_time_s": float(wall), "fidelity": res.fidelity}
     return out
-
-
-def apply_effect(case: dict, values: dict, columns: dict, experiment: str) -> None:
-    """Shift the pooled model parameter in ``values`` by the experiment's effect (a case with a
-    ``population``): times exp(u) on the log scale, plus u on the linear one. An experiment
-    without an effect column keeps the shared value (u = 0)."""
-    pop = case.get("population")
-    if not pop or pop["effects"].get(experiment) not in columns:
-        return
-    u = np.asarray(columns[pop["effects"][experiment]], dtype=float)
-    shared = values[pop["model"]]
-    values[pop["model"]] = shared * np.exp(u) if pop["scale"] == "log" else shared + u
 
 
 def to_simulations(case: dict, runs: dict) -> dict:

@@ -49,6 +49,15 @@ def register(sub) -> None:
                         "(SI units); the pipeline's results/<case>/samples.csv is accepted, its other "
                         "columns are ignored; the output's 'sample' column is the row's index from 0; at "
                         f"most {MAX_BATCH_ROWS} rows (split larger batches)")
+    p.add_argument("--from", dest="from_file", metavar="FILE",
+                   help="a calibrated parameter set: a results/<case>/posterior_summary.csv (one run at "
+                        "--stat), or a results/<case>/posterior.nc (--draws equal-weight posterior draws); "
+                        "--param still overrides single values")
+    p.add_argument("--stat", choices=["q50", "mean", "best", "q05", "q95"], default="q50",
+                   help="with a posterior_summary.csv: which column to run (default q50, the marginal "
+                        "medians; 'best' is the best sample, whose curve is predictive.csv's 'best')")
+    p.add_argument("--draws", type=int, default=100, metavar="N",
+                   help="with a posterior.nc: the number of equal-weight posterior draws to run (default 100)")
     p.add_argument("--allow-outside-box", action="store_true",
                    help="simulate values outside the case's box (lower, upper of its parameters); still "
                         "refused: values outside a parameter's physical range (e.g. emissivity > 1)")
@@ -146,6 +155,44 @@ def _read_params_csv(path: str, case: dict, given: dict) -> tuple[dict, int]:
     return values, len(frame)
 
 
+def _read_calibrated(path: str, case: dict, stat: str, draws: int) -> tuple[dict, int]:
+    """Parameter values of a calibrated case: a ``posterior_summary.csv`` column (one set) or the
+    first ``draws`` equal-weight draws of a ``posterior.nc``'s posterior group."""
+    names = [p["name"] for p in case["parameters"]]
+    if path.endswith(".csv"):
+        try:
+            frame = pd.read_csv(path)
+        except (FileNotFoundError, IsADirectoryError, pd.errors.ParserError, pd.errors.EmptyDataError,
+                UnicodeDecodeError) as exc:
+            raise InputError(f"--from {path}: {exc}") from None
+        if "parameter" not in frame.columns or stat not in frame.columns:
+            raise InputError(f"--from {path}: not a posterior_summary.csv (needs the columns 'parameter' "
+                             f"and {stat!r})")
+        by = frame.set_index("parameter")[stat]
+        missing = [n for n in names if n not in by.index]
+        if missing:
+            raise InputError(f"--from {path}: no row for {missing}: the summary is of another case than "
+                             f"{case['name']!r}")
+        return {n: float(by[n]) for n in names}, 1
+    if path.endswith(".nc"):
+        if draws < 1:
+            raise InputError(f"--draws must be at least 1, got {draws}")
+        import xarray as xr
+
+        try:
+            post = xr.open_dataset(path, group="posterior", engine="h5netcdf")
+        except (FileNotFoundError, OSError, ValueError) as exc:
+            raise InputError(f"--from {path}: cannot read its posterior group ({exc})") from None
+        with post:
+            missing = [n for n in names if n not in post]
+            if missing:
+                raise InputError(f"--from {path}: no posterior variable {missing}: the file is of another "
+                                 f"case than {case['name']!r}")
+            values = {n: np.asarray(post[n].values, dtype=float).ravel()[:draws] for n in names}
+        return values, len(next(iter(values.values())))
+    raise InputError(f"--from {path}: expected a posterior_summary.csv or a posterior.nc")
+
+
 def run(args: argparse.Namespace) -> int:
     from ..config import load_case, uses_traced_absorption
     from ..engine import build_scene, model_values, simulate
@@ -158,7 +205,17 @@ def run(args: argparse.Namespace) -> int:
     batch = args.params_csv is not None
     values, n = dict(given), 1
     source = dict.fromkeys(given, "--param")
-    if batch:
+    if args.from_file is not None:
+        if batch:
+            raise InputError("give either --from or --params-csv, not both")
+        calibrated, n = _read_calibrated(args.from_file, case, args.stat, args.draws)
+        batch = args.from_file.endswith(".nc")
+        for name, value in calibrated.items():
+            if name not in given:  # --param overrides single values
+                values[name], source[name] = value, f"--from {args.from_file}"
+        if batch:
+            values = {k: np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy() for k, v in values.items()}
+    elif batch:
         columns, n = _read_params_csv(args.params_csv, case, given)
         values.update(columns)
         source.update(dict.fromkeys(columns, f"--params-csv {args.params_csv}"))
@@ -201,4 +258,18 @@ def run(args: argparse.Namespace) -> int:
         raise SintercalError(f"case {case['name']!r}: every sample failed (their curves are NaN); "
                              f"nothing written to {args.out}")
     pd.concat(frames, ignore_index=True).to_csv(args.out, index=False, float_format="%.17g")
+    _write_parameters(args.out, case, values, n, batch)
     return 0
+
+
+def _write_parameters(out: str, case: dict, values: dict, n: int, batch: bool) -> None:
+    """``<out stem>.parameters.csv`` beside the output: the values every sample ran with (the case's
+    calibratable parameters; the others are the case's fixed values), one row per sample."""
+    from ..calibration.summary import column_name
+
+    frame = pd.DataFrame({column_name(p["name"], p["unit"]): np.broadcast_to(
+        np.asarray(values[p["name"]], dtype=float), (n,)) for p in case["parameters"] if p["name"] in values})
+    frame.insert(0, "sample", np.arange(n))
+    path = out[:-4] + ".parameters.csv" if out.endswith(".csv") else out + ".parameters.csv"
+    frame.to_csv(path, index=False, float_format="%.17g")
+    log.info("parameter values of the %d sample(s) written to %s", n, path)

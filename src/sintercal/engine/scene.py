@@ -325,7 +325,9 @@ def _box_centre(par: dict) -> float:
 def model_values(case: dict, values: dict, experiment: str | None = None) -> dict:
     """Map a case's calibratable-parameter values (by case name) to model-parameter values.
 
-    Parameters applying only to other experiments of a joint case are dropped.
+    Parameters applying only to other experiments of a joint case are dropped. In a case with a
+    ``population``, the experiment's effect (if given) shifts the pooled parameter: times exp(u)
+    on the log scale, plus u on the linear one; the spread is no model parameter.
 
     Raises
     ------
@@ -341,7 +343,14 @@ def model_values(case: dict, values: dict, experiment: str | None = None) -> dic
     for name, value in values.items():
         par = by_name[name]
         if par.get("role"):
-            continue  # a population's spread and effects: applied by the caller
+            continue  # a population's spread and effects are no model parameters (below)
         if experiment is None or not par.get("experiments") or experiment in par["experiments"]:
             out[par["model"]] = value
+    pop = case.get("population")
+    effect = pop["effects"].get(experiment) if pop and experiment else None
+    if effect in values and pop["model"] in out:
+        # the experiment's pair: the shared value times exp(u) (log scale) or plus u (linear)
+        u = np.asarray(values[effect], dtype=float)
+        shared = out[pop["model"]]
+        out[pop["model"]] = shared * np.exp(u) if pop["scale"] == "log" else shared + u
     return out
