@@ -1,0 +1,201 @@
+"""Simulation-based calibration of the pooled filter: pairs that differ, a learned sigma, AR(1) noise.
+
+Each replicate draws everything the analysis treats as unknown from the prior it assumes (Talts et
+al. 2018): two shared parameters, the population spread tau, five per-pair effects u_i ~ N(0, tau^2),
+the noise sigma (sigma^2 ~ InvGamma(shape, shape scale^2), one sigma shared by the five series) and
+the correlation time of the noise (one of the grid's times, 0 = independent). It simulates five
+pairs of different radius with a Frenkel-like neck law,
+
+    a/R_i(t) = x0 + sqrt(c exp(u_i) t / R_i),      c log-uniform, x0 uniform,
+
+adds AR(1) noise, and calibrates with the filter to beta = 1 under exactly that model (the
+``population`` prior, a noise group, the grid of correlation times). With truths from the prior,
+a correct posterior covers each quantity at its nominal rate: the share of replicates whose truth
+lies inside the central 50 % and 90 % intervals must fall inside the binomial 99 % band, for the
+shared parameters, for tau and for the effects.
+
+Writes ``benchmarks/out/pooled_coverage.csv`` (one row per replicate and quantity: truth, rank,
+inside_50, inside_90) and ``pooled_coverage_summary.csv`` / ``pooled_coverage.png``; prints the
+summary.
+
+    python benchmarks/pooled_coverage.py                  # 200 replicates, 2 processes
+    python benchmarks/pooled_coverage.py --replicates 20  # a quick look
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import warnings
+from multiprocessing import get_context
+from pathlib import Path
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+from scipy import stats  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "benchmarks" / "out"
+
+RADII = (0.8, 0.9, 1.0, 1.1, 1.2)   # pair radii (dimensionless): the law, not the effect
+TIMES = np.linspace(0.1, 2.0, 12)   # observation times [s]
+C_BOX = (0.05, 0.5)                 # c, log-uniform
+X0_BOX = (0.0, 0.1)                 # x0, uniform
+TAU_MAX = 1.0                       # tau uniform on (0, 1)
+NOISE = {"scale": 0.02, "shape": 3.0}
+CORRELATION_GRID = (0.0, 0.3)       # s
+NOMINAL = (0.5, 0.9)
+SETTINGS = {"n_samples": 120, "max_num_components": 2, "posterior_ess": 300}
+MAX_ITERATIONS = 80
+
+
+def space():
+    from sintercal.calibration import ParameterSpace
+
+    bound = 4.0 * TAU_MAX
+    effects = [f"u_{i}" for i in range(len(RADII))]
+    return ParameterSpace([{"name": "c", "lower": C_BOX[0], "upper": C_BOX[1], "scale": "log"},
+                           {"name": "x0", "lower": X0_BOX[0], "upper": X0_BOX[1]},
+                           {"name": "tau", "lower": 0.0, "upper": TAU_MAX},
+                           *({"name": e, "lower": -bound, "upper": bound} for e in effects)],
+                          population={"spread": "tau", "effects": effects, "bound": bound})
+
+
+def curves(theta) -> dict:
+    """The model ``theta[N, 8] -> {pair: (times, curves[N, 1, T])}``."""
+    theta = np.atleast_2d(theta)
+    out = {}
+    for i, r in enumerate(RADII):
+        x = theta[:, 1:2] + np.sqrt(theta[:, 0:1] * np.exp(theta[:, 3 + i:4 + i]) * TIMES[None] / r)
+        out[f"pair{i}"] = (TIMES, x[:, None, :])
+    return out
+
+
+def draw_truth(rng, sp):
+    """Shared parameters, tau, effects, sigma and correlation time from the analysis' prior."""
+    from sintercal.calibration.population import PopulationPrior
+
+    c = np.exp(rng.uniform(*np.log(C_BOX)))
+    x0 = rng.uniform(*X0_BOX)
+    tau = rng.uniform(0.0, TAU_MAX)
+    prior = PopulationPrior("tau", sp.population.effects, sp.population.bound)
+    u = prior.draw_new(np.full(len(RADII), tau), rng)
+    a = NOISE["shape"]
+    sigma = np.sqrt(a * NOISE["scale"] ** 2 / rng.gamma(a, 1.0))
+    tc = CORRELATION_GRID[rng.integers(len(CORRELATION_GRID))]
+    return np.r_[c, x0, tau, u], sigma, tc
+
+
+def ar1_noise(rng, sigma, tc):
+    if tc == 0.0:
+        return sigma * rng.standard_normal(TIMES.size)
+    phi = np.exp(-np.diff(TIMES) / tc)
+    e = np.empty(TIMES.size)
+    e[0] = rng.standard_normal()
+    for k in range(1, TIMES.size):
+        e[k] = phi[k - 1] * e[k - 1] + np.sqrt(1 - phi[k - 1] ** 2) * rng.standard_normal()
+    return sigma * e
+
+
+def replicate(seed: int) -> list:
+    """One SBC replicate: rows ``quantity, truth, rank, inside_50, inside_90``."""
+    from sintercal.calibration import Experiment, IterativeFilter, weighted_quantiles
+    from sintercal.calibration.summary import pooled
+
+    rng = np.random.default_rng([seed, 77])
+    sp = space()
+    truth, sigma, tc = draw_truth(rng, sp)
+    clean = curves(truth[None])
+    noise = {**NOISE, "correlation": "ar1", "correlation_time_s": list(CORRELATION_GRID), "group": "neck"}
+    obs = [Experiment(name, TIMES, ("neck_ratio",), x[0, 0] + ar1_noise(rng, sigma, tc), noise=noise)
+           for name, (_, x) in clean.items()]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        recs = IterativeFilter(sp, obs, SETTINGS, seed=seed).run(curves, MAX_ITERATIONS)
+    analysed = [r for r in recs if r.analysed]
+    pool = pooled(analysed)
+    w = np.where(np.isfinite(pool["weights"]), pool["weights"], 0.0)
+    w = w / w.sum()
+    rows = []
+    for j, name in enumerate(sp.names):
+        x = pool["theta"][:, j]
+        q = weighted_quantiles(x, w, [0.05, 0.25, 0.75, 0.95])
+        rows.append({"replicate": seed, "quantity": name, "truth": float(truth[j]),
+                     "rank": float(np.sum(w[x < truth[j]])),
+                     "inside_50": bool(q[1] <= truth[j] <= q[2]), "inside_90": bool(q[0] <= truth[j] <= q[3]),
+                     "converged": bool(analysed[-1].converged), "sigma": float(sigma),
+                     "correlation_time_s": float(tc)})
+    return rows
+
+
+def summarise(rows: pd.DataFrame) -> pd.DataFrame:
+    """Coverage per quantity (effects pooled as ``u``) with the binomial 99 % band."""
+    rows = rows.assign(group=np.where(rows["quantity"].str.startswith("u_"), "u (effects)", rows["quantity"]))
+    out = []
+    for group, g in rows.groupby("group", sort=False):
+        n = len(g)
+        for nominal, col in zip(NOMINAL, ("inside_50", "inside_90")):
+            lo, hi = stats.binom.ppf([0.005, 0.995], n, nominal) / n
+            cov = float(g[col].mean())
+            out.append({"quantity": group, "nominal": nominal, "coverage": cov, "n": n,
+                        "band_low": lo, "band_high": hi, "inside_band": bool(lo <= cov <= hi)})
+    return pd.DataFrame(out)
+
+
+def run(replicates: int, processes: int = 2) -> pd.DataFrame:
+    if processes > 1:
+        with get_context("spawn").Pool(processes) as pool:
+            parts = pool.map(replicate, range(replicates))
+    else:
+        parts = [replicate(s) for s in range(replicates)]
+    return pd.DataFrame([row for part in parts for row in part])
+
+
+def plot(rows: pd.DataFrame, summary: pd.DataFrame, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
+    names = list(dict.fromkeys(summary["quantity"]))
+    for k, nominal in enumerate(NOMINAL):
+        s = summary[summary["nominal"] == nominal].set_index("quantity").loc[names]
+        x = np.arange(len(names)) + (k - 0.5) * 0.35
+        ax1.bar(x, s["coverage"], width=0.33, color=f"C{k}", label=f"{int(nominal * 100)} % interval")
+        ax1.vlines(x, s["band_low"], s["band_high"], color="k", lw=2)
+    ax1.set_xticks(np.arange(len(names)), names)
+    ax1.set(ylim=(0, 1), ylabel="share of replicates covering the truth",
+            title="coverage (bars) and the binomial 99 % band (lines)")
+    ax1.legend(fontsize=8)
+    for name in names:
+        g = rows[rows["quantity"].str.startswith("u_")] if name.startswith("u") else rows[rows["quantity"] == name]
+        ax2.hist(g["rank"], bins=10, range=(0, 1), histtype="step", density=True, label=name)
+    ax2.axhline(1.0, color="k", ls=":")
+    ax2.set(xlabel="posterior rank of the truth", ylabel="density", title="ranks (uniform if calibrated)")
+    ax2.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--replicates", type=int, default=200)
+    ap.add_argument("--processes", type=int, default=2)
+    args = ap.parse_args(argv)
+    OUT.mkdir(parents=True, exist_ok=True)
+    rows = run(args.replicates, args.processes)
+    rows.to_csv(OUT / "pooled_coverage.csv", index=False, float_format="%.6g")
+    summary = summarise(rows)
+    summary.to_csv(OUT / "pooled_coverage_summary.csv", index=False, float_format="%.6g")
+    print(f"{args.replicates} replicates, converged: {rows.groupby('replicate')['converged'].first().mean():.0%}")
+    print(summary.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+    plot(rows, summary, OUT / "pooled_coverage.png")
+
+
+if __name__ == "__main__":
+    main()
