@@ -1,7 +1,9 @@
 """Model comparison across the cases of a run: evidence, fit and hold-out prediction side by side.
 
-One row per case: which contact law it calibrates (``model``), how many parameters, its log
-evidence (the tempering's estimate, :mod:`sintercal.calibration.tempering`) and the RMSE of its
+One row per case: which contact law it calibrates (``model``), the parameter its pairs shift
+(``population``: a pooled case; empty otherwise), how many parameters, its log evidence (the
+tempering's estimate, :mod:`sintercal.calibration.tempering`) and that of its neck series alone
+(``log_evidence_neck``: no comparison need rest on a temperature curve), and the RMSE of its
 posterior median on the neck ratio and temperature of its own experiments, and of its hold-out
 predictions. The evidence compares models *on the same data*: only cases with the same
 experiments are comparable by it (the README's model-comparison section).
@@ -15,8 +17,8 @@ import numpy as np
 import pandas as pd
 
 #: model_comparison.csv columns, in order
-COLUMNS = ("case", "model", "n_parameters", "n_experiments", "log_evidence", "mc_error",
-           "at_posterior", "neck_rmse", "temperature_rmse_K", "holdout_rmse", "holdout_inside_90",
+COLUMNS = ("case", "model", "population", "n_parameters", "n_experiments", "log_evidence", "mc_error",
+           "log_evidence_neck", "mc_error_neck", "at_posterior", "neck_rmse", "temperature_rmse_K", "holdout_rmse", "holdout_inside_90",
            "holdout_inside_90_model", "holdout_experiments")
 
 
@@ -77,7 +79,11 @@ def model_comparison_table(cases: dict, evidence: dict, predictive: dict, holdou
         rows.append({
             "case": name, "model": case["contact"]["law"], "n_parameters": len(case["parameters"]),
             "n_experiments": len(case["experiments"]), "log_evidence": float(ev["log_evidence"]),
-            "mc_error": float(ev["mc_error"]), "at_posterior": bool(ev["at_posterior"]),
+            "mc_error": float(ev["mc_error"]),
+            "log_evidence_neck": float(ev.get("log_evidence_neck", np.nan)),
+            "mc_error_neck": float(ev.get("mc_error_neck", np.nan)),
+            "population": (case.get("population") or {}).get("parameter", ""),
+            "at_posterior": bool(ev["at_posterior"]),
             "neck_rmse": median_rmse(predictive[name], "neck_ratio"),
             "temperature_rmse_K": median_rmse(predictive[name], "temperature"),
             "holdout_rmse": median_rmse(held, "neck_ratio") if held is not None else float("nan"),

@@ -261,7 +261,8 @@ def write_case_outputs(case, space, obs, settings, store, out, *, workflow_confi
                         row.lag1_innovation, row.lag1_limit, row.runs_z, row.sigma_q50,
                         row.sigma_prior_scale)
     write_csv(rmse, out["rmse"])
-    write_csv(evidence_table(case["name"], records), out["evidence"])
+    write_csv(evidence_table(case["name"], records, neck_evidence(space, obs, records, last)),
+              out["evidence"])
     write_inference_data(out["netcdf"], space, obs, records, pool, seed=root_seed)
     for row in rmse.itertuples():
         log.info("%s %s: RMSE posterior median %.4g %s, best sample %.4g %s; of the points %.0f %% "
@@ -289,6 +290,23 @@ def write_case_outputs(case, space, obs, settings, store, out, *, workflow_confi
         plot_absorption(read_csv(Path(raytrace_path).with_suffix(".csv")),
                         read_csv(absorption_csv), plots["absorption"], title=case["name"])
     tmp.cleanup()
+
+
+def neck_evidence(space, obs, records, last) -> tuple | None:
+    """``("neck", log Z, mc_error)``: the evidence of the neck series alone, so that no model
+    comparison rests on a temperature curve (the PS files are a reconstruction); the run's own
+    evidence where it has no other series; None for the grainlearning likelihood."""
+    from sintercal.calibration import Observations
+    from sintercal.calibration.summary import subset_log_evidence
+
+    if last.log_evidence is None or not np.isfinite(last.log_evidence):
+        return None
+    necks = [exp for exp in obs if exp.observables[0] == "neck_ratio"]
+    if len(necks) == len(obs):
+        return ("neck", last.log_evidence, last.log_evidence_se)
+    if not necks:
+        return None
+    return ("neck", *subset_log_evidence(space, records, Observations(necks)))
 
 
 # ---------------------------------------------------------------------- hold-out, comparison

@@ -191,15 +191,40 @@ def correlation_table(space, pool) -> pd.DataFrame:
         for i, a in enumerate(space.names) for j, b in enumerate(space.names) if j > i])
 
 
-def evidence_table(name, records) -> pd.DataFrame:
-    """``name, log_evidence, mc_error, n_simulations, at_posterior`` of the last analysed
-    iteration (the evidence is that of the posterior only once beta = 1)."""
+def evidence_table(name, records, subset: tuple | None = None) -> pd.DataFrame:
+    """``name, log_evidence, mc_error, n_simulations, at_posterior, converged`` of the last
+    analysed iteration (the evidence is that of the posterior only once beta = 1), and with
+    ``subset = (label, log Z, mc_error)`` (:func:`subset_log_evidence`) the columns
+    ``log_evidence_<label>, mc_error_<label>``."""
     done = analysed(records)
     last = done[-1]
-    return pd.DataFrame([{"case": name, "log_evidence": last.log_evidence,
-                          "mc_error": last.log_evidence_se,
-                          "n_simulations": int(sum(r.n_samples for r in done)),
-                          "at_posterior": last.at_posterior, "converged": bool(last.converged)}])
+    row = {"case": name, "log_evidence": last.log_evidence, "mc_error": last.log_evidence_se,
+           "n_simulations": int(sum(r.n_samples for r in done)),
+           "at_posterior": last.at_posterior, "converged": bool(last.converged)}
+    if subset is not None:
+        label, value, error = subset
+        row[f"log_evidence_{label}"], row[f"mc_error_{label}"] = float(value), float(error)
+    return pd.DataFrame([row])
+
+
+def subset_log_evidence(space, records, observations) -> tuple:
+    """``(log Z, mc_error)`` of a subset of the calibrated series alone (e.g. the necks without
+    the temperatures), from the run's pooled samples: importance sampling under the pooled
+    deterministic-mixture proposal, ``log Z_sub = logsumexp(log prior - log q_mix + log L_sub) -
+    log N_tot``. The proposals were fitted to the full posterior, which is narrower than the
+    subset's; the uniform initial design keeps the weights bounded, and the stated error (the
+    delta method) grows where the proposals miss the subset's posterior."""
+    from .likelihood import compute_log_likelihood
+    from .posterior import log_mixture_density
+    from .tempering import log_evidence
+
+    done = analysed(records)
+    pool = pooled(done)
+    log_base = (space.log_prior(pool["theta"])
+                - log_mixture_density(space, [r.samples for r in done], [r.proposal for r in done]))
+    ll = compute_log_likelihood(observations, pool["curves"], len(pool["theta"]))
+    ev = log_evidence(ll, log_base)
+    return ev.log_evidence, ev.mc_error
 
 
 def resample_equal_weights(weights, n, rng) -> np.ndarray:
