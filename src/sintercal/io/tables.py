@@ -93,3 +93,37 @@ def _flags(case: dict, rows: pd.DataFrame) -> list:
                                  temperature_K=temperature)
         out.append(";".join(flags))
     return out
+
+
+#: columns of parameters_vs_energy.csv
+ENERGY_COLUMNS = ["material", "case", "kind", "parameter", "unit", "energy_uJ", "q05", "q50", "q95"]
+#: a new pair's 90 % range from a population: the shared median times exp(+-1.645 tau)
+Z90 = 1.6448536269514722
+
+
+def parameters_vs_energy(table5: pd.DataFrame) -> pd.DataFrame:
+    """Each parameter's posterior against the laser energy (the paper's Fig. 16 as a table).
+
+    ``kind``: ``per_energy`` (a parameter of one experiment: its energy), ``shared`` (one value
+    for a joint case's energies: ``energy_uJ`` empty) and ``population`` (a pooled case's shared
+    parameter at its median, times exp(+-1.645 tau) at the spread's median: the 90 % range of a
+    new pair's value, in ``q05, q95``). A population's spread and effects are not listed (they
+    are offsets, in ``table5.csv``). Rows of ``absorbed_over_irradiated`` are kept.
+    """
+    rows = []
+    for case, g in table5.groupby("case", sort=False):
+        names = set(g["parameter"])
+        spreads = {n[:-len("_spread")] for n in names if n.endswith("_spread")}
+        for row in g.itertuples():
+            name = row.parameter
+            if name.endswith("_spread") or any(name.startswith(f"{s}_effect_") for s in spreads):
+                continue
+            kind = "shared" if not np.isfinite(row.energy_uJ) else "per_energy"
+            rows.append({"material": row.material, "case": case, "kind": kind, "parameter": name,
+                         "unit": row.unit, "energy_uJ": row.energy_uJ, "q05": row.q05, "q50": row.q50,
+                         "q95": row.q95})
+            if name in spreads:
+                tau = float(g.loc[g["parameter"] == f"{name}_spread", "q50"].iloc[0])
+                rows.append({**rows[-1], "kind": "population", "q05": row.q50 * np.exp(-Z90 * tau),
+                             "q95": row.q50 * np.exp(Z90 * tau)})
+    return pd.DataFrame(rows, columns=ENERGY_COLUMNS)

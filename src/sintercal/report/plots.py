@@ -438,3 +438,54 @@ def plot_summary(posteriors: dict, predictives: dict, path, units: dict | None =
     bottom.suptitle("posterior per parameter: median, 5–95 % (x: best sample); dashed: a bound "
                     "of the box", fontsize=8)
     return _save(fig, path)
+
+
+def plot_parameters_vs_energy(table: pd.DataFrame, path) -> Path:
+    """Every parameter's posterior against the laser energy E_in, one row of panels per material
+    (the paper's Fig. 16), from :func:`sintercal.io.tables.parameters_vs_energy`: per-energy
+    cases as medians with their 5-95 % intervals, a joint case's shared value as a band over the
+    energies, a pooled case's new-pair range hatched. Physical units; a log axis where an
+    interval spans more than a factor of 30."""
+    materials = [m for m in dict.fromkeys(table["material"])
+                 if (table[(table["material"] == m) & (table["kind"] == "per_energy")]["energy_uJ"] > 0).any()]
+    params = {m: list(dict.fromkeys(table[(table["material"] == m) & (table["kind"] == "per_energy")]["parameter"]))
+              for m in materials}
+    ncol = max([len(p) for p in params.values()] + [1])
+    fig, axes = plt.subplots(max(len(materials), 1), ncol, figsize=(2.9 * ncol, 2.8 * max(len(materials), 1)),
+                             squeeze=False)
+    for ax in axes.ravel():
+        ax.set_visible(False)
+    for i, material in enumerate(materials):
+        mine = table[table["material"] == material]
+        energies = mine.loc[mine["kind"] == "per_energy", "energy_uJ"]
+        lo, hi = float(energies.min()), float(energies.max())
+        pad = 0.08 * max(hi - lo, 1.0)
+        for j, name in enumerate(params[material]):
+            ax = axes[i, j]
+            ax.set_visible(True)
+            g = mine[mine["parameter"] == name]
+            per = g[g["kind"] == "per_energy"]
+            ax.errorbar(per["energy_uJ"], per["q50"], yerr=[per["q50"] - per["q05"], per["q95"] - per["q50"]],
+                        fmt="o", color="C0", capsize=3, label="one energy per case")
+            for k, row in enumerate(g[g["kind"] == "shared"].itertuples()):
+                ax.axhspan(row.q05, row.q95, color=f"C{k + 1}", alpha=0.25, label=f"{row.case} (shared)")
+                ax.axhline(row.q50, color=f"C{k + 1}", lw=1)
+            for row in g[g["kind"] == "population"].itertuples():
+                ax.axhspan(row.q05, row.q95, facecolor="none", edgecolor="0.3", hatch="//", lw=0,
+                           label=f"{row.case}: a new pair (90 %)")
+            values = g[["q05", "q95"]].to_numpy(float)
+            if np.all(values > 0) and values.max() / values.min() > FEW_DECADES:
+                ax.set_yscale("log")
+            ax.set_xlim(lo - pad, hi + pad)
+            unit = g["unit"].iloc[0]
+            ax.set(xlabel="E_in [µJ]", ylabel=f"{name} [{unit}]" if unit not in ("", "-") else name)
+            ax.set_title(material, fontsize=9)
+            ax.tick_params(labelsize=8)
+    handles, labels = {}, []
+    for ax in axes.ravel():
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(lab, h)
+    if handles:
+        fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncol=3, fontsize=8)
+    fig.suptitle("Posterior medians and 5–95 % intervals against the laser energy")
+    return _save(fig, path)
