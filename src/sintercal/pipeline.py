@@ -60,31 +60,148 @@ def _problem(case_path, filter_cfg):
             settings_from_config(filter_cfg, case))
 
 
-def run_key(space, observations, settings, root_seed) -> str:
-    """Short hash of everything a run's results depend on but its data: a store per key, so that
-    changed settings start a new store instead of mixing runs."""
-    from sintercal.calibration.store import run_metadata
+#: keys of a loaded case that name where it came from, not what it computes (a moved project, an
+#: edited comment or description keeps its store)
+_PROVENANCE_KEYS = frozenset({"source_file", "source_files", "source_dir", "description", "sources",
+                              "initial_neck_note"})
 
-    meta = run_metadata(space, observations, settings, root_seed)
+
+def _canonical(value):
+    """``value`` as JSON-able data without provenance: arrays as lists, absolute paths (data files
+    resolved by the loader; their values are in the observations) dropped."""
+    if isinstance(value, dict):
+        return {str(k): _canonical(v) for k, v in value.items()
+                if k not in _PROVENANCE_KEYS and not (isinstance(v, str) and os.path.isabs(v))}
+    if isinstance(value, (list, tuple)):
+        return [_canonical(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def physics_metadata(case, absorption, temperature_mode) -> dict:
+    """What a case's simulations depend on beyond the filter's own settings: the resolved case
+    (scene, fixed values, contact law, integration, the material file's values), how the pair
+    temperature is observed, and the absorption table the engine interpolates.
+
+    Parameters
+    ----------
+    case : dict
+        A loaded case (:func:`sintercal.config.load_case`).
+    absorption : path or None
+        The material's ``absorption_fit.h5``; only its table counts, and only for a case whose
+        laser takes the traced absorption.
+    temperature_mode : str
+        The workflow's ``temperature_observable``.
+    """
+    from sintercal.io.absorption import engine_absorption
+
+    table = engine_absorption(case, absorption) if absorption is not None else None
+    digest = None
+    if table is not None:
+        h = hashlib.sha256()
+        for part in table:
+            h.update(np.ascontiguousarray(part, dtype=float).tobytes())
+        digest = h.hexdigest()
+    return {"case": json.dumps(_canonical(case), sort_keys=True),
+            "temperature_observable": str(temperature_mode), "absorption_table": digest}
+
+
+def run_key(space, observations, settings, root_seed, physics=None) -> str:
+    """Short hash of everything a run's results depend on: the filter's metadata
+    (:func:`sintercal.calibration.store.run_metadata`: settings, parameter space, data, noise
+    models, seed) and ``physics`` (:func:`physics_metadata`). One store per key, so that a changed
+    setting or model starts a new store instead of reusing or mixing runs."""
+    meta = _store_metadata(space, observations, settings, root_seed, physics)
     return hashlib.sha256(json.dumps(meta, sort_keys=True).encode()).hexdigest()[:12]
 
 
-def store_path(store_root, space, observations, settings, root_seed) -> Path:
-    return Path(store_root) / run_key(space, observations, settings, root_seed)
+def _store_metadata(space, observations, settings, root_seed, physics=None) -> dict:
+    from sintercal.calibration.store import run_metadata
+
+    meta = run_metadata(space, observations, settings, root_seed)
+    if physics is not None:
+        meta["physics"] = json.dumps(physics, sort_keys=True)
+    return meta
+
+
+def store_path(store_root, space, observations, settings, root_seed, physics=None) -> Path:
+    return Path(store_root) / run_key(space, observations, settings, root_seed, physics)
+
+
+def _flat(value, prefix=""):
+    """Leaves of nested JSON data as ``{"a.b.0": leaf}`` (for naming what changed)."""
+    if isinstance(value, str) and value[:1] in "{[":
+        try:
+            value = json.loads(value)
+        except ValueError:
+            pass
+    if isinstance(value, dict):
+        return {k: v for key, sub in value.items() for k, v in _flat(sub, f"{prefix}{key}.").items()}
+    if isinstance(value, list) and value and isinstance(value[0], (dict, list)):
+        return {k: v for i, sub in enumerate(value) for k, v in _flat(sub, f"{prefix}{i}.").items()}
+    return {prefix.rstrip("."): value}
+
+
+def _changed_keys(old: dict, new: dict, most: int = 6) -> str:
+    """The keys in which two stores' metadata differ, for the log line of a new store."""
+    a, b = _flat({k: old.get(k) for k in new}), _flat(new)
+    keys = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+    return ", ".join(keys[:most]) + (f" and {len(keys) - most} more" if len(keys) > most else "")
+
+
+def open_store(store_root, space, observations, settings, root_seed, physics):
+    """The :class:`~sintercal.calibration.DirectoryStore` of this run's key, its metadata written.
+
+    A store of another key under ``store_root`` (a run before a change of the case, the material,
+    the absorption table, the workflow settings or the seed) is left where it is, never read; the
+    log says which of them was newest and what differs, so that a rerun that starts from scratch
+    says why.
+    """
+    from sintercal.calibration import DirectoryStore
+
+    meta = _store_metadata(space, observations, settings, root_seed, physics)
+    store = DirectoryStore(store_path(store_root, space, observations, settings, root_seed, physics))
+    if store.exists():
+        old = store.read_metadata()
+        if old.get("physics") != meta["physics"]:  # a store of this key from another model
+            from sintercal.errors import ConfigError
+
+            raise ConfigError("store was written for other physics than its key says; delete it",
+                              file=str(store.metadata_path), key="physics")
+        return store
+    others = sorted((p for p in Path(store_root).glob("*/run.h5") if p.parent != store.path),
+                    key=lambda p: p.stat().st_mtime)
+    if others:
+        stale = DirectoryStore(others[-1].parent)
+        try:
+            why = _changed_keys(stale.read_metadata(), meta) or "the store layout"
+        except OSError as exc:
+            why = f"unreadable ({exc})"
+        log.info("%s: new store %s; the stored run %s (%d other store(s) kept, not read) differs "
+                 "in: %s", Path(store_root).parent.name, store.path.name, stale.path.name,
+                 len(others), why)
+    store.write_metadata(meta)
+    return store
 
 
 def calibrate_case(case_path, absorption_path, filter_cfg, max_iterations, root_seed, store_root,
                    temperature_mode="mean"):
     """Run (or resume) the filter of one case in this process; returns ``(case, space,
-    observations, settings, store)``."""
+    observations, settings, store)``. The store's key covers the physics too
+    (:func:`physics_metadata`), so a changed case, material or absorption table never resumes
+    the run of the old one."""
     import time
 
-    from sintercal.calibration import DirectoryStore, IterativeFilter, iteration_line
+    from sintercal.calibration import IterativeFilter, iteration_line
     from sintercal.io.batch import write_batch
     from sintercal.problem import BatchModel
 
     case, space, obs, settings = _problem(case_path, filter_cfg)
-    store = DirectoryStore(store_path(store_root, space, obs, settings, root_seed))
+    store = open_store(store_root, space, obs, settings, root_seed,
+                       physics_metadata(case, absorption_path, temperature_mode))
     model = BatchModel(case, absorption_path, temperature_mode)
     t_start = time.perf_counter()
 
@@ -166,14 +283,14 @@ def is_final(analysed_path, likelihood: str, max_iterations: int) -> bool:
     return (likelihood == "bayesian" and bool(rec.converged)) or rec.iteration + 1 >= max_iterations
 
 
-def store_from_steps(case_path, filter_cfg, root_seed, analysed_paths, store_root):
+def store_from_steps(case_path, filter_cfg, root_seed, analysed_paths, store_root,
+                     absorption_path=None, temperature_mode="mean"):
     """The cluster path's analysed iterations as the local path's store (same files, same key)."""
-    from sintercal.calibration import DirectoryStore, read_records
-    from sintercal.calibration.store import run_metadata
+    from sintercal.calibration import read_records
 
     case, space, obs, settings = _problem(case_path, filter_cfg)
-    store = DirectoryStore(store_path(store_root, space, obs, settings, root_seed))
-    store.write_metadata(run_metadata(space, obs, settings, root_seed))
+    store = open_store(store_root, space, obs, settings, root_seed,
+                       physics_metadata(case, absorption_path, temperature_mode))
     for rec in read_records(list(analysed_paths)):
         store.write(rec, space)
     return case, space, obs, settings, store

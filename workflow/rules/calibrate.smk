@@ -14,6 +14,7 @@ if not SPLIT:
         case's tables, posterior.nc and plots."""
         input:
             case=case_file,
+            material=case_material,
             data=case_data,
             warm=ENGINE_WARM,
             raytrace=lambda w: trace_files(w)["raytrace"],
@@ -59,6 +60,7 @@ else:
         """Simulate one batch of samples (rows params.rows) of one iteration."""
         input:
             case=case_file,
+            material=case_material,
             samples="results/{case}/steps/{iteration}/samples.h5",
             absorption=absorption_table,
             warm=ENGINE_WARM,
@@ -99,6 +101,7 @@ else:
         (the same writer as the local rule calibrate)."""
         input:
             case=case_file,
+            material=case_material,
             analysed=analysed_chain,
             raytrace=lambda w: trace_files(w)["raytrace"],
             absorption=absorption_table,

@@ -52,6 +52,7 @@ def _load(name):
 
 
 CASES = {name: _load(name) for name in config["cases"]}
+
 N_SAMPLES = config["filter"]["n_samples"]
 MAX_ITERATIONS = config["iterations"]
 # batch_size null (the local default): one job per case runs the whole filter in one process.
@@ -112,6 +113,11 @@ def trace_params(wildcards):
         raise WorkflowError(f"no case of this run traces material {wildcards.material!r} with key "
                             f"{wildcards.trace!r}; known: "
                             f"{', '.join(f'{m}/{k}' for m, k in TRACES)}") from None
+
+
+def case_material(wildcards):
+    """The material file of a case (its values are part of the case's physics)."""
+    return os.path.relpath(CASES[wildcards.case]["material"]["source_file"])
 
 
 def case_data(wildcards):

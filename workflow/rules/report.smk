@@ -23,6 +23,7 @@ rule holdout:
     """A hold-out case's left-out experiment predicted from its posterior (5-95 % band)."""
     input:
         case=case_file,
+        material=case_material,
         data=case_data,
         samples="results/{case}/samples.csv",
         absorption=absorption_table,

@@ -1,0 +1,98 @@
+"""The store key covers everything a case's results depend on; the console's progress lines."""
+
+import shutil
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from sintercal.config import load_case
+from sintercal.pipeline import open_store, physics_metadata, run_key, _problem
+
+FILTER = {"n_samples": 8, "posterior_ess": 12}
+
+
+def _key(case_path, absorption=None, mode="mean", filter_cfg=FILTER):
+    case, space, obs, settings = _problem(case_path, filter_cfg)
+    return run_key(space, obs, settings, 7, physics_metadata(case, absorption, mode))
+
+
+def _project(repo_root, dst):
+    """A copy of the case, material and data files (edited by the tests, not the checkout's)."""
+    for name in ("config", "data"):
+        shutil.copytree(repo_root / name, dst / name)
+    return dst / "config/cases/ps_e19.yaml"
+
+
+def _edit(path, old, new):
+    text = path.read_text()
+    assert old in text, f"{old!r} not in {path}"
+    path.write_text(text.replace(old, new))
+
+
+def _table(path, scale=1.0):
+    r = np.linspace(0.0, 1.0, 11)
+    with h5py.File(path, "w") as f:
+        g = f.create_group("table")
+        g["overlap_ratio"], g["e_abs_particle1"], g["e_abs_particle2"] = r, 0.3 * scale + 0 * r, 0.2 + 0 * r
+    return path
+
+
+def test_key_changes_with_every_physics_input(repo_root, tmp_path):
+    case = _project(repo_root, tmp_path / "a")
+    table = _table(tmp_path / "fit.h5")
+    base = _key(case, table)
+    assert _key(case, table) == base  # deterministic
+    assert _key(case, table, mode="max") != base  # temperature_observable
+    assert _key(case, _table(tmp_path / "fit2.h5", scale=2.0)) != base  # another absorption table
+    assert _key(case, table, filter_cfg={**FILTER, "n_samples": 9}) != base  # filter settings
+    keys = {base}
+    for file, old, new in [
+            (case, "energy_J: 19.0e-6", "energy_J: 38.0e-6"),  # the scene
+            (case, "restitution: 0.15", "restitution: 0.2"),  # a fixed value
+            (case, "law: mercurydpm_stable", "law: mercurydpm"),  # the contact law
+            (case.parents[1] / "materials/ps.yaml", "heat_capacity_J_kgK: 1320",
+             "heat_capacity_J_kgK: 2640")]:  # the material file
+        _edit(file, old, new)
+        keys.add(_key(case, table))
+    assert len(keys) == 5, "an edit left the key unchanged"
+
+
+def test_key_ignores_where_the_project_lies_and_its_comments(repo_root, tmp_path):
+    first = _project(repo_root, tmp_path / "a")
+    moved = _project(repo_root, tmp_path / "elsewhere/b")
+    _edit(moved, "description: PS particle pair", "description: A PS particle pair")
+    _edit(moved, "# PS pair, E_in = 19 uJ", "# edited comment, PS pair, E_in = 19 uJ")
+    assert load_case(first)["source_dir"] != load_case(moved)["source_dir"]
+    assert _key(first) == _key(moved)
+
+
+def test_traced_table_counts_only_for_cases_that_use_it(repo_root, tmp_path):
+    """PA12 at 192 uJ takes the traced table, the isothermal PA12 case has no laser."""
+    one, two = _table(tmp_path / "one.h5"), _table(tmp_path / "two.h5", scale=2.0)
+    laser = repo_root / "config/cases/pa12_e192.yaml"
+    iso = repo_root / "config/cases/pa12_isothermal.yaml"
+    assert physics_metadata(load_case(laser), one, "mean")["absorption_table"] is not None
+    assert _key(laser, one) != _key(laser, two)
+    assert physics_metadata(load_case(iso), one, "mean")["absorption_table"] is None
+    assert _key(iso, one) == _key(iso, two)
+
+
+def test_new_store_says_why_the_old_one_is_not_used(repo_root, tmp_path, caplog):
+    case_path = _project(repo_root, tmp_path / "a")
+    root = tmp_path / "results/ps_e19/store"
+
+    def opened():
+        case, space, obs, settings = _problem(case_path, FILTER)
+        return open_store(root, space, obs, settings, 7, physics_metadata(case, None, "mean"))
+
+    old = opened()
+    assert old.exists() and old.path.parent == root
+    assert opened().path == old.path  # same physics: the same store, resumed
+    _edit(case_path, "energy_J: 19.0e-6", "energy_J: 38.0e-6")
+    with caplog.at_level("INFO", logger="sintercal.pipeline"):
+        new = opened()
+    assert new.path != old.path and old.exists() and new.exists()
+    (line,) = [r.getMessage() for r in caplog.records if "new store" in r.getMessage()]
+    assert old.path.name in line and "physics.case.scene.laser.energy_J" in line, line
