@@ -27,3 +27,18 @@ def test_kinetic_case_warms_its_own_kernel(repo_root):
     assert warm_groups([load_case(path)]) == ["kinetic", "optics"]
     done = warm_kernels([path], groups=["kinetic"])
     assert len(done) == 1 and "kinetic" in done[0]
+
+
+def test_warm_up_depends_on_the_laws_of_its_group_not_on_cases(repo_root):
+    """The law is a runtime argument of the engine kernels: a group's warm-up serves every law in
+    it, so the workflow keys the warm-up on the group's laws, never on a case list."""
+    from sintercal.config import load_case
+    from sintercal.engine.layout import LAWS
+    from sintercal.engine.warm import GROUPS, engine_groups, group_laws
+
+    assert group_laws("dynamic") == group_laws("quasistatic") == sorted(LAWS)
+    assert group_laws("kinetic") == ["kinetic"] and group_laws("optics") == []
+    for name in ("ps_e19", "ps_e19_kinetic", "pa12_isothermal"):
+        case = load_case(repo_root / f"config/cases/{name}.yaml")
+        for group in engine_groups(case):
+            assert group in GROUPS and (case["contact"]["law"] in group_laws(group))

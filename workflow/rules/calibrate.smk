@@ -16,7 +16,7 @@ if not SPLIT:
             case=case_file,
             material=case_material,
             data=case_data,
-            warm=ENGINE_WARM,
+            warm=engine_warm,
             raytrace=lambda w: trace_files(w)["raytrace"],
             absorption=absorption_table,
         output:
@@ -63,7 +63,7 @@ else:
             material=case_material,
             samples="results/{case}/steps/{iteration}/samples.h5",
             absorption=absorption_table,
-            warm=ENGINE_WARM,
+            warm=engine_warm,
         output:
             "results/{case}/steps/{iteration}/batch_{batch}.h5",
         params:

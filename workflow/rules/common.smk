@@ -33,7 +33,8 @@ from sintercal.errors import SintercalError  # noqa: E402
 from sintercal.io.absorption import case_trace_spec, trace_key  # noqa: E402
 from sintercal.io.batch import batch_slices, n_batches  # noqa: E402
 from sintercal.io.seeds import case_seed  # noqa: E402
-from sintercal.engine.warm import GROUPS as KERNEL_GROUPS, warm_groups  # noqa: E402
+from sintercal.engine.warm import (GROUPS as KERNEL_GROUPS, engine_groups, group_laws,  # noqa: E402
+                                   warm_groups)
 
 CASE_DIR = Path(config["case_dir"])
 _known = sorted(p.stem for p in CASE_DIR.glob("*.yaml"))
@@ -61,10 +62,17 @@ MAX_ITERATIONS = config["iterations"]
 BATCH_SIZE = config["batch_size"]
 SPLIT = BATCH_SIZE is not None
 BATCHES = [f"{b:03d}" for b in range(n_batches(N_SAMPLES, BATCH_SIZE))] if SPLIT else []
-# numba warm-up, one local job per kernel group (they compile disjoint kernels, in parallel)
+# numba warm-up, one local job per kernel group (they compile disjoint kernels, in parallel). It
+# changes no result, only when kernels compile: jobs take its marker as ancient() (its existence
+# orders them after the compile; its time stamp reruns nothing).
 WARM_GROUPS = warm_groups(list(CASES.values()))
-ENGINE_WARM = [f"results/.numba/{g}.txt" for g in WARM_GROUPS if g != "optics"]
-OPTICS_WARM = [f"results/.numba/{g}.txt" for g in WARM_GROUPS if g == "optics"]
+OPTICS_WARM = [ancient(f"results/.numba/{g}.txt") for g in WARM_GROUPS if g == "optics"]
+
+
+def engine_warm(wildcards):
+    """The warm-up markers of the kernel groups this case's engine runs (only these: a case of
+    another law added to the run adds no input to this case's jobs)."""
+    return [ancient(f"results/.numba/{g}.txt") for g in engine_groups(CASES[wildcards.case])]
 
 
 def _trace_of(case):

@@ -3,11 +3,16 @@ localrules:
 
 
 rule warm_numba:
-    """Compile one kernel group (numba's on-disk cache) before any parallel job that uses it."""
-    input:
-        cases=[str(CASE_DIR / f"{c}.yaml") for c in CASES],
+    """Compile one kernel group (numba's on-disk cache) before any parallel job that uses it.
+
+    Depends on the contact laws the group's kernels hold (sintercal.engine.warm.group_laws), not
+    on the case files: editing, adding or leaving out a case does not rerun it. The script takes
+    a scene to compile with from the run's cases (config `cases`).
+    """
     output:
         "results/.numba/{kernels}.txt",
+    params:
+        laws=lambda w: group_laws(w.kernels),
     message:
         "compiling the {wildcards.kernels} kernels with numba (a first run only: up to a minute; "
         "cached afterwards)"

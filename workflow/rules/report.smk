@@ -27,7 +27,7 @@ rule holdout:
         data=case_data,
         samples="results/{case}/samples.csv",
         absorption=absorption_table,
-        warm=ENGINE_WARM,
+        warm=engine_warm,
     output:
         table=report("results/{case}/holdout.csv", caption="../report/holdout.rst",
                      category="Hold-out", labels={"case": "{case}", "table": "hold-out"}),

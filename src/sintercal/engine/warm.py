@@ -13,7 +13,7 @@ from __future__ import annotations
 GROUPS = ("quasistatic", "dynamic", "kinetic", "optics")
 
 
-def _engine_groups(case: dict) -> tuple[str, ...]:
+def engine_groups(case: dict) -> tuple[str, ...]:
     """The engine kernels :func:`sintercal.engine.simulate` runs for a case's law and fidelity."""
     if case["contact"]["law"] == "kinetic":
         return ("kinetic",)  # its own quasi-static kernel, whatever the fidelity
@@ -25,6 +25,20 @@ def _engine_groups(case: dict) -> tuple[str, ...]:
     return (fidelity,)
 
 
+def group_laws(group: str) -> list[str]:
+    """The contact laws whose kernels a group holds.
+
+    The law is an argument of the compiled kernels, not a compile-time choice, so one warm-up
+    of a group serves every law in it, whichever of them a run's cases use: what a warm-up job
+    depends on is this list (it changes when the engine gains a law), not the case files.
+    """
+    from sintercal.engine.layout import LAWS
+
+    if group not in GROUPS:
+        raise ValueError(f"unknown kernel group {group!r}; known: {list(GROUPS)}")
+    return {"kinetic": ["kinetic"], "optics": []}.get(group, sorted(LAWS))
+
+
 def warm_groups(cases) -> list[str]:
     """The kernel groups the loaded ``cases`` need (subset of :data:`GROUPS`, in that order).
 
@@ -32,7 +46,7 @@ def warm_groups(cases) -> list[str]:
     """
     need = {"optics"} if cases else set()
     for case in cases:
-        need.update(_engine_groups(case))
+        need.update(engine_groups(case))
     return [g for g in GROUPS if g in need]
 
 
@@ -71,7 +85,7 @@ def warm_kernels(case_paths=(), groups=None) -> list[str]:
         # flat one keeps the warm-up independent of the trace (which the pipeline runs beside it)
         flat = (0.0, 1.0, np.full(2, 0.5), np.full(2, 0.5))
         for case in cases:
-            for fidelity in _engine_groups(case):
+            for fidelity in engine_groups(case):
                 key = (case["contact"]["law"], case["scene"].get("heat"), fidelity)
                 if fidelity not in engine or key in seen:
                     continue
