@@ -389,7 +389,7 @@ def _tables(root: Path, case: str) -> dict:
                  "evidence.csv", "correlation.csv"):
         frame = pd.read_csv(root / "results" / case / name)
         out[name] = frame.drop(columns=[c for c in frame.columns if "wall" in c or "seconds" in c])
-    out["table5.csv"] = pd.read_csv(root / "results/table5.csv")
+    out["table5.csv"] = pd.read_csv(root / f"results/subsets/{case}/table5.csv")  # --config cases=[case]
     return out
 
 
@@ -438,7 +438,7 @@ def test_sigkill_mid_run_then_resume_equals_uninterrupted_run_on_other_core_coun
     proc.wait()
     (first,) = store.glob("*/iteration_000.h5")
     stamp = first.stat().st_mtime_ns
-    assert not (root / "results/table5.csv").exists()
+    assert not (root / "results/subsets/ps_e19/table5.csv").exists()
     unlock = snakemake(*args, "--unlock", cwd=root)  # a killed run leaves its lock behind
     assert unlock.returncode == 0, unlock.stderr[-2000:]
     resumed = snakemake(*args, "--cores", "2", cwd=root)
@@ -482,3 +482,4 @@ def test_table5_energy_of_joint_case_parameters():
     one = load_case(REPO / "config/cases/ps_e23.yaml")
     post1 = post.iloc[[5]].copy()
     assert table5_rows(one, post1)["energy_uJ"].iloc[0] == pytest.approx(23.0)
+

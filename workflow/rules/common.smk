@@ -54,6 +54,25 @@ def _load(name):
 
 CASES = {name: _load(name) for name in config["cases"]}
 
+
+def subset_name(cases):
+    """Folder name of a case subset's summaries: the sorted case names joined by '+', or, past
+    80 characters, the number of cases and a hash of the names."""
+    import hashlib
+
+    name = "+".join(sorted(cases))
+    if len(name) <= 80:
+        return name
+    return f"{len(cases)}_cases_{hashlib.sha256(name.encode()).hexdigest()[:12]}"
+
+
+# The summaries across cases (table5.csv, model_comparison.csv, summary.png) belong to the case
+# list of the config files. A run that picks its cases on the command line (--config cases=[...])
+# writes them under results/subsets/<name>/, so that it leaves the full run's summaries, and its
+# "Nothing to be done", as they were.
+SUBSET = "cases" in (getattr(getattr(workflow, "config_settings", None), "config", None) or {})
+SUMMARY_DIR = f"results/subsets/{subset_name(CASES)}" if SUBSET else "results"
+SUMMARY_LOGS = f"logs/subsets/{subset_name(CASES)}" if SUBSET else "logs"
 N_SAMPLES = config["filter"]["n_samples"]
 MAX_ITERATIONS = config["iterations"]
 # batch_size null (the local default): one job per case runs the whole filter in one process.
@@ -229,9 +248,9 @@ def holdout_outputs(case):
 
 
 def final_outputs():
-    out = [o for case in CASES for o in case_outputs(case)] + ["results/table5.csv"]
+    out = [o for case in CASES for o in case_outputs(case)] + [f"{SUMMARY_DIR}/table5.csv"]
     out += [o for case in HOLDOUT_CASES for o in holdout_outputs(case)]
-    out.append("results/model_comparison.csv")
+    out.append(f"{SUMMARY_DIR}/model_comparison.csv")
     if config["plots"]:
-        out.append("results/summary.png")
+        out.append(f"{SUMMARY_DIR}/summary.png")
     return out

@@ -6,15 +6,15 @@ rule summarize:
         energy=expand("results/{case}/energy.csv", case=CASES),
         predictive=expand("results/{case}/predictive.csv", case=CASES),
     output:
-        table5=report("results/table5.csv", caption="../report/table5.rst", category="Summary",
+        table5=report(f"{SUMMARY_DIR}/table5.csv", caption="../report/table5.rst", category="Summary",
                       labels={"table": "Table 5"}),
-        **({"summary_plot": report("results/summary.png", caption="../report/summary.rst",
+        **({"summary_plot": report(f"{SUMMARY_DIR}/summary.png", caption="../report/summary.rst",
                                    category="Summary", labels={"figure": "all cases"})}
            if config["plots"] else {}),
     params:
         cases=list(CASES),
     log:
-        "logs/summarize.log",
+        f"{SUMMARY_LOGS}/summarize.log",
     script:
         "../scripts/summarize.py"
 
@@ -51,9 +51,9 @@ rule model_comparison:
         predictive=expand("results/{case}/predictive.csv", case=CASES),
         holdout=expand("results/{case}/holdout.csv", case=HOLDOUT_CASES),
     output:
-        report("results/model_comparison.csv", caption="../report/model_comparison.rst",
+        report(f"{SUMMARY_DIR}/model_comparison.csv", caption="../report/model_comparison.rst",
                category="Summary", labels={"table": "model comparison"}),
     log:
-        "logs/model_comparison.log",
+        f"{SUMMARY_LOGS}/model_comparison.log",
     script:
         "../scripts/model_comparison.py"
