@@ -1,5 +1,7 @@
 """The store key covers everything a case's results depend on; the console's progress lines."""
 
+import io
+import re
 import shutil
 from pathlib import Path
 
@@ -8,7 +10,7 @@ import numpy as np
 import pytest
 
 from sintercal.config import load_case
-from sintercal.pipeline import open_store, physics_metadata, run_key, _problem
+from sintercal.pipeline import ConsoleProgress, open_store, physics_metadata, run_key, _problem
 
 FILTER = {"n_samples": 8, "posterior_ess": 12}
 
@@ -96,3 +98,41 @@ def test_new_store_says_why_the_old_one_is_not_used(repo_root, tmp_path, caplog)
     assert new.path != old.path and old.exists() and new.exists()
     (line,) = [r.getMessage() for r in caplog.records if "new store" in r.getMessage()]
     assert old.path.name in line and "physics.case.scene.laser.energy_J" in line, line
+
+
+class _Settings:
+    likelihood, posterior_ess = "bayesian", 12.0
+
+
+class _Record:
+    def __init__(self, iteration, beta, pooled, converged=False):
+        self.iteration, self.beta, self.ess, self.ess_pooled = iteration, beta, 0.3, pooled
+        self.converged, self.sigma = converged, float("nan")
+
+
+LINE = re.compile(r"^ps_e19 iteration \d+ of at most 8: beta [0-9.e+-]+, ESS [0-9.]+, pooled ESS "
+                  r"\d+/12; [0-9.]+ s, [0-9.]+ s so far; (ETA ~\d+ s \(~\d+ more iterations?\)|done)$")
+
+
+def test_progress_lines_are_rate_limited_and_always_show_the_last(monkeypatch):
+    now = [0.0]
+    out = io.StringIO()
+    progress = ConsoleProgress("ps_e19", _Settings(), 8, stream=out, min_interval_s=2.0,
+                               clock=lambda: now[0])
+    history = [(0.01, 1), (0.05, 1), (0.2, 2), (1.0, 4), (1.0, 7), (1.0, 12, True)]
+    written = []
+    for i, (beta, pooled, *done) in enumerate(history):
+        now[0] += 0.5 if i < 4 else 3.0  # four fast iterations, then slow ones
+        written.append(progress(_Record(i, beta, pooled, bool(done)), 0.5) is not None)
+    lines = out.getvalue().splitlines()
+    assert written == [True, False, False, False, True, True]  # first, then >= 2 s apart, last
+    assert len(lines) == 3 and all(LINE.match(line) for line in lines), lines
+    assert lines[-1].endswith("done")
+    # beta = 1 and the pooled ESS rising by 3 per iteration: 5 more to reach 12 from 4 ... 7
+    assert "(~2 more iterations)" in lines[1]
+
+
+def test_progress_estimate_never_exceeds_the_cap():
+    progress = ConsoleProgress("ps_e19", _Settings(), 8, stream=io.StringIO(), min_interval_s=0)
+    assert progress.remaining(_Record(0, 1e-6, 1)) <= 7
+    assert progress.remaining(_Record(6, 1.0, 1)) == 1

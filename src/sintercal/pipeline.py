@@ -25,13 +25,16 @@ log = logging.getLogger("sintercal.pipeline")
 
 # ------------------------------------------------------------------------------------ job set-up
 
-def start_job(log_path=None, threads: int = 1) -> logging.Logger:
-    """Logging (INFO) to ``log_path`` and stderr, warnings captured, uncaught errors logged, BLAS
-    pinned to one thread and numba to ``threads``."""
+def start_job(log_path=None, threads: int = 1, console_level=logging.INFO) -> logging.Logger:
+    """Logging (INFO) to ``log_path`` and, from ``console_level`` up, to stderr (what Snakemake
+    shows on the terminal); warnings captured, uncaught errors logged, BLAS pinned to one thread
+    and numba to ``threads``."""
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(1)
-    handlers = [logging.StreamHandler(sys.stderr)]
+    console = logging.StreamHandler(sys.stderr)
+    console.setLevel(console_level)
+    handlers = [console]
     if log_path:
         os.makedirs(os.path.dirname(os.path.abspath(log_path)), exist_ok=True)
         handlers.append(logging.FileHandler(log_path, mode="w"))
@@ -47,6 +50,88 @@ def start_job(log_path=None, threads: int = 1) -> logging.Logger:
 
     sys.excepthook = _log_uncaught
     return log
+
+
+class ConsoleProgress:
+    """One short line per analysed iteration on stderr: beta, ESS, wall time and an estimate of
+    the time left, e.g. ``ps_e19 iteration 3 of at most 50: beta 0.333, ESS 0.300, pooled ESS
+    2/200; 1.2 s, 4.1 s so far; ETA ~6 s (~5 more iterations)``.
+
+    A line follows the previous one by at least ``min_interval_s`` (a run of fast iterations
+    shows every few, so parallel cases do not flood the terminal); the first and the last line
+    of a run are always written.
+
+    Parameters
+    ----------
+    case : str
+        Name at the head of each line.
+    settings : FilterSettings
+        The run's settings (likelihood, posterior ESS floor).
+    max_iterations : int
+        The run's cap on iterations.
+    stream : file, optional
+        Where the lines go (default ``sys.stderr``).
+    min_interval_s : float
+        Least time between two lines.
+    clock : callable, optional
+        Seconds of a monotonic clock (default :func:`time.monotonic`).
+    """
+
+    def __init__(self, case, settings, max_iterations, stream=None, min_interval_s=2.0, clock=None):
+        import time
+
+        self.case, self.settings, self.cap = case, settings, int(max_iterations)
+        self.stream, self.min_interval_s = stream, float(min_interval_s)
+        self._clock = clock or time.monotonic
+        self._start, self._last, self._walls, self._at_one = self._clock(), None, [], []
+        self._first = None  # (iteration, log beta) of the first line
+
+    def remaining(self, record) -> int:
+        """Estimated iterations after ``record``: exact for grainlearning; for bayesian, beta's
+        geometric rise extrapolated to 1, then the pooled ESS's growth per iteration at beta = 1
+        extrapolated to the floor; at most the cap."""
+        import math
+
+        left = self.cap - record.iteration - 1
+        if self.settings.likelihood != "bayesian":
+            return left
+        if record.converged:
+            return 0
+        beta, pooled = record.beta, record.ess_pooled or 0.0
+        if beta is None or not np.isfinite(beta):
+            return left
+        if beta < 1:
+            self._first = self._first or (record.iteration, math.log(beta))
+            rise = (math.log(beta) - self._first[1]) / max(1, record.iteration - self._first[0])
+            more = math.ceil(-math.log(beta) / rise) if rise > 0 else left
+            return min(left, more + 1)  # + at least one iteration at beta = 1
+        self._at_one.append(pooled)
+        gain = (self._at_one[-1] - self._at_one[0]) / max(1, len(self._at_one) - 1)
+        if len(self._at_one) < 2 or gain <= 0:
+            return left
+        return min(left, math.ceil((self.settings.posterior_ess - pooled) / gain))
+
+    def __call__(self, record, wall_s) -> str | None:
+        """Write the line of an analysed iteration (or skip it, see the class); returns it."""
+        now = self._clock()
+        self._walls.append(float(wall_s))
+        more = self.remaining(record)
+        final = more == 0
+        if self._last is not None and not final and now - self._last < self.min_interval_s:
+            return None
+        self._last = now
+        head = f"{self.case} iteration {record.iteration} of at most {self.cap}: "
+        if record.beta is not None and np.isfinite(record.beta):
+            state = (f"beta {record.beta:.3g}, ESS {record.ess:.3f}, pooled ESS "
+                     f"{record.ess_pooled or 0:.0f}/{self.settings.posterior_ess:.0f}")
+        else:
+            state = f"sigma {record.sigma:.4g}, ESS {record.ess:.3f}"
+        eta = ("done" if final else
+               f"ETA ~{more * float(np.mean(self._walls)):.0f} s (~{more} more iteration"
+               f"{'s' if more > 1 else ''})")
+        line = f"{head}{state}; {wall_s:.1f} s, {now - self._start:.1f} s so far; {eta}"
+        print(line, file=self.stream or sys.stderr, flush=True)
+        return line
 
 
 # ------------------------------------------------------------------------------------ problem
@@ -204,10 +289,12 @@ def calibrate_case(case_path, absorption_path, filter_cfg, max_iterations, root_
                        physics_metadata(case, absorption_path, temperature_mode))
     model = BatchModel(case, absorption_path, temperature_mode)
     t_start = time.perf_counter()
+    console = ConsoleProgress(case["name"], settings, max_iterations)
 
     def progress(record, wall_s):
         log.info("%s iteration %d: %s; %.1f s", case["name"], record.iteration,
                  iteration_line(record), wall_s)
+        console(record, wall_s)
         if model.last_runs is not None:  # the engine's per-sample diagnostics beside the store
             write_batch(store.path / f"dem_{record.iteration:03d}.h5", case=case["name"],
                         iteration=record.iteration, batch=0, rows=slice(0, record.n_samples),

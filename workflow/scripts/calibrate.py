@@ -1,8 +1,11 @@
 """One case, locally: the whole filter in this process, then the case's outputs."""
+import logging
+
 from sintercal.pipeline import calibrate_case, start_job, write_case_outputs
 
 smk = snakemake  # noqa: F821 (injected by Snakemake)
-start_job(smk.log[0], smk.threads)
+# the terminal gets warnings and one progress line per iteration; the log file every line
+start_job(smk.log[0], smk.threads, console_level=logging.WARNING)
 p = smk.params
 problem = calibrate_case(smk.input.case, smk.input.absorption, p.filter, p.max_iterations,
                          p.root_seed, p.store, p.temperature_observable)
