@@ -483,3 +483,102 @@ def test_table5_energy_of_joint_case_parameters():
     post1 = post.iloc[[5]].copy()
     assert table5_rows(one, post1)["energy_uJ"].iloc[0] == pytest.approx(23.0)
 
+
+def _changed_jobs(out):
+    """Job counts of a dry run, without the `all` target."""
+    return {k: v for k, v in _job_counts(out).items() if k not in ("all", "total")}
+
+
+def _assert_reruns_one_case(dry):
+    """A dry run that would rerun one calibration and the summaries, nothing else."""
+    assert dry.returncode == 0, dry.stderr[-3000:]
+    assert _changed_jobs(dry.stdout + dry.stderr) == {
+        "calibrate": "1", "summarize": "1", "model_comparison": "1"}, dry.stdout[-3000:]
+
+
+def _snapshot(root: Path, paths) -> dict:
+    return {p: ((root / p).read_bytes(), (root / p).stat().st_mtime_ns) for p in paths}
+
+
+PROGRESS = re.compile(r"^ps_e19 iteration \d+ of at most 8: beta [0-9.e+-]+, ESS [0-9.]+, pooled "
+                      r"ESS \d+/12; [0-9.]+ s, [0-9.]+ s so far; (ETA ~\d+ s \(~\d+ more "
+                      r"iterations?\)|done)$", re.M)
+
+
+@pytest.mark.slow
+def test_workflow_reruns_exactly_what_changed(tmp_path):
+    """A subset run keeps the full run's summaries; a seventh case adds its own jobs only; an
+    edited energy, material or temperature observable reruns the calibration, which then starts a
+    new store and gives the tables of a fresh run; the terminal shows one line per iteration."""
+    root = copy_repo(tmp_path / "project")
+    first = snakemake(*TINY, "--cores", "2", cwd=root)
+    out = first.stdout + first.stderr
+    assert first.returncode == 0, out[-4000:]
+    # progress on the terminal: the first and the last iteration at least, in one line each; the
+    # full INFO lines stay in the log file
+    lines = PROGRESS.findall(out)
+    n_iterations = len(pd.read_csv(root / "results/ps_e19/iterations.csv"))
+    assert 2 <= len(PROGRESS.findall(out)) <= n_iterations, out[-4000:]
+    assert lines[-1] == "done"
+    assert "INFO sintercal.pipeline: ps_e19 iteration" not in out
+    assert "INFO sintercal.pipeline: ps_e19 iteration" in (root / "logs/calibrate/ps_e19.log").read_text()
+
+    summaries = ("results/table5.csv", "results/model_comparison.csv", "results/summary.png")
+    before = _snapshot(root, summaries)
+    tables = {n: (root / "results/ps_e19" / n).read_bytes() for n in CASE_FILES if n.endswith(".csv")}
+    subset = snakemake(*TINY, "--config", "cases=[ps_e19]", "--cores", "2", cwd=root)
+    assert subset.returncode == 0, subset.stderr[-3000:]
+    assert _changed_jobs(subset.stdout + subset.stderr) == {"summarize": "1", "model_comparison": "1"}
+    t5 = pd.read_csv(root / "results/subsets/ps_e19/table5.csv")
+    assert set(t5["case"]) == {"ps_e19"} and (root / "results/subsets/ps_e19/summary.png").is_file()
+    assert _snapshot(root, summaries) == before  # the full run's summaries untouched
+    dry = snakemake(*TINY, "-n", cwd=root)
+    assert dry.returncode == 0 and "Nothing to be done" in dry.stdout + dry.stderr, dry.stdout[-3000:]
+
+    # a third case of a law already warmed and a material already traced: its jobs and the summaries
+    doc = (root / "config/cases/ps_e19.yaml").read_text().replace("name: ps_e19", "name: ps_e19_copy")
+    (root / "config/cases/ps_e19_copy.yaml").write_text(doc)
+    (root / "config/three.yaml").write_text("cases: [pa12_e192, ps_e19, ps_e19_copy]\n")
+    more = snakemake(*TINY, "config/three.yaml", "-n", cwd=root)
+    _assert_reruns_one_case(more)
+
+    # the material file is an input of the cases made of it; temperature_observable a parameter
+    material = root / "config/materials/ps.yaml"
+    text = material.read_text()
+    material.write_text(text.replace("heat_capacity_J_kgK: 1320.0", "heat_capacity_J_kgK: 2640.0"))
+    dry = snakemake(*TINY, "-n", cwd=root)
+    _assert_reruns_one_case(dry)
+    assert "config/materials/ps.yaml" in dry.stdout + dry.stderr
+    material.write_text(text)
+    os.utime(material, ns=(0, 0))  # as old as before the edit
+    dry = snakemake(*TINY, "--config", "temperature_observable=max", "-n", cwd=root)
+    assert _changed_jobs(dry.stdout + dry.stderr)["calibrate"] == "2", dry.stdout[-3000:]
+
+    # an edited energy: the case reruns (not the warm-up, not the trace), in a new store, and
+    # its tables are those of a fresh project with that energy
+    case = root / "config/cases/ps_e19.yaml"
+    original = case.read_text()
+    case.write_text(original.replace("energy_J: 19.0e-6", "energy_J: 38.0e-6"))
+    dry = snakemake(*TINY, "-n", cwd=root)
+    _assert_reruns_one_case(dry)
+    edited = snakemake(*TINY, "--cores", "2", cwd=root)
+    assert edited.returncode == 0, edited.stderr[-3000:]
+    log = (root / "logs/calibrate/ps_e19.log").read_text()
+    assert "new store" in log and "energy_J" in log, log[:3000]
+    assert len(list((root / "results/ps_e19/store").glob("*/run.h5"))) == 2
+    for name in ("posterior_summary.csv", "predictive.csv", "samples.csv", "iterations.csv"):
+        assert (root / "results/ps_e19" / name).read_bytes() != tables[name], name
+    fresh = copy_repo(tmp_path / "fresh")
+    (fresh / "config/cases/ps_e19.yaml").write_text(case.read_text())
+    res = snakemake(*TINY, "--config", "cases=[ps_e19]", "--cores", "2", cwd=fresh)
+    assert res.returncode == 0, res.stderr[-3000:]
+    for name in ("posterior_summary.csv", "predictive.csv", "samples.csv", "energy.csv", "rmse.csv"):
+        assert (root / "results/ps_e19" / name).read_bytes() == (fresh / "results/ps_e19" / name).read_bytes(), name
+
+    # back to the old energy: the old store's key again, its iterations read back, not recomputed
+    case.write_text(original)
+    back = snakemake(*TINY, "--cores", "2", cwd=root)
+    assert back.returncode == 0, back.stderr[-3000:]
+    assert "new store" not in (root / "logs/calibrate/ps_e19.log").read_text()
+    for name in ("posterior_summary.csv", "predictive.csv", "samples.csv"):
+        assert (root / "results/ps_e19" / name).read_bytes() == tables[name], name
