@@ -81,17 +81,18 @@ MAX_ITERATIONS = config["iterations"]
 BATCH_SIZE = config["batch_size"]
 SPLIT = BATCH_SIZE is not None
 BATCHES = [f"{b:03d}" for b in range(n_batches(N_SAMPLES, BATCH_SIZE))] if SPLIT else []
-# numba warm-up, one local job per kernel group (they compile disjoint kernels, in parallel). It
-# changes no result, only when kernels compile: jobs take its marker as ancient() (its existence
-# orders them after the compile; its time stamp reruns nothing).
+# numba warm-up, one local job per kernel group (they compile disjoint kernels, in parallel). Its
+# params are the group's laws, never the cases, so it reruns only when its marker is missing or
+# the engine's laws change. (Not ancient(): Snakemake 9 then leaves the jobs after a rerun
+# warm-up unexamined, even those with missing outputs.)
 WARM_GROUPS = warm_groups(list(CASES.values()))
-OPTICS_WARM = [ancient(f"results/.numba/{g}.txt") for g in WARM_GROUPS if g == "optics"]
+OPTICS_WARM = [f"results/.numba/{g}.txt" for g in WARM_GROUPS if g == "optics"]
 
 
 def engine_warm(wildcards):
     """The warm-up markers of the kernel groups this case's engine runs (only these: a case of
     another law added to the run adds no input to this case's jobs)."""
-    return [ancient(f"results/.numba/{g}.txt") for g in engine_groups(CASES[wildcards.case])]
+    return [f"results/.numba/{g}.txt" for g in engine_groups(CASES[wildcards.case])]
 
 
 def _trace_of(case):
