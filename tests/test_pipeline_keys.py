@@ -111,7 +111,8 @@ class _Record:
 
 
 LINE = re.compile(r"^ps_e19 iteration \d+ of at most 8: beta [0-9.e+-]+, ESS [0-9.]+, pooled ESS "
-                  r"\d+/12; [0-9.]+ s, [0-9.]+ s so far; (ETA ~\d+ s \(~\d+ more iterations?\)|done)$")
+                  r"\d+/12; [0-9.]+ s, [0-9.]+ s so far; (ETA ~\d+ s \(~\d+ more iterations?\)|"
+                  r"converged|stopped: iterations cap reached)$")
 
 
 def test_progress_lines_are_rate_limited_and_always_show_the_last(monkeypatch):
@@ -127,7 +128,7 @@ def test_progress_lines_are_rate_limited_and_always_show_the_last(monkeypatch):
     lines = out.getvalue().splitlines()
     assert written == [True, False, False, False, True, True]  # first, then >= 2 s apart, last
     assert len(lines) == 3 and all(LINE.match(line) for line in lines), lines
-    assert lines[-1].endswith("done")
+    assert lines[-1].endswith("; converged")
     # beta = 1 and the pooled ESS rising by 3 per iteration: 5 more to reach 12 from 4 ... 7
     assert "(~2 more iterations)" in lines[1]
 

@@ -502,7 +502,7 @@ def _snapshot(root: Path, paths) -> dict:
 
 PROGRESS = re.compile(r"^ps_e19 iteration \d+ of at most 8: beta [0-9.e+-]+, ESS [0-9.]+, pooled "
                       r"ESS \d+/12; [0-9.]+ s, [0-9.]+ s so far; (ETA ~\d+ s \(~\d+ more "
-                      r"iterations?\)|done)$", re.M)
+                      r"iterations?\)|converged|stopped: iterations cap reached)$", re.M)
 
 
 @pytest.mark.slow
@@ -517,9 +517,10 @@ def test_workflow_reruns_exactly_what_changed(tmp_path):
     # progress on the terminal: the first and the last iteration at least, in one line each; the
     # full INFO lines stay in the log file
     lines = PROGRESS.findall(out)
-    n_iterations = len(pd.read_csv(root / "results/ps_e19/iterations.csv"))
-    assert 2 <= len(PROGRESS.findall(out)) <= n_iterations, out[-4000:]
-    assert lines[-1] == "done"
+    iterations = pd.read_csv(root / "results/ps_e19/iterations.csv")
+    assert 2 <= len(lines) <= len(iterations), out[-4000:]
+    assert lines[-1] == ("converged" if iterations["converged"].iloc[-1]
+                         else "stopped: iterations cap reached")
     assert "INFO sintercal.pipeline: ps_e19 iteration" not in out
     assert "INFO sintercal.pipeline: ps_e19 iteration" in (root / "logs/calibrate/ps_e19.log").read_text()
 
@@ -553,6 +554,10 @@ def test_workflow_reruns_exactly_what_changed(tmp_path):
     os.utime(material, ns=(0, 0))  # as old as before the edit
     dry = snakemake(*TINY, "--config", "temperature_observable=max", "-n", cwd=root)
     assert _changed_jobs(dry.stdout + dry.stderr)["calibrate"] == "2", dry.stdout[-3000:]
+    (root / "config/rays.yaml").write_text("raytrace: {n_rays: 1500}\n")  # new tables: new inputs
+    dry = snakemake(*TINY, "config/rays.yaml", "-n", cwd=root)
+    assert _changed_jobs(dry.stdout + dry.stderr) == {
+        "absorption": "2", "calibrate": "2", "summarize": "1", "model_comparison": "1"}, dry.stdout[-3000:]
 
     # an edited energy: the case reruns (not the warm-up, not the trace), in a new store, and
     # its tables are those of a fresh project with that energy

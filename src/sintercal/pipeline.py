@@ -126,9 +126,11 @@ class ConsoleProgress:
                      f"{record.ess_pooled or 0:.0f}/{self.settings.posterior_ess:.0f}")
         else:
             state = f"sigma {record.sigma:.4g}, ESS {record.ess:.3f}"
-        eta = ("done" if final else
-               f"ETA ~{more * float(np.mean(self._walls)):.0f} s (~{more} more iteration"
-               f"{'s' if more > 1 else ''})")
+        if final:
+            eta = "converged" if record.converged else "stopped: iterations cap reached"
+        else:
+            eta = (f"ETA ~{more * float(np.mean(self._walls)):.0f} s (~{more} more iteration"
+                   f"{'s' if more > 1 else ''})")
         line = f"{head}{state}; {wall_s:.1f} s, {now - self._start:.1f} s so far; {eta}"
         print(line, file=self.stream or sys.stderr, flush=True)
         return line
