@@ -25,13 +25,16 @@ log = logging.getLogger("sintercal.pipeline")
 
 # ------------------------------------------------------------------------------------ job set-up
 
-def start_job(log_path=None, threads: int = 1) -> logging.Logger:
-    """Logging (INFO) to ``log_path`` and stderr, warnings captured, uncaught errors logged, BLAS
-    pinned to one thread and numba to ``threads``."""
+def start_job(log_path=None, threads: int = 1, console_level=logging.INFO) -> logging.Logger:
+    """Logging (INFO) to ``log_path`` and, from ``console_level`` up, to stderr (what Snakemake
+    shows on the terminal); warnings captured, uncaught errors logged, BLAS pinned to one thread
+    and numba to ``threads``."""
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(1)
-    handlers = [logging.StreamHandler(sys.stderr)]
+    console = logging.StreamHandler(sys.stderr)
+    console.setLevel(console_level)
+    handlers = [console]
     if log_path:
         os.makedirs(os.path.dirname(os.path.abspath(log_path)), exist_ok=True)
         handlers.append(logging.FileHandler(log_path, mode="w"))
@@ -49,6 +52,90 @@ def start_job(log_path=None, threads: int = 1) -> logging.Logger:
     return log
 
 
+class ConsoleProgress:
+    """One short line per analysed iteration on stderr: beta, ESS, wall time and an estimate of
+    the time left, e.g. ``ps_e19 iteration 3 of at most 50: beta 0.333, ESS 0.300, pooled ESS
+    2/200; 1.2 s, 4.1 s so far; ETA ~6 s (~5 more iterations)``.
+
+    A line follows the previous one by at least ``min_interval_s`` (a run of fast iterations
+    shows every few, so parallel cases do not flood the terminal); the first and the last line
+    of a run are always written.
+
+    Parameters
+    ----------
+    case : str
+        Name at the head of each line.
+    settings : FilterSettings
+        The run's settings (likelihood, posterior ESS floor).
+    max_iterations : int
+        The run's cap on iterations.
+    stream : file, optional
+        Where the lines go (default ``sys.stderr``).
+    min_interval_s : float
+        Least time between two lines.
+    clock : callable, optional
+        Seconds of a monotonic clock (default :func:`time.monotonic`).
+    """
+
+    def __init__(self, case, settings, max_iterations, stream=None, min_interval_s=2.0, clock=None):
+        import time
+
+        self.case, self.settings, self.cap = case, settings, int(max_iterations)
+        self.stream, self.min_interval_s = stream, float(min_interval_s)
+        self._clock = clock or time.monotonic
+        self._start, self._last, self._walls, self._at_one = self._clock(), None, [], []
+        self._first = None  # (iteration, log beta) of the first line
+
+    def remaining(self, record) -> int:
+        """Estimated iterations after ``record``: exact for grainlearning; for bayesian, beta's
+        geometric rise extrapolated to 1, then the pooled ESS's growth per iteration at beta = 1
+        extrapolated to the floor; at most the cap."""
+        import math
+
+        left = self.cap - record.iteration - 1
+        if self.settings.likelihood != "bayesian":
+            return left
+        if record.converged:
+            return 0
+        beta, pooled = record.beta, record.ess_pooled or 0.0
+        if beta is None or not np.isfinite(beta):
+            return left
+        if beta < 1:
+            self._first = self._first or (record.iteration, math.log(beta))
+            rise = (math.log(beta) - self._first[1]) / max(1, record.iteration - self._first[0])
+            more = math.ceil(-math.log(beta) / rise) if rise > 0 else left
+            return min(left, more + 1)  # + at least one iteration at beta = 1
+        self._at_one.append(pooled)
+        gain = (self._at_one[-1] - self._at_one[0]) / max(1, len(self._at_one) - 1)
+        if len(self._at_one) < 2 or gain <= 0:
+            return left
+        return min(left, math.ceil((self.settings.posterior_ess - pooled) / gain))
+
+    def __call__(self, record, wall_s) -> str | None:
+        """Write the line of an analysed iteration (or skip it, see the class); returns it."""
+        now = self._clock()
+        self._walls.append(float(wall_s))
+        more = self.remaining(record)
+        final = more == 0
+        if self._last is not None and not final and now - self._last < self.min_interval_s:
+            return None
+        self._last = now
+        head = f"{self.case} iteration {record.iteration} of at most {self.cap}: "
+        if record.beta is not None and np.isfinite(record.beta):
+            state = (f"beta {record.beta:.3g}, ESS {record.ess:.3f}, pooled ESS "
+                     f"{record.ess_pooled or 0:.0f}/{self.settings.posterior_ess:.0f}")
+        else:
+            state = f"sigma {record.sigma:.4g}, ESS {record.ess:.3f}"
+        if final:
+            eta = "converged" if record.converged else "stopped: iterations cap reached"
+        else:
+            eta = (f"ETA ~{more * float(np.mean(self._walls)):.0f} s (~{more} more iteration"
+                   f"{'s' if more > 1 else ''})")
+        line = f"{head}{state}; {wall_s:.1f} s, {now - self._start:.1f} s so far; {eta}"
+        print(line, file=self.stream or sys.stderr, flush=True)
+        return line
+
+
 # ------------------------------------------------------------------------------------ problem
 
 def _problem(case_path, filter_cfg):
@@ -60,37 +147,156 @@ def _problem(case_path, filter_cfg):
             settings_from_config(filter_cfg, case))
 
 
-def run_key(space, observations, settings, root_seed) -> str:
-    """Short hash of everything a run's results depend on but its data: a store per key, so that
-    changed settings start a new store instead of mixing runs."""
-    from sintercal.calibration.store import run_metadata
+#: keys of a loaded case that name where it came from, not what it computes (a moved project, an
+#: edited comment or description keeps its store)
+_PROVENANCE_KEYS = frozenset({"source_file", "source_files", "source_dir", "description", "sources",
+                              "initial_neck_note"})
 
-    meta = run_metadata(space, observations, settings, root_seed)
+
+def _canonical(value):
+    """``value`` as JSON-able data without provenance: arrays as lists, absolute paths (data files
+    resolved by the loader; their values are in the observations) dropped."""
+    if isinstance(value, dict):
+        return {str(k): _canonical(v) for k, v in value.items()
+                if k not in _PROVENANCE_KEYS and not (isinstance(v, str) and os.path.isabs(v))}
+    if isinstance(value, (list, tuple)):
+        return [_canonical(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def physics_metadata(case, absorption, temperature_mode) -> dict:
+    """What a case's simulations depend on beyond the filter's own settings: the resolved case
+    (scene, fixed values, contact law, integration, the material file's values), how the pair
+    temperature is observed, and the absorption table the engine interpolates.
+
+    Parameters
+    ----------
+    case : dict
+        A loaded case (:func:`sintercal.config.load_case`).
+    absorption : path or None
+        The material's ``absorption_fit.h5``; only its table counts, and only for a case whose
+        laser takes the traced absorption.
+    temperature_mode : str
+        The workflow's ``temperature_observable``.
+    """
+    from sintercal.io.absorption import engine_absorption
+
+    table = engine_absorption(case, absorption) if absorption is not None else None
+    digest = None
+    if table is not None:
+        h = hashlib.sha256()
+        for part in table:
+            h.update(np.ascontiguousarray(part, dtype=float).tobytes())
+        digest = h.hexdigest()
+    return {"case": json.dumps(_canonical(case), sort_keys=True),
+            "temperature_observable": str(temperature_mode), "absorption_table": digest}
+
+
+def run_key(space, observations, settings, root_seed, physics=None) -> str:
+    """Short hash of everything a run's results depend on: the filter's metadata
+    (:func:`sintercal.calibration.store.run_metadata`: settings, parameter space, data, noise
+    models, seed) and ``physics`` (:func:`physics_metadata`). One store per key, so that a changed
+    setting or model starts a new store instead of reusing or mixing runs."""
+    meta = _store_metadata(space, observations, settings, root_seed, physics)
     return hashlib.sha256(json.dumps(meta, sort_keys=True).encode()).hexdigest()[:12]
 
 
-def store_path(store_root, space, observations, settings, root_seed) -> Path:
-    return Path(store_root) / run_key(space, observations, settings, root_seed)
+def _store_metadata(space, observations, settings, root_seed, physics=None) -> dict:
+    from sintercal.calibration.store import run_metadata
+
+    meta = run_metadata(space, observations, settings, root_seed)
+    if physics is not None:
+        meta["physics"] = json.dumps(physics, sort_keys=True)
+    return meta
+
+
+def store_path(store_root, space, observations, settings, root_seed, physics=None) -> Path:
+    return Path(store_root) / run_key(space, observations, settings, root_seed, physics)
+
+
+def _flat(value, prefix=""):
+    """Leaves of nested JSON data as ``{"a.b.0": leaf}`` (for naming what changed)."""
+    if isinstance(value, str) and value[:1] in "{[":
+        try:
+            value = json.loads(value)
+        except ValueError:
+            pass
+    if isinstance(value, dict):
+        return {k: v for key, sub in value.items() for k, v in _flat(sub, f"{prefix}{key}.").items()}
+    if isinstance(value, list) and value and isinstance(value[0], (dict, list)):
+        return {k: v for i, sub in enumerate(value) for k, v in _flat(sub, f"{prefix}{i}.").items()}
+    return {prefix.rstrip("."): value}
+
+
+def _changed_keys(old: dict, new: dict, most: int = 6) -> str:
+    """The keys in which two stores' metadata differ, for the log line of a new store."""
+    a, b = _flat({k: old.get(k) for k in new}), _flat(new)
+    keys = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+    return ", ".join(keys[:most]) + (f" and {len(keys) - most} more" if len(keys) > most else "")
+
+
+def open_store(store_root, space, observations, settings, root_seed, physics):
+    """The :class:`~sintercal.calibration.DirectoryStore` of this run's key, its metadata written.
+
+    A store of another key under ``store_root`` (a run before a change of the case, the material,
+    the absorption table, the workflow settings or the seed) is left where it is, never read; the
+    log says which of them was newest and what differs, so that a rerun that starts from scratch
+    says why.
+    """
+    from sintercal.calibration import DirectoryStore
+
+    meta = _store_metadata(space, observations, settings, root_seed, physics)
+    store = DirectoryStore(store_path(store_root, space, observations, settings, root_seed, physics))
+    if store.exists():
+        old = store.read_metadata()
+        if old.get("physics") != meta["physics"]:  # a store of this key from another model
+            from sintercal.errors import ConfigError
+
+            raise ConfigError("store was written for other physics than its key says; delete it",
+                              file=str(store.metadata_path), key="physics")
+        return store
+    others = sorted((p for p in Path(store_root).glob("*/run.h5") if p.parent != store.path),
+                    key=lambda p: p.stat().st_mtime)
+    if others:
+        stale = DirectoryStore(others[-1].parent)
+        try:
+            why = _changed_keys(stale.read_metadata(), meta) or "the store layout"
+        except OSError as exc:
+            why = f"unreadable ({exc})"
+        log.info("%s: new store %s; the stored run %s (%d other store(s) kept, not read) differs "
+                 "in: %s", Path(store_root).parent.name, store.path.name, stale.path.name,
+                 len(others), why)
+    store.write_metadata(meta)
+    return store
 
 
 def calibrate_case(case_path, absorption_path, filter_cfg, max_iterations, root_seed, store_root,
                    temperature_mode="mean"):
     """Run (or resume) the filter of one case in this process; returns ``(case, space,
-    observations, settings, store)``."""
+    observations, settings, store)``. The store's key covers the physics too
+    (:func:`physics_metadata`), so a changed case, material or absorption table never resumes
+    the run of the old one."""
     import time
 
-    from sintercal.calibration import DirectoryStore, IterativeFilter, iteration_line
+    from sintercal.calibration import IterativeFilter, iteration_line
     from sintercal.io.batch import write_batch
     from sintercal.problem import BatchModel
 
     case, space, obs, settings = _problem(case_path, filter_cfg)
-    store = DirectoryStore(store_path(store_root, space, obs, settings, root_seed))
+    store = open_store(store_root, space, obs, settings, root_seed,
+                       physics_metadata(case, absorption_path, temperature_mode))
     model = BatchModel(case, absorption_path, temperature_mode)
     t_start = time.perf_counter()
+    console = ConsoleProgress(case["name"], settings, max_iterations)
 
     def progress(record, wall_s):
         log.info("%s iteration %d: %s; %.1f s", case["name"], record.iteration,
                  iteration_line(record), wall_s)
+        console(record, wall_s)
         if model.last_runs is not None:  # the engine's per-sample diagnostics beside the store
             write_batch(store.path / f"dem_{record.iteration:03d}.h5", case=case["name"],
                         iteration=record.iteration, batch=0, rows=slice(0, record.n_samples),
@@ -166,14 +372,14 @@ def is_final(analysed_path, likelihood: str, max_iterations: int) -> bool:
     return (likelihood == "bayesian" and bool(rec.converged)) or rec.iteration + 1 >= max_iterations
 
 
-def store_from_steps(case_path, filter_cfg, root_seed, analysed_paths, store_root):
+def store_from_steps(case_path, filter_cfg, root_seed, analysed_paths, store_root,
+                     absorption_path=None, temperature_mode="mean"):
     """The cluster path's analysed iterations as the local path's store (same files, same key)."""
-    from sintercal.calibration import DirectoryStore, read_records
-    from sintercal.calibration.store import run_metadata
+    from sintercal.calibration import read_records
 
     case, space, obs, settings = _problem(case_path, filter_cfg)
-    store = DirectoryStore(store_path(store_root, space, obs, settings, root_seed))
-    store.write_metadata(run_metadata(space, obs, settings, root_seed))
+    store = open_store(store_root, space, obs, settings, root_seed,
+                       physics_metadata(case, absorption_path, temperature_mode))
     for rec in read_records(list(analysed_paths)):
         store.write(rec, space)
     return case, space, obs, settings, store

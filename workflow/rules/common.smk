@@ -33,7 +33,8 @@ from sintercal.errors import SintercalError  # noqa: E402
 from sintercal.io.absorption import case_trace_spec, trace_key  # noqa: E402
 from sintercal.io.batch import batch_slices, n_batches  # noqa: E402
 from sintercal.io.seeds import case_seed  # noqa: E402
-from sintercal.engine.warm import GROUPS as KERNEL_GROUPS, warm_groups  # noqa: E402
+from sintercal.engine.warm import (GROUPS as KERNEL_GROUPS, engine_groups, group_laws,  # noqa: E402
+                                   warm_groups)
 
 CASE_DIR = Path(config["case_dir"])
 _known = sorted(p.stem for p in CASE_DIR.glob("*.yaml"))
@@ -52,6 +53,26 @@ def _load(name):
 
 
 CASES = {name: _load(name) for name in config["cases"]}
+
+
+def subset_name(cases):
+    """Folder name of a case subset's summaries: the sorted case names joined by '+', or, past
+    80 characters, the number of cases and a hash of the names."""
+    import hashlib
+
+    name = "+".join(sorted(cases))
+    if len(name) <= 80:
+        return name
+    return f"{len(cases)}_cases_{hashlib.sha256(name.encode()).hexdigest()[:12]}"
+
+
+# The summaries across cases (table5.csv, model_comparison.csv, summary.png) belong to the case
+# list of the config files. A run that picks its cases on the command line (--config cases=[...])
+# writes them under results/subsets/<name>/, so that it leaves the full run's summaries, and its
+# "Nothing to be done", as they were.
+SUBSET = "cases" in (getattr(getattr(workflow, "config_settings", None), "config", None) or {})
+SUMMARY_DIR = f"results/subsets/{subset_name(CASES)}" if SUBSET else "results"
+SUMMARY_LOGS = f"logs/subsets/{subset_name(CASES)}" if SUBSET else "logs"
 N_SAMPLES = config["filter"]["n_samples"]
 MAX_ITERATIONS = config["iterations"]
 # batch_size null (the local default): one job per case runs the whole filter in one process.
@@ -60,10 +81,18 @@ MAX_ITERATIONS = config["iterations"]
 BATCH_SIZE = config["batch_size"]
 SPLIT = BATCH_SIZE is not None
 BATCHES = [f"{b:03d}" for b in range(n_batches(N_SAMPLES, BATCH_SIZE))] if SPLIT else []
-# numba warm-up, one local job per kernel group (they compile disjoint kernels, in parallel)
+# numba warm-up, one local job per kernel group (they compile disjoint kernels, in parallel). Its
+# params are the group's laws, never the cases, so it reruns only when its marker is missing or
+# the engine's laws change. (Not ancient(): Snakemake 9 then leaves the jobs after a rerun
+# warm-up unexamined, even those with missing outputs.)
 WARM_GROUPS = warm_groups(list(CASES.values()))
-ENGINE_WARM = [f"results/.numba/{g}.txt" for g in WARM_GROUPS if g != "optics"]
 OPTICS_WARM = [f"results/.numba/{g}.txt" for g in WARM_GROUPS if g == "optics"]
+
+
+def engine_warm(wildcards):
+    """The warm-up markers of the kernel groups this case's engine runs (only these: a case of
+    another law added to the run adds no input to this case's jobs)."""
+    return [f"results/.numba/{g}.txt" for g in engine_groups(CASES[wildcards.case])]
 
 
 def _trace_of(case):
@@ -112,6 +141,11 @@ def trace_params(wildcards):
         raise WorkflowError(f"no case of this run traces material {wildcards.material!r} with key "
                             f"{wildcards.trace!r}; known: "
                             f"{', '.join(f'{m}/{k}' for m, k in TRACES)}") from None
+
+
+def case_material(wildcards):
+    """The material file of a case (its values are part of the case's physics)."""
+    return os.path.relpath(CASES[wildcards.case]["material"]["source_file"])
 
 
 def case_data(wildcards):
@@ -215,9 +249,9 @@ def holdout_outputs(case):
 
 
 def final_outputs():
-    out = [o for case in CASES for o in case_outputs(case)] + ["results/table5.csv"]
+    out = [o for case in CASES for o in case_outputs(case)] + [f"{SUMMARY_DIR}/table5.csv"]
     out += [o for case in HOLDOUT_CASES for o in holdout_outputs(case)]
-    out.append("results/model_comparison.csv")
+    out.append(f"{SUMMARY_DIR}/model_comparison.csv")
     if config["plots"]:
-        out.append("results/summary.png")
+        out.append(f"{SUMMARY_DIR}/summary.png")
     return out
