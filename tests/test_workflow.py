@@ -330,13 +330,16 @@ def test_tiny_real_run_rerun_and_moved_project(tmp_path):
     d = root / "results" / "ps_e19"
     out = tmp_path / "best.csv"
     case_file = str(root / "config/cases/ps_e19.yaml")
-    assert cli(["simulate", case_file, "--from", str(d / "posterior_summary.csv"), "--stat", "best",
-                "--out", str(out)]) == 0
-    run = pd.read_csv(out)
     pred = pd.read_csv(d / "predictive.csv")
     model = pred[(pred["grid"] == "model") & (pred["observable"] == "neck_ratio")]
-    best = np.interp(model["time_s"], run["time_s"], run["neck_ratio"])
-    assert np.max(np.abs(best - model["best"].to_numpy())) < 1e-9
+    # full precision from calibration.h5; the CSV's 12 significant digits move the curve by ~1e-8
+    table = next((root / "results" / "materials" / "ps").glob("*/absorption_fit.h5"))  # this run's rays
+    for source, tol in (("calibration.h5", 1e-9), ("posterior_summary.csv", 1e-6)):
+        assert cli(["simulate", case_file, "--from", str(d / source), "--stat", "best",
+                    "--absorption", str(table), "--out", str(out)]) == 0
+        run = pd.read_csv(out)
+        best = np.interp(model["time_s"], run["time_s"], run["neck_ratio"])
+        assert np.max(np.abs(best - model["best"].to_numpy())) < tol, source
     used = pd.read_csv(tmp_path / "best.parameters.csv")
     post = pd.read_csv(d / "posterior_summary.csv")
     assert len(used) == 1 and used.shape[1] == 1 + len(post)

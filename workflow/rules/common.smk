@@ -249,9 +249,10 @@ def holdout_outputs(case):
 
 
 def final_outputs():
-    out = [o for case in CASES for o in case_outputs(case)] + [f"{SUMMARY_DIR}/table5.csv"]
+    out = [o for case in CASES for o in case_outputs(case)] + [f"{SUMMARY_DIR}/table5.csv",
+                                                              f"{SUMMARY_DIR}/parameters_vs_energy.csv"]
     out += [o for case in HOLDOUT_CASES for o in holdout_outputs(case)]
     out.append(f"{SUMMARY_DIR}/model_comparison.csv")
     if config["plots"]:
-        out.append(f"{SUMMARY_DIR}/summary.png")
+        out += [f"{SUMMARY_DIR}/summary.png", f"{SUMMARY_DIR}/parameters_vs_energy.png"]
     return out

@@ -5,11 +5,17 @@ rule summarize:
         posteriors=expand("results/{case}/posterior_summary.csv", case=CASES),
         energy=expand("results/{case}/energy.csv", case=CASES),
         predictive=expand("results/{case}/predictive.csv", case=CASES),
+        rmse=expand("results/{case}/rmse.csv", case=CASES),
     output:
         table5=report(f"{SUMMARY_DIR}/table5.csv", caption="../report/table5.rst", category="Summary",
                       labels={"table": "Table 5"}),
+        energy=report(f"{SUMMARY_DIR}/parameters_vs_energy.csv", caption="../report/parameters_vs_energy.rst",
+                      category="Summary", labels={"table": "parameters against E_in"}),
         **({"summary_plot": report(f"{SUMMARY_DIR}/summary.png", caption="../report/summary.rst",
-                                   category="Summary", labels={"figure": "all cases"})}
+                                   category="Summary", labels={"figure": "all cases"}),
+            "energy_plot": report(f"{SUMMARY_DIR}/parameters_vs_energy.png",
+                                  caption="../report/parameters_vs_energy.rst", category="Summary",
+                                  labels={"figure": "parameters against E_in"})}
            if config["plots"] else {}),
     params:
         cases=list(CASES),

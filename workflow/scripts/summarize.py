@@ -7,13 +7,22 @@ log = start_job(smk.log[0], smk.threads)
 import pandas as pd  # noqa: E402
 
 from sintercal.config import load_case  # noqa: E402
-from sintercal.io.tables import read_csv, table5_rows, write_csv  # noqa: E402
+from sintercal.io.tables import parameters_vs_energy, read_csv, table5_rows, write_csv  # noqa: E402
 
 posteriors = [read_csv(p) for p in smk.input.posteriors]
-frames = [table5_rows(load_case(c), post, read_csv(e))
-          for c, post, e in zip(smk.input.cases, posteriors, smk.input.energy)]
-write_csv(pd.concat(frames, ignore_index=True), smk.output.table5)
+frames = [table5_rows(load_case(c), post, read_csv(e), read_csv(r))
+          for c, post, e, r in zip(smk.input.cases, posteriors, smk.input.energy, smk.input.rmse)]
+table5 = pd.concat(frames, ignore_index=True)
+write_csv(table5, smk.output.table5)
 log.info("table 5: %d cases", len(frames))
+for case, g in table5[table5["series_flags"] != ""].groupby("case", sort=False):
+    log.warning("%s: series failing their posterior-predictive checks: %s", case, g["series_flags"].iloc[0])
+energy = parameters_vs_energy(table5)
+write_csv(energy, smk.output.energy)
+if hasattr(smk.output, "energy_plot"):
+    from sintercal.report import plot_parameters_vs_energy
+
+    plot_parameters_vs_energy(energy, smk.output.energy_plot)
 if hasattr(smk.output, "summary_plot"):
     from sintercal.report import plot_summary
 

@@ -51,13 +51,19 @@ def register(sub) -> None:
                         f"most {MAX_BATCH_ROWS} rows (split larger batches)")
     p.add_argument("--from", dest="from_file", metavar="FILE",
                    help="a calibrated parameter set: a results/<case>/posterior_summary.csv (one run at "
-                        "--stat), or a results/<case>/posterior.nc (--draws equal-weight posterior draws); "
-                        "--param still overrides single values")
+                        "--stat; its 12 significant digits), its calibration.h5 (the same at full "
+                        "precision), or a results/<case>/posterior.nc (--draws equal-weight posterior "
+                        "draws); --param still overrides single values")
     p.add_argument("--stat", choices=["q50", "mean", "best", "q05", "q95"], default="q50",
                    help="with a posterior_summary.csv: which column to run (default q50, the marginal "
                         "medians; 'best' is the best sample, whose curve is predictive.csv's 'best')")
     p.add_argument("--draws", type=int, default=100, metavar="N",
                    help="with a posterior.nc: the number of equal-weight posterior draws to run (default 100)")
+    p.add_argument("--absorption", metavar="FILE",
+                   help="the absorption table to use (an absorption_fit.h5, e.g. the one a pipeline run "
+                        "wrote under results/materials/): a run's curves again, with the table that run "
+                        "traced under its own ray settings; default: traced with the default settings "
+                        "and cached")
     p.add_argument("--allow-outside-box", action="store_true",
                    help="simulate values outside the case's box (lower, upper of its parameters); still "
                         "refused: values outside a parameter's physical range (e.g. emissivity > 1)")
@@ -156,8 +162,9 @@ def _read_params_csv(path: str, case: dict, given: dict) -> tuple[dict, int]:
 
 
 def _read_calibrated(path: str, case: dict, stat: str, draws: int) -> tuple[dict, int]:
-    """Parameter values of a calibrated case: a ``posterior_summary.csv`` column (one set) or the
-    first ``draws`` equal-weight draws of a ``posterior.nc``'s posterior group."""
+    """Parameter values of a calibrated case: a ``posterior_summary.csv`` column or a
+    ``calibration.h5``'s ``posterior/<stat>`` (one set), or the first ``draws`` equal-weight draws
+    of a ``posterior.nc``'s posterior group."""
     names = [p["name"] for p in case["parameters"]]
     if path.endswith(".csv"):
         try:
@@ -190,7 +197,31 @@ def _read_calibrated(path: str, case: dict, stat: str, draws: int) -> tuple[dict
                                  f"case than {case['name']!r}")
             values = {n: np.asarray(post[n].values, dtype=float).ravel()[:draws] for n in names}
         return values, len(next(iter(values.values())))
-    raise InputError(f"--from {path}: expected a posterior_summary.csv or a posterior.nc")
+    if path.endswith(".h5"):
+        import h5py
+
+        try:
+            with h5py.File(path, "r") as f:
+                ds = f[f"posterior/{stat}"]
+                by = dict(zip([str(n) for n in ds.attrs["names"]], np.asarray(ds[()], dtype=float)))
+        except (FileNotFoundError, OSError, KeyError) as exc:
+            raise InputError(f"--from {path}: not a calibration.h5 with posterior/{stat} ({exc})") from None
+        missing = [n for n in names if n not in by]
+        if missing:
+            raise InputError(f"--from {path}: no posterior value for {missing}: the file is of another "
+                             f"case than {case['name']!r}")
+        return {n: float(by[n]) for n in names}, 1
+    raise InputError(f"--from {path}: expected a posterior_summary.csv, a calibration.h5 or a posterior.nc")
+
+
+def _read_table(path: str):
+    """The ``(r0, dr, e1, e2)`` table of an ``absorption_fit.h5``, or a clear error."""
+    from ..io.absorption import read_table
+
+    try:
+        return read_table(path)
+    except (FileNotFoundError, OSError, KeyError) as exc:
+        raise InputError(f"--absorption {path}: not an absorption_fit.h5 ({exc})") from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -229,7 +260,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.allow_outside_box:
         _check_box(case, values, source)
     if traced:
-        table = absorption_table(case)
+        table = absorption_table(case) if args.absorption is None else _read_table(args.absorption)
         scenes = {exp: replace(scene, absorption=table) for exp, scene in scenes.items()}
     frames, failed = [], 0
     for exp, scene in scenes.items():

@@ -17,7 +17,7 @@ FLOAT_FORMAT = "%.12g"
 
 TABLE5_COLUMNS = ["case", "material", "energy_uJ", "parameter", "unit", "mean", "std", "q05",
                   "q50", "q95", "best", "mean_se", "q05_se", "q50_se", "q95_se", "at_bound",
-                  "at_posterior", "flags"]
+                  "at_posterior", "flags", "series_flags"]
 
 
 def write_csv(frame: pd.DataFrame, path) -> Path:
@@ -44,13 +44,17 @@ def _experiment_energies_uJ(case: dict) -> dict:
 ABSORBED_ROW = "absorbed_over_irradiated"
 
 
-def table5_rows(case: dict, posterior: pd.DataFrame, absorbed: pd.DataFrame | None = None) -> pd.DataFrame:
+def table5_rows(case: dict, posterior: pd.DataFrame, absorbed: pd.DataFrame | None = None,
+                rmse: pd.DataFrame | None = None) -> pd.DataFrame:
     """Table-5 rows of one case from its ``posterior_summary.csv`` frame.
 
     ``energy_uJ`` is the laser energy of the experiments a parameter applies to; in a joint case a
     parameter shared by experiments of different energies gets NaN (written as an empty field).
     ``absorbed`` (the case's ``energy.csv``) adds one :data:`ABSORBED_ROW` row per experiment: the
-    absorbed laser energy over E_in (unit ``-``), posterior statistics over its draws.
+    absorbed laser energy over E_in (unit ``-``), posterior statistics over its draws. ``flags``
+    (per row): ``at_bound`` and the physical-plausibility flags; ``series_flags`` (the case's, on
+    every row): each series that fails a posterior-predictive check of its ``rmse.csv``, as
+    ``series: flag,flag`` separated by ``; `` (empty: every series passed).
     """
     energies = _experiment_energies_uJ(case)
     applies = {p["name"]: p.get("experiments") or list(energies) for p in case["parameters"]}
@@ -74,6 +78,10 @@ def table5_rows(case: dict, posterior: pd.DataFrame, absorbed: pd.DataFrame | No
             derived["at_posterior"] = out["at_posterior"].iloc[0]
         out = pd.concat([out, derived], ignore_index=True)
     out["flags"] = _flags(case, out)
+    failed = []
+    if rmse is not None and "flags" in rmse:  # an empty flag field reads back as NaN
+        failed = [r for r in rmse.itertuples() if isinstance(r.flags, str) and r.flags]
+    out["series_flags"] = "; ".join(f"{r.series}: {r.flags.replace(';', ',')}" for r in failed)
     return out[[c for c in TABLE5_COLUMNS if c in out.columns]]
 
 

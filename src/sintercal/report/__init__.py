@@ -4,7 +4,8 @@ Every figure is drawn from the CSV/HDF5 outputs of the pipeline, so it can be re
 rerunning anything; see :mod:`.plots`.
 """
 
-from .plots import (plot_absorption, plot_corner, plot_iterations, plot_predictive,
-                    plot_summary)
+from .plots import (plot_absorption, plot_corner, plot_iterations, plot_parameters_vs_energy,
+                    plot_predictive, plot_summary)
 
-__all__ = ["plot_absorption", "plot_corner", "plot_iterations", "plot_predictive", "plot_summary"]
+__all__ = ["plot_absorption", "plot_corner", "plot_iterations", "plot_parameters_vs_energy",
+           "plot_predictive", "plot_summary"]

@@ -451,15 +451,15 @@ def plot_parameters_vs_energy(table: pd.DataFrame, path) -> Path:
     params = {m: list(dict.fromkeys(table[(table["material"] == m) & (table["kind"] == "per_energy")]["parameter"]))
               for m in materials}
     ncol = max([len(p) for p in params.values()] + [1])
-    fig, axes = plt.subplots(max(len(materials), 1), ncol, figsize=(2.9 * ncol, 2.8 * max(len(materials), 1)),
-                             squeeze=False)
+    fig, axes = plt.subplots(max(len(materials), 1), ncol, figsize=(2.6 * ncol, 2.6 * max(len(materials), 1) + 0.6),
+                             squeeze=False, layout="constrained")
     for ax in axes.ravel():
         ax.set_visible(False)
     for i, material in enumerate(materials):
         mine = table[table["material"] == material]
         energies = mine.loc[mine["kind"] == "per_energy", "energy_uJ"]
         lo, hi = float(energies.min()), float(energies.max())
-        pad = 0.08 * max(hi - lo, 1.0)
+        pad = max(0.08 * (hi - lo), 0.1 * hi)
         for j, name in enumerate(params[material]):
             ax = axes[i, j]
             ax.set_visible(True)
@@ -477,10 +477,11 @@ def plot_parameters_vs_energy(table: pd.DataFrame, path) -> Path:
             if np.all(values > 0) and values.max() / values.min() > FEW_DECADES:
                 ax.set_yscale("log")
             ax.set_xlim(lo - pad, hi + pad)
+            ax.xaxis.set_major_locator(ticker.MaxNLocator(4))
             unit = g["unit"].iloc[0]
-            ax.set(xlabel="E_in [µJ]", ylabel=f"{name} [{unit}]" if unit not in ("", "-") else name)
-            ax.set_title(material, fontsize=9)
-            ax.tick_params(labelsize=8)
+            ax.set_xlabel("E_in [µJ]", fontsize=8)
+            ax.set_title(f"{material}: {name}" + (f" [{unit}]" if unit not in ("", "-") else ""), fontsize=8)
+            ax.tick_params(labelsize=7)
     handles, labels = {}, []
     for ax in axes.ravel():
         for h, lab in zip(*ax.get_legend_handles_labels()):
