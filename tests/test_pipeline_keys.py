@@ -137,3 +137,14 @@ def test_progress_estimate_never_exceeds_the_cap():
     progress = ConsoleProgress("ps_e19", _Settings(), 8, stream=io.StringIO(), min_interval_s=0)
     assert progress.remaining(_Record(0, 1e-6, 1)) <= 7
     assert progress.remaining(_Record(6, 1.0, 1)) == 1
+
+
+def test_progress_of_a_run_whose_beta_stays_at_zero():
+    """A pooled case's first iterations stay at beta = 0 (the prior): the line still prints,
+    with the cap as the estimate, and the rise is measured from the first positive beta."""
+    out = io.StringIO()
+    progress = ConsoleProgress("ps_e19", _Settings(), 8, stream=out, min_interval_s=0)
+    for i, beta in enumerate((0.0, 0.0, 0.01)):
+        assert progress(_Record(i, beta, 1), 0.5) is not None
+    assert progress.remaining(_Record(1, 0.0, 1)) == 6
+    assert all(LINE.match(line) for line in out.getvalue().splitlines())

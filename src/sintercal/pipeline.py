@@ -98,8 +98,8 @@ class ConsoleProgress:
         if record.converged:
             return 0
         beta, pooled = record.beta, record.ess_pooled or 0.0
-        if beta is None or not np.isfinite(beta):
-            return left
+        if beta is None or not np.isfinite(beta) or beta <= 0:
+            return left  # beta still at 0 (the prior): nothing to extrapolate yet
         if beta < 1:
             self._first = self._first or (record.iteration, math.log(beta))
             rise = (math.log(beta) - self._first[1]) / max(1, record.iteration - self._first[0])
