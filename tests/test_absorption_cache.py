@@ -31,7 +31,8 @@ def ps_e23(repo_root):
 
 def test_one_decision_which_cases_use_the_trace(repo_root):
     uses = {p.stem: uses_traced_absorption(load_case(p)) for p in sorted((repo_root / "config/cases").glob("*.yaml"))}
-    assert uses.pop("pa12_isothermal") is False  # no laser
+    isothermal = [name for name in uses if "isothermal" in name]
+    assert isothermal and not any(uses.pop(name) for name in isothermal)  # no laser
     assert all(uses.values()), uses  # every laser case of the repository traces its material
 
 

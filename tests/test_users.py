@@ -103,7 +103,7 @@ def test_temperature_far_from_the_chamber_is_refused(project):
     assert load_case(case_file)["scene"]["chamber_temperature_C"] == 60.0
 
 
-@pytest.mark.parametrize("value", [-0.01, 1.3, 14.7])
+@pytest.mark.parametrize("value", [-0.01, 1.4, 14.7])  # 1.4: the bound itself (digitised pairs reach 1.305)
 def test_neck_ratio_outside_its_range_is_refused(project, value):
     path = project / "data/experimental/ps_e19_neck.csv"
     frame = pd.read_csv(path, comment="#")

@@ -13,8 +13,7 @@ class ModelParameter:
     unit: str
     symbol: str
     description: str
-    default: float | None  # None: taken from the material (see ``material_key``)
-    material_key: str | None = None
+    default: float | None  # None: taken from the material or the scene (engine.scene.build_scene)
     positive: bool = True
 
 
@@ -22,7 +21,7 @@ _P = ModelParameter
 MODEL_PARAMETERS = {p.name: p for p in (
     _P("stiffness", "N/m", "k1", "loading stiffness k1 (low-temperature value of Eq. 8)", 1.0e-3),
     _P("fluidity", "1/(Pa s)", "C1", "fluidity C1 of the creep compliance (Eq. 14)", 1.0e-2),
-    _P("surface_tension", "N/m", "gamma", "surface tension gamma", None, "surface_tension_N_m"),
+    _P("surface_tension", "N/m", "gamma", "surface tension gamma", None),
     _P("separation_distance", "m", "delta_c", "range of the adhesive force delta_c (Eq. 12); "
        "default: a quarter of the radius (Table 4)", None),
     _P("convection", "W/(m^2 K)", "h", "convective heat-transfer coefficient (Table 5's k_conv)", 500.0),
@@ -43,13 +42,12 @@ MODEL_PARAMETERS = {p.name: p for p in (
     _P("sinter_rate", "1/s", "s_dot", "sinter rate of the FRENKEL sinter type (mercurydpm law)", 0.0),
     # kinetic law (docs/engine.md, "Kinetic pair model"); defaults from the material's viscosity block
     _P("viscosity", "Pa s", "eta_ref", "zero-shear viscosity at the viscosity law's reference temperature "
-       "(Arrhenius: T_ref; WLF: T_g); kinetic law", 1.0e3, "viscosity.viscosity_Pa_s"),
+       "(Arrhenius: T_ref; WLF: T_g); kinetic law; default: the material's viscosity block", 1.0e3),
     _P("viscosity_reference_temperature", "K", "T_ref", "reference temperature of the viscosity law "
-       "(Arrhenius: T_ref; WLF: the glass transition T_g); kinetic law", 453.15, "viscosity.reference_temperature_C"),
-    _P("activation_energy", "J/mol", "E_a", "activation energy of the Arrhenius viscosity; kinetic law", 5.0e4,
-       "viscosity.activation_energy_J_mol"),
-    _P("wlf_c1", "-", "C1_WLF", "WLF constant C1 (decades); kinetic law", 17.44, "viscosity.wlf_c1"),
-    _P("wlf_c2", "K", "C2_WLF", "WLF constant C2; kinetic law", 51.6, "viscosity.wlf_c2_K"),
+       "(Arrhenius: T_ref; WLF: the glass transition T_g); kinetic law", 453.15),
+    _P("activation_energy", "J/mol", "E_a", "activation energy of the Arrhenius viscosity; kinetic law", 5.0e4),
+    _P("wlf_c1", "-", "C1_WLF", "WLF constant C1 (decades); kinetic law", 17.44),
+    _P("wlf_c2", "K", "C2_WLF", "WLF constant C2; kinetic law", 51.6),
     _P("neck_lag_length", "m", "l", "length l of the neck-temperature lag, tau = l^2/alpha (0: the neck "
        "is at the particle temperature); kinetic law", 0.0),
     _P("neck_heating", "K/W", "H", "excess of the laser-heated neck zone over its particle per watt of "

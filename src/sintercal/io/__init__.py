@@ -3,8 +3,6 @@
 The problem definition (case -> space, observations, batch model) is :mod:`sintercal.problem`;
 kernel warm-up is :mod:`sintercal.engine.warm`; config checks are :mod:`sintercal.config.check`.
 
-* :mod:`.job` -- job set-up (single-threaded BLAS, logging); imports nothing numerical, so a
-  script can call it before numpy is loaded;
 * :mod:`.seeds` -- job seeds from the config seed and (case, iteration, batch);
 * :mod:`.batch` -- one DEM batch per HDF5 file, and gathering them;
 * :mod:`.absorption` -- ray-trace grid and absorption table files;

@@ -114,16 +114,9 @@ def case_trace_spec(case: dict, raytrace_cfg: dict | None = None, root_seed: int
     return trace_spec(case, cfg, job_seed(root_seed, material, "raytrace"), cfg["table_points"])
 
 
-def trace_sweep(case: dict, raytrace_cfg: dict, seed: int) -> pd.DataFrame:
-    """Sweep e_abs(r) over the optics' default overlap grid for the case's material.
-
-    Returns a DataFrame with :data:`SWEEP_COLUMNS` and the settings in ``attrs``.
-    """
-    return sweep_spec(trace_spec(case, raytrace_cfg, seed, 2))
-
-
 def sweep_spec(spec: dict) -> pd.DataFrame:
-    """The sweep of a :func:`trace_spec` (as :func:`trace_sweep`)."""
+    """Sweep e_abs(r) of a :func:`trace_spec` over the optics' overlap grid: a DataFrame with
+    :data:`SWEEP_COLUMNS` and the settings in ``attrs``."""
     from sintercal.optics import DoubletOptics, sweep_absorption
 
     s, seed = spec["settings"], spec["seed"]
