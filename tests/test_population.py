@@ -214,3 +214,41 @@ def test_sbc_smoke_run_of_the_pooled_filter():
     summary = pooled_coverage.summarise(rows)
     assert set(summary["quantity"]) == {"c", "x0", "tau", "u (effects)"}
     assert summary["inside_band"].all(), summary
+
+
+def test_a_pair_never_measured_carries_the_spread_between_pairs():
+    """predict: a 40 um pair of the pooled replicates. With every posterior draw equal, its model
+    band has zero width at tau = 0 and widens with the spread; the band of a new measurement is
+    wider than the model's; its radius is its own."""
+    from sintercal.problem import prediction_table
+
+    case = load_case(POOLED)
+    case["scene"]["end_time_s"] = 1.5
+    for e in case["experiments"]:  # the calibrated series the sigma is learned on, cut to the scene
+        times, values = e["data"]["neck_ratio"]
+        e["data"]["neck_ratio"] = (times[times <= 1.5], values[times <= 1.5])
+    assert [p["name"] for p in case["predict"]] == ["pa12_r40p0"]
+    k = len(case["parameters"])
+    widths = []
+    for tau in (0.0, 0.3):
+        theta = np.tile(np.r_[1.7, 2.0e-7, tau, np.zeros(k - 3)], (6, 1))
+        table = prediction_table(case, theta, np.ones(6), np.zeros(6), n_draws=40, seed=1)
+        neck = table[table["observable"] == "neck_ratio"]
+        assert (neck["radius_m"] == 40.0e-6).all() and neck["n_draws"].iloc[0] == 40
+        late = neck[neck["time_s"] > 1.0]
+        widths.append(float((late["q95"] - late["q05"]).mean()))
+        measured = float((late["q95_measured"] - late["q05_measured"]).mean())
+        assert measured > widths[-1]  # the noise widens the band (Monte Carlo: on average)
+    assert widths[0] < 1e-12 < 0.02 < widths[1]
+
+
+def test_a_predicted_pair_needs_a_name_of_its_own(tmp_path):
+    cases = tmp_path / "config" / "cases"
+    cases.mkdir(parents=True)
+    (tmp_path / "config" / "materials").symlink_to(REPO / "config" / "materials")
+    (tmp_path / "data").symlink_to(REPO / "data")
+    path = cases / POOLED.name
+    path.write_text(POOLED.read_text().replace("  - name: pa12_r40p0", "  - name: pa12_r30p4"))
+    with pytest.raises(ConfigError) as err:
+        load_case(path)
+    assert "predict.0.name" in str(err.value) and "pa12_r30p4" in str(err.value)

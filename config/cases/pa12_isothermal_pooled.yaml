@@ -58,3 +58,7 @@ absorption:
   source: constant
   particle1: 0.0
   particle2: 0.0
+predict:                            # a pair never measured: a new member of the population
+  - name: pa12_r40p0
+    description: a 40 um virgin PA12 pair under the same conditions
+    scene: {radius_m: 40.0e-6}

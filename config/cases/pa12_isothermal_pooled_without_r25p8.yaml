@@ -7,3 +7,4 @@ extends: pa12_isothermal_pooled.yaml
 name: pa12_isothermal_pooled_without_r25p8
 description: Isothermal PA12 replicates pooled, calibrated without pa12_r25p8; that pair predicted as a new one
 holdout: pa12_r25p8
+predict: []                         # the pairs never measured: predicted by the full pooled case

@@ -7,3 +7,4 @@ extends: pa12_isothermal_pooled.yaml
 name: pa12_isothermal_pooled_without_r32p1
 description: Isothermal PA12 replicates pooled, calibrated without pa12_r32p1; that pair predicted as a new one
 holdout: pa12_r32p1
+predict: []                         # the pairs never measured: predicted by the full pooled case

@@ -13,3 +13,8 @@ population:
   parameter: viscosity
   scale: log                        # each pair: eta_g exp(u_i), u_i in natural-log units
   spread: {upper: 3.0}              # tau uniform on (0, 3): up to a factor 20 in rate (1 sd)
+predict:                            # energies never measured: new pairs of the population, at the mean first neck of the five (0.187)
+  - {name: ps_e20, scene: {laser_energy_J: 20.0e-6}, fixed: {initial_neck_ratio: 0.187}}
+  - {name: ps_e22, scene: {laser_energy_J: 22.0e-6}, fixed: {initial_neck_ratio: 0.187}}
+  - {name: ps_e24, scene: {laser_energy_J: 24.0e-6}, fixed: {initial_neck_ratio: 0.187}}
+  - {name: ps_e26, scene: {laser_energy_J: 26.0e-6}, fixed: {initial_neck_ratio: 0.187}}

@@ -7,3 +7,4 @@ extends: ps_joint_kinetic_pooled.yaml
 name: ps_joint_kinetic_pooled_without_e27
 description: PS kinetic law pooled across pairs, calibrated without 27 uJ; that pair predicted as a new one
 holdout: ps_e27
+predict: []                         # the pairs never measured: predicted by the full pooled case

@@ -149,13 +149,15 @@ def _problem(case_path, filter_cfg):
 
 #: keys of a loaded case that name where it came from, not what it computes (a moved project, an
 #: edited comment or description keeps its store)
+#: case keys that change no calibration: provenance, and the pairs to predict after it
 _PROVENANCE_KEYS = frozenset({"source_file", "source_files", "source_dir", "description", "sources",
-                              "initial_neck_note"})
+                              "initial_neck_note", "predict"})
 
 
 def _canonical(value):
-    """``value`` as JSON-able data without provenance: arrays as lists, absolute paths (data files
-    resolved by the loader; their values are in the observations) dropped."""
+    """``value`` as JSON-able data without provenance (and without the pairs to predict, which
+    change no calibration): arrays as lists, absolute paths (data files resolved by the loader;
+    their values are in the observations) dropped."""
     if isinstance(value, dict):
         return {str(k): _canonical(v) for k, v in value.items()
                 if k not in _PROVENANCE_KEYS and not (isinstance(v, str) and os.path.isabs(v))}
@@ -517,22 +519,31 @@ def neck_evidence(space, obs, records, last) -> tuple | None:
 
 # ---------------------------------------------------------------------- hold-out, comparison
 
-def predict_holdout(case_path, samples_csv, absorption_path, out_csv, plot_path=None,
-                    temperature_mode="mean", seed=0):
-    """``results/{case}/holdout.csv`` (and its figure): the held-out experiment of a case
-    predicted from the pooled posterior samples of its ``samples.csv``."""
+def posterior_samples(case_path, samples_csv) -> tuple:
+    """``(case, theta[N, p], weights[N], log_likelihood[N])``: a loaded case and the pooled
+    posterior samples of its ``samples.csv`` (columns in the case's parameter order, SI)."""
     from sintercal.calibration import column_name
-    from sintercal.calibration.naming import series_name
     from sintercal.config import load_case
-    from sintercal.io.tables import read_csv, write_csv
-    from sintercal.problem import case_rmse_table, holdout_table
+    from sintercal.io.tables import read_csv
 
     case = load_case(case_path)
     samples = read_csv(samples_csv)
     theta = samples[[column_name(p["name"], p["unit"]) for p in case["parameters"]]].to_numpy(float)
-    table = holdout_table(case, theta, samples["weight"].to_numpy(float),
-                          samples["log_likelihood"].to_numpy(float), absorption_path,
-                          temperature_mode, seed=seed)
+    return (case, theta, samples["weight"].to_numpy(float),
+            samples["log_likelihood"].to_numpy(float))
+
+
+def predict_holdout(case_path, samples_csv, absorption_path, out_csv, plot_path=None,
+                    temperature_mode="mean", seed=0):
+    """``results/{case}/holdout.csv`` (and its figure): the held-out experiment of a case
+    predicted from the pooled posterior samples of its ``samples.csv``."""
+    from sintercal.calibration.naming import series_name
+    from sintercal.io.tables import write_csv
+    from sintercal.problem import case_rmse_table, holdout_table
+
+    case, theta, weights, log_likelihood = posterior_samples(case_path, samples_csv)
+    table = holdout_table(case, theta, weights, log_likelihood, absorption_path, temperature_mode,
+                          seed=seed)
     table["series"] = table["series"].map(series_name)  # the unit is in its own column
     write_csv(table, out_csv)
     from sintercal.comparison import inside_90
@@ -550,6 +561,30 @@ def predict_holdout(case_path, samples_csv, absorption_path, out_csv, plot_path=
 
         plot_predictive(table, plot_path, title=f"{case['name']}: {table['holdout'].iloc[0]} "
                         "predicted from the other experiments' posterior")
+    return table
+
+
+def predict_new_pairs(case_path, samples_csv, absorption_path, out_csv, plot_path=None,
+                      temperature_mode="mean", seed=0):
+    """``results/{case}/predictions.csv`` (and its figure): the case's pairs never measured
+    (``predict:``) predicted from the pooled posterior samples of its ``samples.csv``."""
+    from sintercal.io.tables import write_csv
+    from sintercal.problem import prediction_table
+
+    case, theta, weights, log_likelihood = posterior_samples(case_path, samples_csv)
+    table = prediction_table(case, theta, weights, log_likelihood, absorption_path, temperature_mode,
+                             seed=seed)
+    write_csv(table, out_csv)
+    for (name, observable), g in table.groupby(["dataset", "observable"], sort=False):
+        last = g.iloc[-1]
+        log.info("%s: predicted %s %s at %.4g s: median %.4g %s, model band [%.4g, %.4g], a new "
+                 "measurement [%.4g, %.4g] (%d posterior draws)", case["name"], name, observable,
+                 last.time_s, last.q50, last.unit, last.q05, last.q95, last.q05_measured,
+                 last.q95_measured, last.n_draws)
+    if plot_path:
+        from sintercal.report import plot_predictions
+
+        plot_predictions(table, plot_path, title=f"{case['name']}: pairs never measured, predicted")
     return table
 
 

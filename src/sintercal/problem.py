@@ -585,3 +585,65 @@ def holdout_table(case: dict, theta, weights, log_likelihood, absorption=None,
     table["holdout"] = exp["name"]
     table["n_draws"] = len(row_weights) - 1
     return table
+
+
+def prediction_table(case: dict, theta, weights, log_likelihood, absorption=None,
+                     temperature_mode: str = "mean", seed: int = 0, n_draws: int = HOLDOUT_DRAWS):
+    """Posterior prediction of a case's pairs never measured (``predict:``).
+
+    Each predicted pair runs at ``n_draws`` equal-weight posterior draws (a pooled case: each
+    draw with a new effect from the population, :func:`posterior_runs` ``new_pair``). Per
+    observable the table gives, on the model's output grid, the band of the model (``q05, q50,
+    q95``: parameters, and the population's spread) and of a new measurement (``q05_measured,
+    q95_measured``: each draw plus noise whose sigma is the one the calibrated series of that
+    observable learned at the same draw, its noise group's where it has one), and ``best`` (the
+    best sample, u = 0). Temperatures in degC like the data.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``dataset, energy_uJ, radius_m, observable, time_s, best, q05, q50, q95,
+        q05_measured, q95_measured, unit, n_draws``.
+    """
+    import pandas as pd
+
+    from sintercal.calibration.likelihood import noise_key
+
+    rng = np.random.default_rng([seed, 5])
+    calibrated_obs = observations_from_case(case)
+    calibrated, _ = posterior_runs(BatchModel(case, absorption, temperature_mode), theta, weights,
+                                   log_likelihood, n_draws, seed)
+    sums = noise_sums(calibrated_obs, to_simulations(case, calibrated))
+    rows = []
+    for entry in case.get("predict", []):
+        predict = holdout_case({**case, "holdout_experiment": entry})
+        new_pair = entry["name"] if predict.get("population") else None
+        runs, w = posterior_runs(BatchModel(predict, absorption, temperature_mode), theta, weights,
+                                 log_likelihood, n_draws, seed, new_pair)
+        run = runs[entry["name"]]
+        scene = {**case["scene"], **entry.get("scene", {})}
+        radius = float(scene.get("radius_m", case["material"]["radius_m"]))
+        curves = {"neck_ratio": (run["neck_ratio"], 0.0)}
+        if case["scene"]["heat"]:
+            curves["temperature"] = (run["pair_temperature_K"], -KELVIN)
+        for observable, (x, offset) in curves.items():
+            draws = np.repeat(np.arange(len(w)), w.astype(int))
+            x_draws = x[draws]
+            keep = np.all(np.isfinite(x_draws), axis=1)
+            q = np.quantile(x_draws[keep], [0.05, 0.5, 0.95], axis=0).T  # equal-weight draws
+            measured = np.full((x.shape[1], 2), np.nan)
+            series = [e for e in calibrated_obs if e.observables[0] == OBSERVABLES[observable][0]]
+            if series:
+                s, n, log_det = sums[noise_key(series[0])]
+                s = np.asarray(s, dtype=float)[draws][keep]
+                sigma = series[0].noise.draw_sigma_given(np.repeat(s, NOISE_DRAWS, axis=0), n, rng, log_det)
+                noisy = np.repeat(x_draws[keep], NOISE_DRAWS, axis=0)
+                noisy = noisy + sigma[:, None] * rng.standard_normal(noisy.shape)
+                measured = np.quantile(noisy, [0.05, 0.95], axis=0).T
+            rows.append(pd.DataFrame({
+                "dataset": entry["name"], "energy_uJ": laser_energy_J(case, entry) * 1e6, "radius_m": radius,
+                "observable": observable, "time_s": run["times_s"], "best": x[0] + offset,
+                "q05": q[:, 0] + offset, "q50": q[:, 1] + offset, "q95": q[:, 2] + offset,
+                "q05_measured": measured[:, 0] + offset, "q95_measured": measured[:, 1] + offset,
+                "unit": REPORT_UNITS[OBSERVABLES[observable][0]][1], "n_draws": int(keep.sum())}))
+    return pd.concat(rows, ignore_index=True) if rows else pd.DataFrame()

@@ -248,10 +248,21 @@ def holdout_outputs(case):
     return out
 
 
+PREDICT_CASES = [name for name, case in CASES.items() if case.get("predict")]
+
+
+def prediction_outputs(case):
+    out = [f"results/{case}/predictions.csv"]
+    if config["plots"]:
+        out.append(f"results/{case}/plots/predictions.png")
+    return out
+
+
 def final_outputs():
     out = [o for case in CASES for o in case_outputs(case)] + [f"{SUMMARY_DIR}/table5.csv",
                                                               f"{SUMMARY_DIR}/parameters_vs_energy.csv"]
     out += [o for case in HOLDOUT_CASES for o in holdout_outputs(case)]
+    out += [o for case in PREDICT_CASES for o in prediction_outputs(case)]
     out.append(f"{SUMMARY_DIR}/model_comparison.csv")
     if config["plots"]:
         out += [f"{SUMMARY_DIR}/summary.png", f"{SUMMARY_DIR}/parameters_vs_energy.png"]

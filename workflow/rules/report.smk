@@ -49,6 +49,30 @@ rule holdout:
         "../scripts/holdout.py"
 
 
+rule predict:
+    """A case's pairs never measured (predict:) predicted from its posterior (5-95 % bands)."""
+    input:
+        case=case_file,
+        material=case_material,
+        data=case_data,
+        samples="results/{case}/samples.csv",
+        absorption=absorption_table,
+        warm=engine_warm,
+    output:
+        table=report("results/{case}/predictions.csv", caption="../report/predictions.rst",
+                     category="Predictions", labels={"case": "{case}", "table": "predictions"}),
+        **({"plot": report("results/{case}/plots/predictions.png", caption="../report/predictions.rst",
+                           category="Predictions", labels={"case": "{case}", "figure": "predictions"})}
+           if config["plots"] else {}),
+    params:
+        temperature_observable=config["temperature_observable"],
+        seed=root_seed,
+    log:
+        "logs/predict/{case}.log",
+    script:
+        "../scripts/predict.py"
+
+
 rule model_comparison:
     """Log evidence, fit RMSE and hold-out RMSE of every case, one row each."""
     input:

@@ -123,12 +123,30 @@ def _expand_population(case: dict, file: str) -> None:
 
 
 def _check_scene_overrides(case: dict, file: str) -> None:
-    """A per-experiment radius needs an absorption that does not depend on it."""
-    for i, exp in enumerate(case["experiments"] + [case["holdout_experiment"] or {}]):
+    """A per-experiment radius needs an absorption that does not depend on it; a predicted pair
+    has a name of its own and valid fixed values."""
+    pairs = [(f"experiments.{i}", e) for i, e in enumerate(case["experiments"])]
+    if case["holdout_experiment"]:
+        pairs.append(("holdout", case["holdout_experiment"]))
+    pairs += [(f"predict.{i}", e) for i, e in enumerate(case.get("predict", []))]
+    for key, exp in pairs:
         if "radius_m" in exp.get("scene", {}) and uses_traced_absorption(case):
             raise ConfigError("the ray-traced absorption is tabulated for one radius (the case's); "
                               "give each radius its own case", file=file,
-                              key=f"experiments.{i}.scene.radius_m", value=exp["scene"]["radius_m"])
+                              key=f"{key}.scene.radius_m", value=exp["scene"]["radius_m"])
+    measured = {e["name"] for key, e in pairs if not key.startswith("predict")}
+    seen = set()
+    for i, entry in enumerate(case.get("predict", [])):
+        if entry["name"] in measured or entry["name"] in seen:
+            raise ConfigError("a predicted pair needs a name of its own (not an experiment's, not "
+                              "twice)", file=file, key=f"predict.{i}.name", value=entry["name"])
+        seen.add(entry["name"])
+        unknown = sorted(set(entry.get("fixed", {})) - set(MODEL_PARAMETERS))
+        if unknown:
+            raise ConfigError(f"unknown model parameter; known: {', '.join(sorted(MODEL_PARAMETERS))}",
+                              file=file, key=f"predict.{i}.fixed.{unknown[0]}")
+        _check_fixed(entry.get("fixed", {}), file, f"predict.{i}.fixed")
+        entry["data"] = {}
 
 
 def traced_material(case: dict) -> dict:

@@ -5,7 +5,7 @@ rerunning anything; see :mod:`.plots`.
 """
 
 from .plots import (plot_absorption, plot_corner, plot_iterations, plot_parameters_vs_energy,
-                    plot_predictive, plot_summary)
+                    plot_predictions, plot_predictive, plot_summary)
 
 __all__ = ["plot_absorption", "plot_corner", "plot_iterations", "plot_parameters_vs_energy",
-           "plot_predictive", "plot_summary"]
+           "plot_predictions", "plot_predictive", "plot_summary"]

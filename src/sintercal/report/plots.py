@@ -490,3 +490,30 @@ def plot_parameters_vs_energy(table: pd.DataFrame, path) -> Path:
         fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncol=3, fontsize=8)
     fig.suptitle("Posterior medians and 5–95 % intervals against the laser energy")
     return _save(fig, path)
+
+
+def plot_predictions(table: pd.DataFrame, path, title: str = "") -> Path:
+    """Predicted curves of pairs never measured (:func:`sintercal.problem.prediction_table`): per
+    observable, each pair's median with the band of the model (parameters and population) and
+    the wider band of a new measurement."""
+    observables = list(dict.fromkeys(table["observable"]))
+    fig, axes = plt.subplots(1, len(observables), figsize=(5.5 * len(observables), 4.2), squeeze=False,
+                             layout="constrained")
+    for ax, obs in zip(axes[0], observables):
+        for k, (name, g) in enumerate(table[table["observable"] == obs].groupby("dataset", sort=False)):
+            t = g["time_s"].to_numpy(float)
+            colour = f"C{k}"
+            ax.fill_between(t, g["q05_measured"], g["q95_measured"], color=colour, alpha=0.12, lw=0)
+            ax.fill_between(t, g["q05"], g["q95"], color=colour, alpha=0.35, lw=0)
+            ax.plot(t, g["q50"], color=colour, lw=1.5, label=name)
+        if needs_log_time(t, g["q50"].to_numpy(float)):
+            _log_time_axis(ax, float(t[t > 0].min()), float(t.max()))
+        ax.set(xlabel="time [s]", ylabel=_LABELS.get(obs, obs))
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    from matplotlib.patches import Patch
+
+    handles += [Patch(color="0.5", alpha=0.35), Patch(color="0.5", alpha=0.12)]
+    labels += ["model 5–95 % (parameters, spread between pairs)", "a new measurement 5–95 %"]
+    fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=8)
+    fig.suptitle(title)
+    return _save(fig, path)
