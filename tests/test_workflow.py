@@ -349,6 +349,19 @@ def test_tiny_real_run_rerun_and_moved_project(tmp_path):
     assert sorted(pd.read_csv(draws)["sample"].unique()) == [0, 1, 2]
     assert len(pd.read_csv(tmp_path / "draws.parameters.csv")) == 3
 
+    # every command of the README's simulate blocks runs as written on this run's results
+    import re
+
+    readme = (REPO / "README.md").read_text()
+    commands = [line for block in re.findall(r"```bash\n(.*?)```", readme, re.S)
+                for line in block.splitlines() if line.startswith(("sintercal simulate", "printf"))]
+    assert len(commands) >= 5, commands
+    for command in commands:
+        done = subprocess.run(command, shell=True, cwd=root, capture_output=True, text=True, env=_env(),
+                              timeout=600)
+        assert done.returncode == 0, (command, done.stderr[-2000:])
+    assert len(pd.read_csv(root / "draws.parameters.csv")) == 50
+
     again = snakemake(*TINY, "--cores", "2", cwd=root)
     assert again.returncode == 0, again.stderr[-3000:]
     assert "Nothing to be done" in again.stdout + again.stderr
