@@ -176,3 +176,13 @@ def test_checks_find_a_series_under_its_output_name():
     out = series_checks(obs, table, {"pair.temperature_K": np.full(50, 5.0)})
     assert list(out["series"]) == ["pair.temperature"]
     assert set(out.iloc[0]["flags"].split(";")) == {"autocorrelated", "sigma_inflated"}
+
+
+def test_band_rms_is_the_sigma_of_a_normal_band():
+    from sintercal.comparison import band_rms
+
+    sigma = np.array([0.01, 0.02, 0.03])
+    table = pd.DataFrame({"grid": "data", "observable": "neck_ratio", "q05_measured": -1.6448536269514722 * sigma,
+                          "q95_measured": 1.6448536269514722 * sigma})
+    assert band_rms(table, "neck_ratio") == pytest.approx(np.sqrt(np.mean(sigma ** 2)), rel=1e-12)
+    assert np.isnan(band_rms(table, "temperature"))

@@ -18,8 +18,22 @@ import pandas as pd
 
 #: model_comparison.csv columns, in order
 COLUMNS = ("case", "model", "population", "n_parameters", "n_experiments", "log_evidence", "mc_error",
-           "log_evidence_neck", "mc_error_neck", "at_posterior", "neck_rmse", "temperature_rmse_K", "holdout_rmse", "holdout_inside_90",
-           "holdout_inside_90_model", "holdout_experiments")
+           "log_evidence_neck", "mc_error_neck", "at_posterior", "neck_rmse", "temperature_rmse_K",
+           "holdout_rmse", "holdout_band_rms", "holdout_inside_90", "holdout_inside_90_model",
+           "holdout_experiments")
+#: half-width of a 5-95 % normal band in standard deviations
+Z90 = 1.6448536269514722
+
+
+def band_rms(predictive: pd.DataFrame, observable: str) -> float:
+    """The RMS spread a new measurement's 5-95 % band implies over the measured points of
+    ``observable``: sqrt(mean(((q95_measured - q05_measured) / (2 z_0.95))^2)) (a normal band); a
+    calibrated prediction's RMSE agrees with it. NaN without such a band."""
+    rows = predictive[(predictive["grid"] == "data") & (predictive["observable"] == observable)]
+    if rows.empty or "q95_measured" not in rows:
+        return float("nan")
+    half = (rows["q95_measured"] - rows["q05_measured"]) / (2.0 * Z90)
+    return float(np.sqrt(np.mean(half ** 2)))
 
 
 def median_rmse(predictive: pd.DataFrame, observable: str) -> float:
@@ -64,7 +78,8 @@ def model_comparison_table(cases: dict, evidence: dict, predictive: dict, holdou
     leave-one-out variants in the run). Cases without a prediction have NaN there.
     ``holdout_inside_90`` is the share of held-out neck points inside the band of a new
     measurement (posterior draws plus noise), ``holdout_inside_90_model`` inside the parameters'
-    band alone.
+    band alone, ``holdout_band_rms`` the RMS spread that band implies (:func:`band_rms`: a
+    prediction whose band is honest has an RMSE near it).
     """
     predictions = {}  # case -> [hold-out tables that predict one of its experiments]
     for name, table in holdout.items():
@@ -87,6 +102,7 @@ def model_comparison_table(cases: dict, evidence: dict, predictive: dict, holdou
             "neck_rmse": median_rmse(predictive[name], "neck_ratio"),
             "temperature_rmse_K": median_rmse(predictive[name], "temperature"),
             "holdout_rmse": median_rmse(held, "neck_ratio") if held is not None else float("nan"),
+            "holdout_band_rms": band_rms(held, "neck_ratio") if held is not None else float("nan"),
             "holdout_inside_90": (inside_90(held, "neck_ratio", ("q05_measured", "q95_measured"))
                                   if held is not None else float("nan")),
             "holdout_inside_90_model": inside_90(held, "neck_ratio") if held is not None else float("nan"),
