@@ -252,3 +252,26 @@ def test_a_predicted_pair_needs_a_name_of_its_own(tmp_path):
     with pytest.raises(ConfigError) as err:
         load_case(path)
     assert "predict.0.name" in str(err.value) and "pa12_r30p4" in str(err.value)
+
+
+def test_a_trend_with_the_energy_shifts_each_pair_by_slope_times_its_relative_energy():
+    """population.covariate: experiment i's shift is u_i + slope (E_i - E_ref)/E_ref; the held-out
+    and predicted pairs get their own relative energies, and u = slope = 0 is the shared model."""
+    from sintercal.engine import model_values
+
+    case = load_case(REPO / "config" / "cases" / "ps_joint_kinetic_pooled_without_e23.yaml")
+    pop = case["population"]
+    assert pop["slope_name"] == "viscosity_slope" and case["parameters"][-1]["name"] == "viscosity_slope"
+    x = pop["covariate_values"]
+    reference = np.mean([19.0, 21.0, 25.0, 27.0])  # uJ: the calibrated energies
+    assert x["ps_e19"] == pytest.approx(19.0 / reference - 1.0, rel=1e-12)
+    assert x["ps_e23"] == pytest.approx(23.0 / reference - 1.0, abs=1e-12)  # held out: 0
+    full = load_case(REPO / "config" / "cases" / "ps_joint_kinetic_pooled.yaml")
+    assert full["population"]["covariate_values"]["ps_e26"] == pytest.approx(26.0 / 23.0 - 1.0, rel=1e-12)
+    values = {p["name"]: 0.0 for p in case["parameters"] if p.get("role")}
+    values["viscosity"] = 1.0e13
+    assert model_values(case, values, "ps_e19")["viscosity"] == 1.0e13
+    values.update(viscosity_slope=-9.0, viscosity_effect_ps_e19=0.5)
+    shifted = model_values(case, values, "ps_e19")["viscosity"]
+    assert shifted == pytest.approx(1.0e13 * np.exp(0.5 - 9.0 * x["ps_e19"]), rel=1e-12)
+    assert model_values(case, values, "ps_e21")["viscosity"] == pytest.approx(1.0e13 * np.exp(-9.0 * x["ps_e21"]), rel=1e-12)

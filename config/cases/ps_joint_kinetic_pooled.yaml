@@ -2,10 +2,9 @@
 # a different pair, and a pair's neck rate is set by more than the energy (first necks 0.147 ... 0.247
 # before the laser acts; rates that fall by different shares during the pulse). Each pair scales the
 # shared glass viscosity eta_g by exp(u_i), u_i ~ N(0, tau^2), with the spread tau calibrated: a
-# per-pair log-rate offset (docs/calibration.md, "Pairs that differ"). The temperature curve is one
-# reconstruction counted once (as in ps_joint_kinetic): it cannot tell one pair from another.
-# The neck residuals of a shared fit are correlated (lag-1 0.35-0.85): the neck noise averages the
-# likelihood over a grid of AR(1) correlation times, independent residuals among them.
+# per-pair log-rate offset, around a trend with the laser energy (docs/calibration.md, "Pairs that
+# differ"). The temperature curve is one reconstruction counted once (as in ps_joint_kinetic): it
+# cannot tell one pair from another.
 extends: ps_joint_kinetic.yaml
 name: ps_joint_kinetic_pooled
 description: PS pairs at 19-27 uJ, kinetic law, shared parameters with a per-pair viscosity effect (partial pooling)
@@ -13,6 +12,11 @@ population:
   parameter: viscosity
   scale: log                        # each pair: eta_g exp(u_i), u_i in natural-log units
   spread: {upper: 3.0}              # tau uniform on (0, 3): up to a factor 20 in rate (1 sd)
+  # the pairs' effects without a trend fell with the energy (+2.1 at 19 uJ ... -1.2 at 27 uJ): the
+  # shared law misses part of the energy dependence, so the pairs are not exchangeable. A trend
+  # slope x (E_i - E_ref)/E_ref (E_ref: the calibrated energies' mean) takes that part, and u_i
+  # what remains between pairs.
+  covariate: {name: laser_energy_J, slope_bound: 30.0}
 predict:                            # energies never measured: new pairs of the population, at the mean first neck of the five (0.187)
   - {name: ps_e20, scene: {laser_energy_J: 20.0e-6}, fixed: {initial_neck_ratio: 0.187}}
   - {name: ps_e22, scene: {laser_energy_J: 22.0e-6}, fixed: {initial_neck_ratio: 0.187}}

@@ -119,7 +119,39 @@ def _expand_population(case: dict, file: str) -> None:
                                    "lower": -bound, "upper": bound, "scale": "linear",
                                    "experiments": [exp]})
     case["population"] = {**pop, "scale": scale, "spread_name": spread, "effects": effects,
-                          "bound": bound, "model": par["model"]}
+                          "bound": bound, "model": par["model"], "slope_name": None, "covariate_values": {}}
+    if pop.get("covariate"):
+        _add_covariate(case, name, unit, file)
+
+
+def _covariate_of(case: dict, experiment: dict, name: str) -> float:
+    """An experiment's laser energy [J] or particle radius [m] (its own scene, else the case's)."""
+    scene = {**(case["scene"].get("laser") or {}), **case["scene"], **experiment.get("scene", {})}
+    if name == "laser_energy_J":
+        return float(scene.get("laser_energy_J", scene.get("energy_J", 0.0)))
+    return float(scene.get("radius_m", case["material"]["radius_m"]))
+
+
+def _add_covariate(case: dict, name: str, unit: str, file: str) -> None:
+    """A population's trend with an experiment property: the slope parameter
+    ``<parameter>_slope`` and each pair's relative covariate x_i (calibrated, held-out and
+    predicted pairs alike) in ``population.covariate_values``."""
+    pop = case["population"]
+    covariate = pop["covariate"]["name"]
+    calibrated = {e["name"]: _covariate_of(case, e, covariate) for e in case["experiments"]}
+    reference = sum(calibrated.values()) / len(calibrated)
+    if reference <= 0 or max(calibrated.values()) == min(calibrated.values()):
+        raise ConfigError(f"the experiments' {covariate} does not vary ({sorted(set(calibrated.values()))}): "
+                          "a trend needs different values", file=file, key="population.covariate.name",
+                          value=covariate)
+    others = [case["holdout_experiment"]] if case["holdout_experiment"] else []
+    others += case.get("predict", [])
+    values = {**calibrated, **{e["name"]: _covariate_of(case, e, covariate) for e in others}}
+    pop["covariate_values"] = {n: (v - reference) / reference for n, v in values.items()}
+    pop["slope_name"] = slope = f"{name}_slope"
+    bound = float(pop["covariate"]["slope_bound"])
+    case["parameters"].append({"name": slope, "model": None, "role": "slope", "unit": unit,
+                               "lower": -bound, "upper": bound, "scale": "linear"})
 
 
 def _check_scene_overrides(case: dict, file: str) -> None:

@@ -347,10 +347,16 @@ def model_values(case: dict, values: dict, experiment: str | None = None) -> dic
         if experiment is None or not par.get("experiments") or experiment in par["experiments"]:
             out[par["model"]] = value
     pop = case.get("population")
-    effect = pop["effects"].get(experiment) if pop and experiment else None
-    if effect in values and pop["model"] in out:
-        # the experiment's pair: the shared value times exp(u) (log scale) or plus u (linear)
-        u = np.asarray(values[effect], dtype=float)
-        shared = out[pop["model"]]
-        out[pop["model"]] = shared * np.exp(u) if pop["scale"] == "log" else shared + u
+    if pop and experiment and pop["model"] in out:
+        # the experiment's pair: the shared value times exp(shift) (log scale) or plus the shift,
+        # shift = its effect u plus the population's trend slope x (where the case has one)
+        shift = 0.0
+        effect, slope = pop["effects"].get(experiment), pop.get("slope_name")
+        if effect in values:
+            shift = shift + np.asarray(values[effect], dtype=float)
+        if slope in values and experiment in pop.get("covariate_values", {}):
+            shift = shift + np.asarray(values[slope], dtype=float) * pop["covariate_values"][experiment]
+        if np.any(shift != 0.0):
+            shared = out[pop["model"]]
+            out[pop["model"]] = shared * np.exp(shift) if pop["scale"] == "log" else shared + shift
     return out
