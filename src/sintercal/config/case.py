@@ -119,7 +119,7 @@ def _expand_population(case: dict, file: str) -> None:
                                    "lower": -bound, "upper": bound, "scale": "linear",
                                    "experiments": [exp]})
     case["population"] = {**pop, "scale": scale, "spread_name": spread, "effects": effects,
-                          "bound": bound, "model": par["model"], "slope_name": None, "covariate_values": {}}
+                          "bound": bound, "model": par["model"]}
     if pop.get("covariate"):
         _add_covariate(case, name, unit, file)
 
