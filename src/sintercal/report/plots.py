@@ -497,8 +497,8 @@ def plot_predictions(table: pd.DataFrame, path, title: str = "") -> Path:
     observable, each pair's median with the band of the model (parameters and population) and
     the wider band of a new measurement."""
     observables = list(dict.fromkeys(table["observable"]))
-    fig, axes = plt.subplots(1, len(observables), figsize=(5.5 * len(observables), 4.2), squeeze=False,
-                             layout="constrained")
+    fig, axes = plt.subplots(1, len(observables), figsize=(max(5.5 * len(observables), 8.0), 4.4),
+                             squeeze=False, layout="constrained")
     for ax, obs in zip(axes[0], observables):
         for k, (name, g) in enumerate(table[table["observable"] == obs].groupby("dataset", sort=False)):
             t = g["time_s"].to_numpy(float)
@@ -514,6 +514,6 @@ def plot_predictions(table: pd.DataFrame, path, title: str = "") -> Path:
 
     handles += [Patch(color="0.5", alpha=0.35), Patch(color="0.5", alpha=0.12)]
     labels += ["model 5–95 % (parameters, spread between pairs)", "a new measurement 5–95 %"]
-    fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=8)
+    fig.legend(handles, labels, loc="outside lower center", ncol=2 if len(observables) == 1 else 3, fontsize=8)
     fig.suptitle(title)
     return _save(fig, path)
