@@ -18,8 +18,8 @@ Writes ``benchmarks/out/pooled_coverage.csv`` (one row per replicate and quantit
 inside_50, inside_90) and ``pooled_coverage_summary.csv`` / ``pooled_coverage.png``; prints the
 summary.
 
-    python benchmarks/pooled_coverage.py                  # 200 replicates, 2 processes
-    python benchmarks/pooled_coverage.py --replicates 20  # a quick look
+    python benchmarks/pooled_coverage.py                  # 200 replicates, wide settings, 2 processes
+    python benchmarks/pooled_coverage.py --settings light # the suite's settings, 200 replicates
 """
 
 from __future__ import annotations
@@ -48,8 +48,11 @@ TAU_MAX = 1.0                       # tau uniform on (0, 1)
 NOISE = {"scale": 0.02, "shape": 3.0}
 CORRELATION_GRID = (0.0, 0.3)       # s
 NOMINAL = (0.5, 0.9)
-SETTINGS = {"n_samples": 120, "max_num_components": 2, "posterior_ess": 300}
-MAX_ITERATIONS = 80
+#: filter settings: ``wide`` (default) samples the 8-parameter pooled posterior closely enough to
+#: cover at the nominal rates; ``light`` (the suite's smoke run) under-covers at 90 % (0.79-0.83
+#: over 200 replicates: the ridge between the shared rate and the effects is explored too thinly)
+SETTINGS = {"wide": ({"n_samples": 400, "max_num_components": 4, "posterior_ess": 600}, 120),
+            "light": ({"n_samples": 120, "max_num_components": 2, "posterior_ess": 300}, 80)}
 
 
 def space():
@@ -100,8 +103,9 @@ def ar1_noise(rng, sigma, tc):
     return sigma * e
 
 
-def replicate(seed: int) -> list:
-    """One SBC replicate: rows ``quantity, truth, rank, inside_50, inside_90``."""
+def replicate(seed: int, settings: str = "wide") -> list:
+    """One SBC replicate: rows ``quantity, truth, rank, inside_50, inside_90`` (``settings``: a
+    key of :data:`SETTINGS`)."""
     from sintercal.calibration import Experiment, IterativeFilter, weighted_quantiles
     from sintercal.calibration.summary import pooled
 
@@ -114,7 +118,8 @@ def replicate(seed: int) -> list:
            for name, (_, x) in clean.items()]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        recs = IterativeFilter(sp, obs, SETTINGS, seed=seed).run(curves, MAX_ITERATIONS)
+        filter_settings, max_iterations = SETTINGS[settings]
+        recs = IterativeFilter(sp, obs, filter_settings, seed=seed).run(curves, max_iterations)
     analysed = [r for r in recs if r.analysed]
     pool = pooled(analysed)
     w = np.where(np.isfinite(pool["weights"]), pool["weights"], 0.0)
@@ -145,12 +150,15 @@ def summarise(rows: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
-def run(replicates: int, processes: int = 2) -> pd.DataFrame:
+def run(replicates: int, processes: int = 2, settings: str = "wide") -> pd.DataFrame:
+    from functools import partial
+
+    one = partial(replicate, settings=settings)
     if processes > 1:
         with get_context("spawn").Pool(processes) as pool:
-            parts = pool.map(replicate, range(replicates))
+            parts = pool.map(one, range(replicates))
     else:
-        parts = [replicate(s) for s in range(replicates)]
+        parts = [one(s) for s in range(replicates)]
     return pd.DataFrame([row for part in parts for row in part])
 
 
@@ -186,15 +194,18 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--replicates", type=int, default=200)
     ap.add_argument("--processes", type=int, default=2)
+    ap.add_argument("--settings", choices=list(SETTINGS), default="wide")
     args = ap.parse_args(argv)
     OUT.mkdir(parents=True, exist_ok=True)
-    rows = run(args.replicates, args.processes)
-    rows.to_csv(OUT / "pooled_coverage.csv", index=False, float_format="%.6g")
+    rows = run(args.replicates, args.processes, args.settings)
+    stem = "pooled_coverage" if args.settings == "wide" else f"pooled_coverage_{args.settings}"
+    rows.to_csv(OUT / f"{stem}.csv", index=False, float_format="%.6g")
     summary = summarise(rows)
-    summary.to_csv(OUT / "pooled_coverage_summary.csv", index=False, float_format="%.6g")
-    print(f"{args.replicates} replicates, converged: {rows.groupby('replicate')['converged'].first().mean():.0%}")
+    summary.to_csv(OUT / f"{stem}_summary.csv", index=False, float_format="%.6g")
+    print(f"{args.replicates} replicates, settings {args.settings} {SETTINGS[args.settings][0]}, converged: "
+          f"{rows.groupby('replicate')['converged'].first().mean():.0%}")
     print(summary.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
-    plot(rows, summary, OUT / "pooled_coverage.png")
+    plot(rows, summary, OUT / f"{stem}.png")
 
 
 if __name__ == "__main__":
