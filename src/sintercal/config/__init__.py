@@ -1,9 +1,8 @@
 """Validated configuration: materials and cases as plain data, checked against JSON schemas."""
 
-from .case import has_laser, uses_traced_absorption
+from .case import has_laser, load_case, uses_traced_absorption
 from .loader import (
     MATERIALS_DIR,
-    load_case,
     load_material,
     material_path,
     load_yaml,

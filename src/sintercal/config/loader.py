@@ -268,10 +268,3 @@ def load_material(name_or_path: str | os.PathLike, materials_dir: str | os.PathL
     data["source_file"] = str(path)
     data["melting_temperature_K"] = data["melting_temperature_C"] + 273.15
     return data
-
-
-def load_case(path: str | os.PathLike) -> dict:
-    """Load and validate a case file (see :mod:`sintercal.config.case`)."""
-    from .case import load_case as _load_case
-
-    return _load_case(path)

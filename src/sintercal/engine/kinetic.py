@@ -43,6 +43,7 @@ from .stepping import grown_step, hermite_weights, pulse_segments, shrunk_step
 from .contact import (PAPER_VISC_PREFACTOR, TWO_POW_ONE_THIRD, pokluda_neck, pokluda_theta_of_neck,
                       pokluda_theta_rate)
 from .heat import absorbed_fractions, lag_step, neck_conductance, surface_losses
+from .result import SimulationResult
 from .viscosity import VISCOSITY_LAWS, viscosity
 
 log = logging.getLogger(__name__)
@@ -378,11 +379,9 @@ def simulate_kinetic(scene, values: dict | None = None, n: int | None = None, rt
     """Run N pairs of a scene with the kinetic law; see :func:`sintercal.engine.simulate`.
 
     ``rtol`` overrides the case's ``integration.quasistatic.rtol`` (for convergence checks).
-    Returns a :class:`~sintercal.engine.simulate.SimulationResult` with ``fidelity`` ``quasistatic``
+    Returns a :class:`~sintercal.engine.result.SimulationResult` with ``fidelity`` ``quasistatic``
     (the model has no inertia), ``qs_steps`` the adaptive steps and ``neck_temperature_K[N, K]``.
     """
-    from .simulate import SimulationResult
-
     P = kinetic_matrix(scene, values, n)
     qs = scene.quasistatic
     r0, dr, e1, e2 = scene.absorption
