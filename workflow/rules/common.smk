@@ -227,8 +227,16 @@ PLOT_OUTPUTS = ({f"plot_{name}": report(f"results/{{case}}/plots/{name}.png",
                 if config["plots"] else {})
 
 
+#: per-case tables shown in the report (output key -> caption file under workflow/report/)
+REPORT_TABLES = {"posterior": "posterior_summary", "rmse": "rmse", "evidence": "evidence"}
+
+
 def case_output_files():
-    return {k: f"results/{{case}}/{v}" for k, v in CASE_OUTPUTS.items()}
+    files = {k: f"results/{{case}}/{v}" for k, v in CASE_OUTPUTS.items()}
+    for key, caption in REPORT_TABLES.items():
+        files[key] = report(files[key], caption=f"../report/{caption}.rst", category="Cases",
+                            subcategory="{case}", labels={"case": "{case}", "table": caption})
+    return files
 
 
 def case_outputs(case):
