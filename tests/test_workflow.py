@@ -170,6 +170,21 @@ def test_schema_has_description_and_default_everywhere():
         assert f"`{key}" in readme, f"config/README.md does not document {key}"
 
 
+@pytest.mark.parametrize("override, expect", [
+    ("seed=-1", ["invalid workflow configuration in --config", "key 'seed'"]),
+    ("cases=[ps_e91]", ["--config: key 'cases'", "ps_e91"]),
+])
+def test_bad_command_line_config_is_blamed_on_the_command_line(override, expect):
+    """A value given with --config is reported as coming from --config, not from the files."""
+    res = snakemake("-n", "--config", override)
+    out = res.stdout + res.stderr
+    assert res.returncode != 0
+    for piece in expect:
+        assert piece in out, out
+    blamed = [line for line in out.splitlines() if "invalid workflow configuration" in line or "key 'cases'" in line]
+    assert blamed and not any("config/config.yaml" in line for line in blamed), out
+
+
 @pytest.mark.parametrize("edit, expect", [
     (("iterations: 50", "itrations: 50"), ["config/config.yaml", "key 'itrations'"]),
     (("  n_samples: 80", "  n_sample: 80"), ["config/config.yaml", "key 'filter.n_sample'"]),

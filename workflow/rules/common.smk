@@ -20,11 +20,25 @@ def _config_files():
     return " + ".join(files)
 
 
+def _overrides():
+    """The keys given on the command line with ``--config`` (they override the files)."""
+    return getattr(getattr(workflow, "config_settings", None), "config", None) or {}
+
+
+def _config_source(key):
+    """Where a configuration key's value came from: ``--config`` or the config files."""
+    return "--config" if str(key).split(".")[0] in _overrides() else _config_files()
+
+
 from sintercal.config.check import config_errors  # noqa: E402
 
 _problems = config_errors(config, workflow.source_path("../schemas/config.schema.yaml"))
 if _problems:  # concise "key 'filter.n_sample': ..." lines before Snakemake's own validation
-    raise WorkflowError(f"invalid workflow configuration in {_config_files()}:\n  "
+    import re as _re
+
+    _keys = [m.group(1) for m in (_re.match(r"key '([^']+)'", p) for p in _problems) if m]
+    _sources = sorted({_config_source(k) for k in _keys} or {_config_files()})
+    raise WorkflowError(f"invalid workflow configuration in {' and '.join(_sources)}:\n  "
                         + "\n  ".join(_problems))
 validate(config, "../schemas/config.schema.yaml", set_default=True)
 
@@ -40,7 +54,7 @@ CASE_DIR = Path(config["case_dir"])
 _known = sorted(p.stem for p in CASE_DIR.glob("*.yaml"))
 for _name in config["cases"]:
     if _name not in _known:
-        raise WorkflowError(f"{_config_files()}: key 'cases': unknown case {_name!r}; no file "
+        raise WorkflowError(f"{_config_source('cases')}: key 'cases': unknown case {_name!r}; no file "
                             f"{CASE_DIR / f'{_name}.yaml'}; known cases: {', '.join(_known)}")
 
 
@@ -48,7 +62,7 @@ def _load(name):
     try:
         return load_case(CASE_DIR / f"{name}.yaml")
     except SintercalError as exc:  # names file and key
-        raise WorkflowError(f"case {name!r} (listed under key 'cases' in {_config_files()}): "
+        raise WorkflowError(f"case {name!r} (listed under key 'cases' in {_config_source('cases')}): "
                             f"{exc}") from None
 
 
@@ -70,7 +84,7 @@ def subset_name(cases):
 # list of the config files. A run that picks its cases on the command line (--config cases=[...])
 # writes them under results/subsets/<name>/, so that it leaves the full run's summaries, and its
 # "Nothing to be done", as they were.
-SUBSET = "cases" in (getattr(getattr(workflow, "config_settings", None), "config", None) or {})
+SUBSET = "cases" in _overrides()
 SUMMARY_DIR = f"results/subsets/{subset_name(CASES)}" if SUBSET else "results"
 SUMMARY_LOGS = f"logs/subsets/{subset_name(CASES)}" if SUBSET else "logs"
 N_SAMPLES = config["filter"]["n_samples"]
