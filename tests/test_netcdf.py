@@ -99,3 +99,41 @@ def test_loo_and_summary_run(calibrated):
     assert list(summary.index) == ["a", "b"]
     np.testing.assert_allclose(summary.loc["b", "mean"], float(idata.posterior["b"].mean()),
                                atol=1e-3)
+
+
+def test_each_series_noise_sigma_is_a_posterior_variable(calibrated):
+    """The fixed sigma is constant at its value; the marginalised one varies by draw, around the
+    residual scale of the temperature series (its six residuals of ~0.4 K)."""
+    _, idata, _, _, _ = calibrated
+    fixed = idata.posterior["sigma_line.neck_ratio"]
+    assert fixed.attrs["units"] == "1" and np.allclose(fixed.values, 0.05)
+    learned = idata.posterior["sigma_line.temperature"]
+    assert learned.attrs["units"] == "K" and learned.values.std() > 0
+    assert 0.2 < float(np.median(learned.values)) < 2.0
+
+
+def test_a_grid_of_correlation_times_still_writes_the_file(tmp_path):
+    """A series whose likelihood averages over correlation times has no pointwise split: the file
+    has no log_likelihood group, and its replicated measurements use one of the grid's times."""
+    from sintercal.io.netcdf import write_inference_data
+
+    x = np.linspace(0, 1, 15)
+    y = 0.3 + 2.0 * x + 0.02 * np.sin(9 * x)
+    space = ParameterSpace([{"name": "a", "lower": -1, "upper": 1}, {"name": "b", "lower": 0, "upper": 4}])
+    obs = [Experiment("line.neck_ratio", x, ("neck_ratio",), y,
+                      noise={"scale": 0.01, "correlation": "ar1", "correlation_time_s": [0.0, 0.2]})]
+
+    def model(theta):
+        return {"line.neck_ratio": (x, (theta[:, :1] + theta[:, 1:] * x[None])[:, None, :])}
+
+    f = IterativeFilter(space, obs, {"n_samples": 100, "max_num_components": 1}, seed=0)
+    recs = [r for r in f.run(model, 12) if r.analysed]
+    path = tmp_path / "posterior.nc"
+    write_inference_data(path, space, f.observations, recs, pooled(recs), seed=3)
+    import xarray as xr
+
+    post = xr.open_dataset(path, group="posterior", engine="h5netcdf")
+    assert "sigma_line.neck_ratio" in post and float(post["sigma_line.neck_ratio"].min()) > 0
+    with pytest.raises(OSError):
+        xr.open_dataset(path, group="log_likelihood", engine="h5netcdf")
+    assert np.isfinite(xr.open_dataset(path, group="posterior_predictive", engine="h5netcdf")["line.neck_ratio"]).all()

@@ -315,7 +315,10 @@ def test_tiny_real_run_rerun_and_moved_project(tmp_path):
             idata = az.from_netcdf(d / "posterior.nc")
             loo = az.loo(idata)
         assert loo["n_data_points"] == (pred["grid"] == "data").sum() and np.isfinite(loo["elpd_loo"])
-        assert list(az.summary(idata, kind="stats").index) == list(post["parameter"])
+        summary = list(az.summary(idata, kind="stats").index)
+        # the parameters, then each series' noise sigma (these cases give every series its own)
+        assert summary == list(post["parameter"]) + [f"sigma_{s}" for s in sorted(set(pred["series"]), key=list(pred["series"]).index)]
+        assert idata.posterior[f"sigma_{case}.neck_ratio"].attrs["units"] == "1"
         np.testing.assert_allclose(idata.log_likelihood["measurements"].sum("observation"),
                                    idata.sample_stats["log_likelihood"], rtol=1e-10)
     t5 = pd.read_csv(root / "results/table5.csv")

@@ -4,14 +4,17 @@ ArviZ's standard groups (one chain; ``draw`` = equal-weight draws resampled from
 weighted samples; SI values, a CF-style ``units`` attribute on every numeric variable):
 
 ``posterior``
-    One variable per calibrated parameter, dims ``(chain, draw)``.
+    One variable per calibrated parameter, dims ``(chain, draw)``, and ``sigma_<series or noise
+    group>`` [the series' unit]: the measurement noise sigma at each draw, drawn from its posterior
+    given that draw's residuals (the members of a noise group share one).
 ``log_likelihood``
     ``measurements`` [1], dims ``(chain, draw, observation)``: the pointwise log-likelihood of
     each draw at every measured point the likelihood counts
     (:mod:`sintercal.calibration.pointwise`: innovation terms for AR(1) series, Student-t terms
     given earlier points where sigma is marginalised), with coordinates ``series`` and ``time_s``
     [s] along ``observation``. One variable, so that ``arviz.loo(idata)`` scores the whole case;
-    one series: ``ll.sel(observation=ll.series == "ps_e19.neck_ratio")``.
+    one series: ``ll.sel(observation=ll.series == "ps_e19.neck_ratio")``. Left out where a
+    series averages its likelihood over a grid of correlation times (no pointwise split).
 ``sample_stats``
     ``lp`` (log prior in the box's unit coordinates, 0 inside, plus the log-likelihood),
     ``log_likelihood`` (the total), ``weight`` (the drawn sample's pooled importance weight),
@@ -48,19 +51,38 @@ GROUPS = STANDARD_GROUPS + ("model_prediction", "weighted_samples")
 LOG_LIKELIHOOD_VAR = "measurements"
 
 
-def _replicates(observations, draw_sims, rng) -> dict:
-    """``{series: x + noise [n_draws, T]}``: a new measurement of every series at every draw."""
+def _at_likeliest_time(noise, s, n, log_det):
+    """A grid-correlated noise model at the one correlation time the draws make most likely
+    (replicated measurements need one time; the likelihood averaged over the grid)."""
+    import dataclasses
+
+    from scipy.special import logsumexp
+
+    ll = noise._log_likelihood_each(s, n, log_det)
+    tau = noise.correlation_grid[int(np.argmax(logsumexp(np.where(np.isfinite(ll), ll, -np.inf), axis=0)))]
+    if tau == 0.0:
+        return dataclasses.replace(noise, correlation="none", correlation_time_s=None, correlation_breaks_s=())
+    return dataclasses.replace(noise, correlation_time_s=tau)
+
+
+def _replicates(observations, draw_sims, rng) -> tuple[dict, dict]:
+    """``({series: x + noise [n_draws, T]}, {noise key: sigma [n_draws]})``: a new measurement of
+    every series at every draw, and the noise sigma of each series or noise group at each draw
+    (drawn once per group: its members share it)."""
     from sintercal.calibration.likelihood import grouped_sums, noise_key
     from sintercal.calibration.pointwise import measurement_noise
 
     sums = grouped_sums([(exp, draw_sims[exp.name][1]) for exp in observations])
+    sigmas = {key: noise.draw_sigma_given(s, n, rng, log_det) for key, (noise, s, n, log_det) in sums.items()}
     out = {}
     for exp in observations:
-        noise, s, n, _ = sums[noise_key(exp)]
-        sigma = noise.draw_sigma_given(s, n, rng)
-        out[exp.name] = draw_sims[exp.name][1][:, 0, :] + measurement_noise(exp.noise, sigma,
+        key = noise_key(exp)
+        noise = exp.noise
+        if noise.correlation_grid:
+            noise = _at_likeliest_time(noise, *sums[key][1:])
+        out[exp.name] = draw_sims[exp.name][1][:, 0, :] + measurement_noise(noise, sigmas[key],
                                                                             exp.times, rng)
-    return out
+    return out, sigmas
 
 
 def write_inference_data(path, space, observations, records, pool, seed=0, n_draws=None):
@@ -93,6 +115,7 @@ def write_inference_data(path, space, observations, records, pool, seed=0, n_dra
 
     from sintercal import __version__
     from sintercal.calibration import interpolate_curves
+    from sintercal.calibration.likelihood import noise_key
     from sintercal.calibration.naming import cf_unit, series_name, split_observable
     from sintercal.calibration.pointwise import observations_pointwise
     from sintercal.calibration.summary import resample_equal_weights
@@ -113,7 +136,15 @@ def write_inference_data(path, space, observations, records, pool, seed=0, n_dra
     draw_sims = {exp.name: (exp.times, interpolate_curves(*pool["curves"][exp.name], exp.times)[idx])
                  for exp in observations}
     bayesian = all(exp.noise is not None for exp in observations)
-    replicated = _replicates(observations, draw_sims, rng_noise) if bayesian else None
+    replicated, sigmas = _replicates(observations, draw_sims, rng_noise) if bayesian else (None, {})
+    for key, sigma in sigmas.items():  # each series' (or noise group's) sigma: a latent variable too
+        members = [exp for exp in observations if noise_key(exp) == key]
+        unit = split_observable(members[0].observables[0])[1]
+        label = key[1] if key[0] == "group" else series_name(key[1])
+        posterior[f"sigma_{label}"] = xr.DataArray(
+            np.asarray(sigma, dtype=float)[None], dims=chain_draw, coords=coords,
+            attrs={"units": unit, "long_name": f"measurement noise sigma of {label}",
+                   "series": " ".join(series_name(e.name) for e in members)})
     predictive, model, observed = {}, {}, {}
     for exp in observations:
         name, dim = series_name(exp.name), f"{series_name(exp.name)}_time"
@@ -129,7 +160,8 @@ def write_inference_data(path, space, observations, records, pool, seed=0, n_dra
 
     ll_total = pool["log_likelihood"][idx]
     pointwise = {}
-    if bayesian:
+    if bayesian and not any(exp.noise.correlation_grid for exp in observations):
+        # (a likelihood averaged over a grid of correlation times has no pointwise split)
         terms = observations_pointwise(observations, draw_sims)
         names = [series_name(k) for k, t in terms.items() for _ in range(t.shape[1])]
         times = np.concatenate([observations[k].times for k in terms])
