@@ -225,3 +225,26 @@ def test_engine_diagnostics_are_written_whole_and_a_damaged_one_is_skipped(tmp_p
         f.truncate(96)
     assert read_wall_times_of_store(tmp_path) == {0: 0.25, 2: 0.25}
     assert "dem_001.h5: unreadable engine diagnostics" in caplog.text
+
+
+def test_missing_engine_diagnostics_are_regenerated_on_resume(tmp_path, caplog, repo_root):
+    """A dem_NNN.h5 whose write failed (a full disk) is written again when the case resumes, from
+    the same samples: the same curves, and the posterior untouched."""
+    import logging
+
+    import numpy as np
+
+    from sintercal.pipeline import calibrate_case
+
+    case = repo_root / "config" / "cases" / "pa12_isothermal.yaml"
+    cfg = {"n_samples": 4, "posterior_ess": 8}
+    _, _, _, _, store = calibrate_case(case, None, cfg, 2, 7, tmp_path)
+    lost = store.path / "dem_001.h5"
+    with h5py.File(lost, "r") as f:
+        before = f["pa12_isothermal/neck_ratio"][()]
+    lost.unlink()
+    with caplog.at_level(logging.INFO, logger="sintercal.pipeline"):
+        calibrate_case(case, None, cfg, 2, 7, tmp_path)
+    assert "engine diagnostics of iteration 1 were missing; regenerated" in caplog.text
+    with h5py.File(lost, "r") as f:
+        np.testing.assert_array_equal(f["pa12_isothermal/neck_ratio"][()], before)

@@ -295,19 +295,27 @@ def calibrate_case(case_path, absorption_path, filter_cfg, max_iterations, root_
     t_start = time.perf_counter()
     console = ConsoleProgress(case["name"], settings, max_iterations)
 
+    def diagnostics(record, runs):
+        write_batch(store.path / f"dem_{record.iteration:03d}.h5", case=case["name"],
+                    iteration=record.iteration, batch=0, rows=slice(0, record.n_samples),
+                    samples=record.samples, names=space.names, units=space.units, runs=runs,
+                    temperature_mode=temperature_mode)
+
     def progress(record, wall_s):
         log.info("%s iteration %d: %s; %.1f s", case["name"], record.iteration,
                  iteration_line(record), wall_s)
         console(record, wall_s)
         if model.last_runs is not None:  # the engine's per-sample diagnostics beside the store
-            write_batch(store.path / f"dem_{record.iteration:03d}.h5", case=case["name"],
-                        iteration=record.iteration, batch=0, rows=slice(0, record.n_samples),
-                        samples=record.samples, names=space.names, units=space.units,
-                        runs=model.last_runs, temperature_mode=temperature_mode)
+            diagnostics(record, model.last_runs)
             model.last_runs = None
 
-    IterativeFilter(space, obs, settings, seed=root_seed).run(model, max_iterations, store,
-                                                              progress=progress)
+    records = IterativeFilter(space, obs, settings, seed=root_seed).run(model, max_iterations, store,
+                                                                        progress=progress)
+    for record in records:  # a diagnostics write that failed (a full disk): rerun those samples
+        if record.analysed and not (store.path / f"dem_{record.iteration:03d}.h5").is_file():
+            diagnostics(record, model.runs(record.samples))
+            log.info("%s: engine diagnostics of iteration %d were missing; regenerated (same samples, "
+                     "same curves)", case["name"], record.iteration)
     log.info("%s: filter finished in %.1f s", case["name"], time.perf_counter() - t_start)
     return case, space, obs, settings, store
 
