@@ -499,10 +499,12 @@ def write_case_outputs(case, space, obs, settings, store, out, *, workflow_confi
         plot_predictive(read_csv(out["predictive"]), plots["predictive"], title=case["name"])
         # samples.csv names parameters with unit suffixes; the plots label them by name and unit
         samples = read_csv(out["samples"]).rename(columns=dict(zip(columns, names)))
+        units = {p["name"]: p["unit"] for p in case["parameters"]}  # a population's spread: "-"
         plot_corner(samples, names, plots["corner"], weight_column="weight", log_scale=log_scale,
-                    bounds={p["name"]: (p["lower"], p["upper"]) for p in case["parameters"]})
+                    bounds={p["name"]: (p["lower"], p["upper"]) for p in case["parameters"]},
+                    units=units)
         plot_iterations(read_csv(out["iterations"]), names, plots["iterations"],
-                        log_scale=log_scale)
+                        log_scale=log_scale, units=units)
         plot_absorption(read_csv(Path(raytrace_path).with_suffix(".csv")),
                         read_csv(absorption_csv), plots["absorption"], title=case["name"])
     tmp.cleanup()
