@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..config import has_laser
+
 #: 12 significant digits: beyond the precision of any measured, simulated or sampled value, and
 #: free of the last-bit noise of unit conversions (19e-6 J * 1e6 is 18.999999999999996 uJ, written 19).
 FLOAT_FORMAT = "%.12g"
@@ -109,24 +111,34 @@ ENERGY_COLUMNS = ["material", "case", "kind", "parameter", "unit", "energy_uJ", 
 Z90 = 1.6448536269514722
 
 
-def parameters_vs_energy(table5: pd.DataFrame) -> pd.DataFrame:
+def parameters_vs_energy(table5: pd.DataFrame, cases: dict | None = None) -> pd.DataFrame:
     """Each parameter's posterior against the laser energy (the paper's Fig. 16 as a table).
 
     ``kind``: ``per_energy`` (a parameter of one experiment: its energy), ``shared`` (one value
     for a joint case's energies: ``energy_uJ`` empty) and ``population`` (a pooled case's shared
     parameter at its median, times exp(+-1.645 tau) at the spread's median: the 90 % range of a
-    new pair's value, in ``q05, q95``). A population's spread and effects are not listed (they
-    are offsets, in ``table5.csv``). Rows of ``absorbed_over_irradiated`` are kept.
+    new pair's value, in ``q05, q95``). A population's spread, trend and effects are not listed
+    (they are offsets, in ``table5.csv``). Rows of ``absorbed_over_irradiated`` are kept.
+
+    ``cases`` (``{name: loaded case}``, optional): hold-out cases are left out (their posterior
+    is one experiment short), cases without a laser too, and a parameter of one experiment of a
+    joint case (``fluidity_e19``) is listed under the model parameter it sets (``fluidity``).
     """
     rows = []
     for case, g in table5.groupby("case", sort=False):
+        loaded = (cases or {}).get(case)
+        if loaded is not None and (loaded.get("holdout_experiment") or not has_laser(loaded)):
+            continue
+        model = {p["name"]: p.get("model") or p["name"] for p in loaded["parameters"]} if loaded else {}
         names = set(g["parameter"])
         spreads = {n[:-len("_spread")] for n in names if n.endswith("_spread")}
         for row in g.itertuples():
             name = row.parameter
-            if name.endswith("_spread") or any(name.startswith(f"{s}_effect_") for s in spreads):
+            if (name.endswith(("_spread", "_slope")) or any(name.startswith(f"{s}_effect_") for s in spreads)
+                    or row.energy_uJ == 0):
                 continue
             kind = "shared" if not np.isfinite(row.energy_uJ) else "per_energy"
+            name = model.get(name, name)
             rows.append({"material": row.material, "case": case, "kind": kind, "parameter": name,
                          "unit": row.unit, "energy_uJ": row.energy_uJ, "q05": row.q05, "q50": row.q50,
                          "q95": row.q95})
