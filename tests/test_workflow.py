@@ -420,7 +420,8 @@ def test_holdout_case_predicts_its_left_out_energy_and_lands_in_the_comparison(t
     pred = pd.read_csv(root / "results/ps_joint_kinetic_without_e23/predictive.csv")
     assert set(pred["dataset"]) == {"ps_e19", "ps_e21", "ps_e25", "ps_e27"}
     cmp = pd.read_csv(root / "results/model_comparison.csv").set_index("case")
-    assert list(cmp.columns[:5]) == ["model", "n_parameters", "n_experiments", "log_evidence", "mc_error"]
+    assert list(cmp.columns[:8]) == ["model", "population", "n_parameters", "n_experiments", "log_evidence",
+                                     "mc_error", "log_evidence_neck", "mc_error_neck"]
     assert cmp.loc["ps_joint_kinetic", "n_experiments"] == 5
     assert cmp.loc["ps_joint_kinetic_without_e23", "n_experiments"] == 4
     rmse = float(np.sqrt(np.mean((neck["q50"] - neck["experiment"]) ** 2)))
@@ -434,8 +435,11 @@ def test_comparison_overlay_lists_both_models_and_every_holdout():
     out = res.stdout + res.stderr
     assert res.returncode == 0, out
     counts = _job_counts(out)
-    assert counts["holdout"] == "5" and counts["model_comparison"] == "1"
-    assert counts["calibrate"] == str(2 + 2 * 5 + 2 + 5)  # PA12 x2 laws, PS 5 energies x2, joints, holdouts
+    # hold-outs: the PS kinetic joint case's 5, the pooled PA12 replicates' 4, the pooled PS case's 5
+    assert counts["holdout"] == str(5 + 4 + 5) and counts["model_comparison"] == "1"
+    assert counts["predict"] == "2"  # the pooled cases' pairs never measured
+    # PA12 x2 laws, PS 5 energies x2, two joints, 5 hold-outs; pooled PA12 + 4, pooled PS + 5
+    assert counts["calibrate"] == str(2 + 2 * 5 + 2 + 5 + 5 + 6)
 
 
 def _tables(root: Path, case: str) -> dict:

@@ -290,6 +290,9 @@ def fit_absorption_curve(r, e1, e2, r_min: float, std_error=None, symmetric: boo
     rk = r[keep]
     targets = [(e1[keep] + e2[keep]) / 2.0] if symmetric else [e1[keep], e2[keep]]
     best = None  # (cv, knots, degrees): the first model of least LOO RMS in enumeration order
+    # LOO errors closer than rounding are ties: data a model reproduces exactly leave every
+    # candidate that contains it at ~1e-16, and the order of the rounding decides nothing
+    tie = 1e-12 * max(float(np.max(np.abs(y))) for y in targets)
     for inner in (knot_sets if knot_sets is not None else _candidate_knots(r_min)):
         knots = np.array([r_min, *inner, 1.0])
         if np.any(np.diff(knots) <= 0):
@@ -306,7 +309,8 @@ def fit_absorption_curve(r, e1, e2, r_min: float, std_error=None, symmetric: boo
             stack = np.stack([np.hstack([b[:, :d] for b, d in zip(blocks, degrees)]) for degrees in models])
             for cv, degrees in zip(_loo_rms_stack(stack, targets), models):
                 # ties go to the model enumerated first, as in a one-by-one search
-                if best is None or cv < best[0] or (cv == best[0] and knots is best[1] and degrees < best[2]):
+                if (best is None or cv < best[0] - tie
+                        or (abs(cv - best[0]) <= tie and knots is best[1] and degrees < best[2])):
                     best = (float(cv), knots, degrees, blocks)
     if best is None:
         raise InputError(f"too few points above r_min = {r_min} to fit e_abs(r): {rk.size}")
