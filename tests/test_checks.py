@@ -186,3 +186,17 @@ def test_band_rms_is_the_sigma_of_a_normal_band():
                           "q95_measured": 1.6448536269514722 * sigma})
     assert band_rms(table, "neck_ratio") == pytest.approx(np.sqrt(np.mean(sigma ** 2)), rel=1e-12)
     assert np.isnan(band_rms(table, "temperature"))
+
+
+def test_members_of_a_noise_group_need_one_grid_of_correlation_times():
+    from sintercal.calibration.likelihood import grouped_sums
+    from sintercal.errors import InputError
+
+    t = np.linspace(0.1, 2.0, 10)
+    a = Experiment("a", t, ("y",), np.zeros(10), noise={"scale": 0.01, "correlation": "ar1",
+                                                        "correlation_time_s": [0.0, 0.2], "group": "g"})
+    b = Experiment("b", t, ("y",), np.zeros(10), noise={"scale": 0.01, "correlation": "ar1",
+                                                        "correlation_time_s": [0.0, 0.4], "group": "g"})
+    x = np.zeros((3, 1, 10))
+    with pytest.raises(InputError, match="correlation-time grids"):
+        grouped_sums([(a, x), (b, x)])

@@ -267,7 +267,14 @@ def test_a_trend_with_the_energy_shifts_each_pair_by_slope_times_its_relative_en
     assert x["ps_e19"] == pytest.approx(19.0 / reference - 1.0, rel=1e-12)
     assert x["ps_e23"] == pytest.approx(23.0 / reference - 1.0, abs=1e-12)  # held out: 0
     full = load_case(REPO / "config" / "cases" / "ps_joint_kinetic_pooled.yaml")
-    assert full["population"]["covariate_values"]["ps_e26"] == pytest.approx(26.0 / 23.0 - 1.0, rel=1e-12)
+    from sintercal.config.case import covariate_value
+    from sintercal.problem import holdout_case
+
+    e26 = next(p for p in full["predict"] if p["name"] == "ps_e26")
+    assert "ps_e26" not in full["population"]["covariate_values"]  # predicted pairs: no part of the key
+    assert covariate_value(full, e26) == pytest.approx(26.0 / 23.0 - 1.0, rel=1e-12)
+    predicted = holdout_case({**full, "holdout_experiment": e26})
+    assert predicted["population"]["covariate_values"]["ps_e26"] == pytest.approx(26.0 / 23.0 - 1.0, rel=1e-12)
     values = {p["name"]: 0.0 for p in case["parameters"] if p.get("role")}
     values["viscosity"] = 1.0e13
     assert model_values(case, values, "ps_e19")["viscosity"] == 1.0e13
@@ -275,3 +282,17 @@ def test_a_trend_with_the_energy_shifts_each_pair_by_slope_times_its_relative_en
     shifted = model_values(case, values, "ps_e19")["viscosity"]
     assert shifted == pytest.approx(1.0e13 * np.exp(0.5 - 9.0 * x["ps_e19"]), rel=1e-12)
     assert model_values(case, values, "ps_e21")["viscosity"] == pytest.approx(1.0e13 * np.exp(-9.0 * x["ps_e21"]), rel=1e-12)
+
+
+def test_a_pair_to_predict_needs_shared_parameters_only(tmp_path):
+    """ps_joint has one fluidity per energy: a pair never measured would run at an uncalibrated
+    value, so predicting one there is refused, naming the per-experiment parameter."""
+    cases = tmp_path / "config" / "cases"
+    cases.mkdir(parents=True)
+    (tmp_path / "config" / "materials").symlink_to(REPO / "config" / "materials")
+    (tmp_path / "data").symlink_to(REPO / "data")
+    text = (REPO / "config" / "cases" / "ps_joint.yaml").read_text()
+    (cases / "ps_joint.yaml").write_text(text + "\npredict:\n  - {name: ps_e22, scene: {laser_energy_J: 22.0e-6}}\n")
+    with pytest.raises(ConfigError) as err:
+        load_case(cases / "ps_joint.yaml")
+    assert "shared parameters only" in str(err.value) and "parameters." in str(err.value)

@@ -439,6 +439,11 @@ def holdout_case(case: dict) -> dict | None:
         template = next(p for p in case["parameters"] if p.get("role") == "effect")
         out["parameters"] = [*case["parameters"], {**template, "name": effect, "experiments": [exp["name"]]}]
         out["population"] = {**pop, "effects": {**pop["effects"], exp["name"]: effect}}
+        if pop.get("slope_name"):  # the trend at this pair's own covariate
+            from sintercal.config.case import covariate_value
+
+            out["population"]["covariate_values"] = {**pop["covariate_values"],
+                                                     exp["name"]: covariate_value(case, exp)}
     return out
 
 
@@ -635,9 +640,10 @@ def prediction_table(case: dict, theta, weights, log_likelihood, absorption=None
             series = [e for e in calibrated_obs if e.observables[0] == OBSERVABLES[observable][0]]
             if series:
                 s, n, log_det = sums[noise_key(series[0])]
-                s = np.asarray(s, dtype=float)[draws][keep]
-                sigma = series[0].noise.draw_sigma_given(np.repeat(s, NOISE_DRAWS, axis=0), n, rng, log_det)
-                noisy = np.repeat(x_draws[keep], NOISE_DRAWS, axis=0)
+                s = np.asarray(s, dtype=float)[draws]
+                ok = keep & np.all(np.isfinite(s.reshape(len(s), -1)), axis=1)  # a failed calibrated row
+                sigma = series[0].noise.draw_sigma_given(np.repeat(s[ok], NOISE_DRAWS, axis=0), n, rng, log_det)
+                noisy = np.repeat(x_draws[ok], NOISE_DRAWS, axis=0)
                 noisy = noisy + sigma[:, None] * rng.standard_normal(noisy.shape)
                 measured = np.quantile(noisy, [0.05, 0.95], axis=0).T
             rows.append(pd.DataFrame({

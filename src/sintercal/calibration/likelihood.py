@@ -297,11 +297,11 @@ def grouped_sums(series) -> dict:
             raise InputError(f"noise group {key[1]!r}: series {exp.name!r} has prior "
                              f"(kind, scale, shape, one_curve) {exp.noise.prior}, series "
                              f"{first[key]!r} {noise.prior}; a shared sigma needs one prior")
-        if is_copy(exp, out):
-            continue  # the first member already counted this curve
-        if np.shape(s) != np.shape(s0):
+        if exp.noise.correlation_grid != noise.correlation_grid:
             raise InputError(f"noise group {key[1]!r}: series {exp.name!r} and {first[key]!r} have "
                              f"different correlation-time grids {exp.noise.correlation_grid} and "
                              f"{noise.correlation_grid}; a shared sigma needs one grid")
+        if is_copy(exp, out):
+            continue  # the first member already counted this curve
         out[key] = (noise, s0 + s, n0 + exp.n_times, d0 + log_det)
     return out

@@ -249,7 +249,9 @@ class NoiseModel:
         time from its posterior over the grid."""
         s = np.asarray(s, dtype=float)
         if s.ndim == 2:
-            ll = self._log_likelihood_each(s, n, np.zeros(s.shape[1]) if log_det is None else log_det)
+            if log_det is None:  # the grid's times differ in their log-determinants
+                raise ValueError("a grid of correlation times needs its log_det per time")
+            ll = self._log_likelihood_each(s, n, log_det)
             p = np.exp(ll - np.max(ll, axis=1, keepdims=True))
             cum = np.cumsum(p / p.sum(axis=1, keepdims=True), axis=1)
             pick = np.minimum((rng.random((len(s), 1)) > cum).sum(axis=1), s.shape[1] - 1)

@@ -212,11 +212,12 @@ def subset_log_evidence(space, records, observations) -> tuple:
     the temperatures), from the run's pooled samples: importance sampling under the pooled
     deterministic-mixture proposal, ``log Z_sub = logsumexp(log prior - log q_mix + log L_sub) -
     log N_tot``. The proposals were fitted to the full posterior, which is narrower than the
-    subset's; the uniform initial design keeps the weights bounded, and the stated error (the
-    delta method) grows where the proposals miss the subset's posterior."""
+    subset's; the uniform initial design bounds the weights under a box prior. The stated error is
+    the larger of the delta method and the spread between the iterations at beta = 1, as for the
+    full evidence (:mod:`sintercal.calibration.tempering`)."""
     from .likelihood import compute_log_likelihood
     from .posterior import log_mixture_density
-    from .tempering import log_evidence
+    from .tempering import batch_error, iteration_log_evidence, log_evidence
 
     done = analysed(records)
     pool = pooled(done)
@@ -224,7 +225,12 @@ def subset_log_evidence(space, records, observations) -> tuple:
                 - log_mixture_density(space, [r.samples for r in done], [r.proposal for r in done]))
     ll = compute_log_likelihood(observations, pool["curves"], len(pool["theta"]))
     ev = log_evidence(ll, log_base)
-    return ev.log_evidence, ev.mc_error
+    # as the full evidence's: at least the spread between the iterations at beta = 1
+    between = batch_error([iteration_log_evidence(space.log_prior(r.samples), r.log_proposal,
+                                                  compute_log_likelihood(observations, r.simulations,
+                                                                         r.n_samples))
+                           for r in done if r.beta == 1.0])
+    return ev.log_evidence, float(np.nanmax([ev.mc_error, between]))
 
 
 def resample_equal_weights(weights, n, rng) -> np.ndarray:

@@ -124,6 +124,16 @@ def _expand_population(case: dict, file: str) -> None:
         _add_covariate(case, name, unit, file)
 
 
+def covariate_value(case: dict, experiment: dict) -> float:
+    """An experiment's relative covariate x = (c - c_ref)/c_ref in a case whose population has a
+    trend (calibrated, held-out or predicted pairs alike)."""
+    pop = case["population"]
+    if experiment["name"] in pop["covariate_values"]:
+        return pop["covariate_values"][experiment["name"]]
+    reference = pop["covariate_reference"]
+    return (_covariate_of(case, experiment, pop["covariate"]["name"]) - reference) / reference
+
+
 def _covariate_of(case: dict, experiment: dict, name: str) -> float:
     """An experiment's laser energy [J] or particle radius [m] (its own scene, else the case's)."""
     scene = {**(case["scene"].get("laser") or {}), **case["scene"], **experiment.get("scene", {})}
@@ -145,8 +155,10 @@ def _add_covariate(case: dict, name: str, unit: str, file: str) -> None:
                           "a trend needs different values", file=file, key="population.covariate.name",
                           value=covariate)
     others = [case["holdout_experiment"]] if case["holdout_experiment"] else []
-    others += case.get("predict", [])
     values = {**calibrated, **{e["name"]: _covariate_of(case, e, covariate) for e in others}}
+    # the pairs to predict are left out: they change no calibration (nor its store key);
+    # covariate_value gives theirs from the reference
+    pop["covariate_reference"] = reference
     pop["covariate_values"] = {n: (v - reference) / reference for n, v in values.items()}
     pop["slope_name"] = slope = f"{name}_slope"
     bound = float(pop["covariate"]["slope_bound"])
@@ -179,6 +191,11 @@ def _check_scene_overrides(case: dict, file: str) -> None:
                               file=file, key=f"predict.{i}.fixed.{unknown[0]}")
         _check_fixed(entry.get("fixed", {}), file, f"predict.{i}.fixed")
         entry["data"] = {}
+        for j, par in enumerate(case["parameters"]):
+            if par.get("experiments") and not par.get("role"):
+                raise ConfigError("a pair never measured can be predicted from shared parameters only; "
+                                  "this one belongs to some experiments", file=file,
+                                  key=f"parameters.{j}.experiments", value=par["experiments"])
 
 
 def traced_material(case: dict) -> dict:

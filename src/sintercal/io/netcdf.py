@@ -16,7 +16,8 @@ weighted samples; SI values, a CF-style ``units`` attribute on every numeric var
     one series: ``ll.sel(observation=ll.series == "ps_e19.neck_ratio")``. Left out where a
     series averages its likelihood over a grid of correlation times (no pointwise split).
 ``sample_stats``
-    ``lp`` (log prior in the box's unit coordinates, 0 inside, plus the log-likelihood),
+    ``lp`` (log prior in the box's unit coordinates -- 0 inside for a box prior, the effects'
+    normal density in a pooled case -- plus the log-likelihood),
     ``log_likelihood`` (the total), ``weight`` (the drawn sample's pooled importance weight),
     ``pooled_sample`` and ``iteration`` (which evaluated sample each draw is).
 ``posterior_predictive``

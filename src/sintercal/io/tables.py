@@ -116,8 +116,9 @@ def parameters_vs_energy(table5: pd.DataFrame, cases: dict | None = None) -> pd.
 
     ``kind``: ``per_energy`` (a parameter of one experiment: its energy), ``shared`` (one value
     for a joint case's energies: ``energy_uJ`` empty) and ``population`` (a pooled case's shared
-    parameter at its median, times exp(+-1.645 tau) at the spread's median: the 90 % range of a
-    new pair's value, in ``q05, q95``). A population's spread, trend and effects are not listed
+    parameter at its median, times exp(+-1.645 tau) -- plus or minus 1.645 tau on a linear scale --
+    at the spread's median: a new pair's 90 % range at the medians and, with a trend, at the
+    reference covariate, in ``q05, q95``). A population's spread, trend and effects are not listed
     (they are offsets, in ``table5.csv``). Rows of ``absorbed_over_irradiated`` are kept.
 
     ``cases`` (``{name: loaded case}``, optional): hold-out cases are left out (their posterior
@@ -138,12 +139,13 @@ def parameters_vs_energy(table5: pd.DataFrame, cases: dict | None = None) -> pd.
                     or row.energy_uJ == 0):
                 continue
             kind = "shared" if not np.isfinite(row.energy_uJ) else "per_energy"
-            name = model.get(name, name)
-            rows.append({"material": row.material, "case": case, "kind": kind, "parameter": name,
-                         "unit": row.unit, "energy_uJ": row.energy_uJ, "q05": row.q05, "q50": row.q50,
-                         "q95": row.q95})
+            rows.append({"material": row.material, "case": case, "kind": kind,
+                         "parameter": model.get(name, name), "unit": row.unit, "energy_uJ": row.energy_uJ,
+                         "q05": row.q05, "q50": row.q50, "q95": row.q95})
             if name in spreads:
                 tau = float(g.loc[g["parameter"] == f"{name}_spread", "q50"].iloc[0])
-                rows.append({**rows[-1], "kind": "population", "q05": row.q50 * np.exp(-Z90 * tau),
-                             "q95": row.q50 * np.exp(Z90 * tau)})
+                log = loaded is None or loaded["population"].get("scale", "log") == "log"
+                low, high = ((row.q50 * np.exp(-Z90 * tau), row.q50 * np.exp(Z90 * tau)) if log
+                             else (row.q50 - Z90 * tau, row.q50 + Z90 * tau))
+                rows.append({**rows[-1], "kind": "population", "q05": low, "q95": high})
     return pd.DataFrame(rows, columns=ENERGY_COLUMNS)
