@@ -34,6 +34,8 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from charts import save_chart  # noqa: E402
 OUT = ROOT / "benchmarks" / "out"
 sys.path.insert(0, str(ROOT / "tests" / "data" / "calibration"))
 
@@ -113,9 +115,7 @@ def plot(runs: pd.DataFrame, path: Path) -> None:
         ax.set(xlabel="seed", ylabel="log Z − exact", title=name)
         ax.legend(fontsize=8)
     fig.suptitle("Evidence over independent seeds: stated errors against the scatter")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_chart(fig, path)
 
 
 def main(argv=None):

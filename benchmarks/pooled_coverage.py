@@ -25,6 +25,7 @@ summary.
 from __future__ import annotations
 
 import argparse
+import sys
 import os
 import warnings
 from multiprocessing import get_context
@@ -38,6 +39,8 @@ import pandas as pd  # noqa: E402
 from scipy import stats  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from charts import save_chart  # noqa: E402
 OUT = ROOT / "benchmarks" / "out"
 
 RADII = (0.8, 0.9, 1.0, 1.1, 1.2)   # pair radii (dimensionless): the law, not the effect
@@ -185,9 +188,7 @@ def plot(rows: pd.DataFrame, summary: pd.DataFrame, path: Path) -> None:
     ax2.axhline(1.0, color="k", ls=":")
     ax2.set(xlabel="posterior rank of the truth", ylabel="density", title="ranks (uniform if calibrated)")
     ax2.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_chart(fig, path)
 
 
 def main(argv=None):

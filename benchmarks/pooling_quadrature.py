@@ -19,6 +19,7 @@ Writes ``benchmarks/out/pooling_quadrature.csv`` and ``pooling_quadrature.png``;
 from __future__ import annotations
 
 import argparse
+import sys
 import os
 from pathlib import Path
 
@@ -30,6 +31,8 @@ import pandas as pd  # noqa: E402
 from scipy.special import logsumexp  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from charts import save_chart  # noqa: E402
 OUT = ROOT / "benchmarks" / "out"
 CASE = ROOT / "config" / "cases" / "pa12_isothermal_pooled.yaml"
 
@@ -102,9 +105,7 @@ def main(argv=None):
            title=f"{args.pair}: effect marginal by a fixed rule")
     ax.axhline(0.1, color="k", ls=":", lw=0.8)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(OUT / "pooling_quadrature.png", dpi=120)
-    plt.close(fig)
+    save_chart(fig, OUT / "pooling_quadrature.png")
 
 
 if __name__ == "__main__":

@@ -50,6 +50,8 @@ import pandas as pd  # noqa: E402
 from scipy import stats  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from charts import save_chart  # noqa: E402
 OUT = ROOT / "benchmarks" / "out"
 CALIBRATED = ("fluidity", "laser_gain", "convection")
 NOISE = {"neck_ratio": 0.005, "temperature_K": 1.0}  # a/R [-], K
@@ -180,9 +182,7 @@ def plot(table, path):
         ax.set_title(f"{scenario} (sigma {noise})", fontsize=9)
     axes[0][0].legend(fontsize=7, loc="lower left")
     fig.suptitle("twin experiments: coverage vs nominal (bars) with the binomial 99 % band")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_chart(fig, path)
 
 
 def main(argv=None):
