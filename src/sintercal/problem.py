@@ -144,13 +144,22 @@ def observations_from_case(case: dict):
 
 def settings_from_config(filter_cfg: dict, case: dict | None = None):
     """:class:`~sintercal.calibration.FilterSettings` from the workflow config's ``filter`` block,
-    with the case's ``likelihood``."""
+    with the case's ``likelihood`` and the case's own ``filter`` block over it."""
     from sintercal.calibration import FilterSettings
+    from sintercal.errors import ConfigError
 
     cfg = dict(filter_cfg)
-    if case is not None:
-        cfg["likelihood"] = case.get("likelihood", "bayesian")
-    return FilterSettings.from_dict(cfg)
+    if case is None:
+        return FilterSettings.from_dict(cfg)
+    own = case.get("filter") or {}
+    cfg.update(own, likelihood=case.get("likelihood", "bayesian"))
+    try:
+        return FilterSettings.from_dict(cfg)
+    except ConfigError as exc:
+        if exc.key not in own:
+            raise
+        raise ConfigError(exc.message, file=case.get("source_file"), key=f"filter.{exc.key}",
+                          value=exc.value) from None
 
 
 def scenes(case: dict, absorption=None) -> dict:

@@ -47,6 +47,7 @@ from sintercal.errors import SintercalError  # noqa: E402
 from sintercal.io.absorption import case_trace_spec, trace_key  # noqa: E402
 from sintercal.io.batch import batch_slices, n_batches  # noqa: E402
 from sintercal.io.seeds import case_seed  # noqa: E402
+from sintercal.problem import settings_from_config  # noqa: E402
 from sintercal.engine.warm import (GROUPS as KERNEL_GROUPS, engine_groups, group_laws,  # noqa: E402
                                    warm_groups)
 
@@ -87,14 +88,24 @@ def subset_name(cases):
 SUBSET = "cases" in _overrides()
 SUMMARY_DIR = f"results/subsets/{subset_name(CASES)}" if SUBSET else "results"
 SUMMARY_LOGS = f"logs/subsets/{subset_name(CASES)}" if SUBSET else "logs"
-N_SAMPLES = config["filter"]["n_samples"]
 MAX_ITERATIONS = config["iterations"]
 # batch_size null (the local default): one job per case runs the whole filter in one process.
 # An integer (cluster profiles): every iteration's samples are simulated in batch jobs of that
 # size, chained per iteration through the `analyse` checkpoint until the run converges.
 BATCH_SIZE = config["batch_size"]
 SPLIT = BATCH_SIZE is not None
-BATCHES = [f"{b:03d}" for b in range(n_batches(N_SAMPLES, BATCH_SIZE))] if SPLIT else []
+
+
+def _samples_per_iteration(name):
+    """A case's samples per iteration: the workflow's filter block under the case's own; a bad
+    case filter block stops the run here, naming the case file and key."""
+    try:
+        return settings_from_config(config["filter"], CASES[name]).n_samples
+    except SintercalError as exc:
+        raise WorkflowError(f"case {name!r}: {exc}") from None
+
+
+N_SAMPLES = {name: _samples_per_iteration(name) for name in CASES}
 # numba warm-up, one local job per kernel group (they compile disjoint kernels, in parallel). Its
 # params are the group's laws, never the cases, so it reruns only when its marker is missing or
 # the engine's laws change. (Not ancient(): Snakemake 9 then leaves the jobs after a rerun
@@ -195,8 +206,13 @@ def step_file(case, iteration, name):
     return f"results/{case}/steps/{int(iteration):03d}/{name}"
 
 
+def case_batches(case):
+    """The batch labels of one iteration of a case (split runs only)."""
+    return [f"{b:03d}" for b in range(n_batches(N_SAMPLES[case], BATCH_SIZE))] if SPLIT else []
+
+
 def batch_rows(wildcards):
-    rows = batch_slices(N_SAMPLES, BATCH_SIZE)[int(wildcards.batch)]
+    rows = batch_slices(N_SAMPLES[wildcards.case], BATCH_SIZE)[int(wildcards.batch)]
     return [rows.start, rows.stop]
 
 
@@ -206,7 +222,7 @@ def analysed_before(wildcards):
 
 
 def iteration_batches(wildcards):
-    return [step_file(wildcards.case, wildcards.iteration, f"batch_{b}.h5") for b in BATCHES]
+    return [step_file(wildcards.case, wildcards.iteration, f"batch_{b}.h5") for b in case_batches(wildcards.case)]
 
 
 def analysed_chain(wildcards):

@@ -193,7 +193,7 @@ class NoiseModel:
             return np.zeros(0, dtype=int)
         t = np.asarray(times, dtype=float)
         tau = max(self.correlation_grid or (self.correlation_time_s,))
-        phi, _ = _ar1_steps(t, tau, self.correlation_breaks_s)
+        phi, _ = ar1_steps(t, tau, self.correlation_breaks_s)
         return np.flatnonzero((np.diff(t) < fraction * tau) & (phi > 0))
 
     def sum_of_squares(self, residuals, times) -> tuple:
@@ -272,7 +272,7 @@ class NoiseModel:
         return np.sqrt(a * float(self.scale) ** 2 / rng.gamma(a, 1.0, size=n))
 
 
-def _ar1_steps(times, tau, breaks=()):
+def ar1_steps(times, tau, breaks=()):
     """``(phi_i, 1 - phi_i^2)`` between neighbouring times; 0 and 1 across a break."""
     t = np.asarray(times, dtype=float)
     dt = np.diff(t)
@@ -294,12 +294,12 @@ def innovation_sum_of_squares(residuals, times, correlation="none", tau=None, br
     r = np.atleast_2d(np.asarray(residuals, dtype=float))
     if correlation == "none":
         return np.sum(r * r, axis=1), 0.0
-    phi, one_minus = _ar1_steps(times, tau, breaks)
-    e = _decorrelate(r, phi, one_minus)
+    phi, one_minus = ar1_steps(times, tau, breaks)
+    e = decorrelate(r, phi, one_minus)
     return np.sum(e * e, axis=1), -0.5 * float(np.sum(np.log(one_minus)))
 
 
-def _decorrelate(r, phi, one_minus):
+def decorrelate(r, phi, one_minus):
     """Innovations ``e[N, n]`` of AR(1) residuals ``r[N, n]`` (unit variance ratio to sigma)."""
     e = np.empty_like(r)
     e[:, 0] = r[:, 0]
@@ -313,8 +313,8 @@ def innovations(residuals, times, correlation="none", tau=None, breaks=()) -> np
     r = np.asarray(residuals, dtype=float)
     if correlation == "none":
         return r.copy()
-    phi, one_minus = _ar1_steps(times, tau, breaks)
-    return _decorrelate(np.atleast_2d(r), phi, one_minus).reshape(r.shape)
+    phi, one_minus = ar1_steps(times, tau, breaks)
+    return decorrelate(np.atleast_2d(r), phi, one_minus).reshape(r.shape)
 
 
 def effective_points(times, correlation="none", tau=None, breaks=()) -> float:
@@ -323,5 +323,5 @@ def effective_points(times, correlation="none", tau=None, breaks=()) -> float:
     t = np.asarray(times, dtype=float)
     if correlation == "none":
         return float(t.size)
-    phi, _ = _ar1_steps(t, tau, breaks)
+    phi, _ = ar1_steps(t, tau, breaks)
     return float(1.0 + np.sum((1.0 - phi) / (1.0 + phi)))

@@ -25,19 +25,12 @@ import numpy as np
 from scipy.special import gammaln
 
 from .likelihood import interpolate_curves, is_copy, noise_key
+from .noise import ar1_steps, decorrelate
 
 
-def _ar1_steps(noise, times) -> tuple[np.ndarray, np.ndarray]:
-    """``(phi_i, 1 - phi_i^2)`` of the steps between ``times`` [s] under ``noise``'s AR(1)
-    correlation: 0 and 1 across a correlation break."""
-    t = np.asarray(times, dtype=float)
-    dt = np.diff(t)
-    carried = np.ones(dt.size, dtype=bool)
-    for b in noise.correlation_breaks_s:  # no correlation from a point at or before b to one after
-        carried &= ~((t[:-1] <= b) & (t[1:] > b))
-    tau = float(noise.correlation_time_s)
-    return (np.where(carried, np.exp(-dt / tau), 0.0),
-            np.where(carried, -np.expm1(-2.0 * dt / tau), 1.0))  # 1 - phi^2, no cancellation
+def _steps(noise, times) -> tuple[np.ndarray, np.ndarray]:
+    """``(phi_i, 1 - phi_i^2)`` of the steps between ``times`` [s] under ``noise``'s AR(1)."""
+    return ar1_steps(times, noise.correlation_time_s, noise.correlation_breaks_s)
 
 
 def innovations(noise, residuals, times) -> tuple[np.ndarray, np.ndarray]:
@@ -47,10 +40,8 @@ def innovations(noise, residuals, times) -> tuple[np.ndarray, np.ndarray]:
     r = np.atleast_2d(np.asarray(residuals, dtype=float))
     if noise.correlation == "none":
         return r, np.zeros(r.shape[1])
-    phi, one_minus = _ar1_steps(noise, times)
-    e = r.copy()
-    e[:, 1:] = (r[:, 1:] - phi * r[:, :-1]) / np.sqrt(one_minus)
-    return e, np.r_[0.0, -0.5 * np.log(one_minus)]
+    phi, one_minus = _steps(noise, times)
+    return decorrelate(r, phi, one_minus), np.r_[0.0, -0.5 * np.log(one_minus)]
 
 
 def measurement_noise(noise, sigma, times, rng) -> np.ndarray:
@@ -60,7 +51,7 @@ def measurement_noise(noise, sigma, times, rng) -> np.ndarray:
     sigma = np.asarray(sigma, dtype=float)
     out = sigma[:, None] * rng.standard_normal((sigma.size, np.asarray(times).size))
     if noise.correlation == "ar1":
-        phi, one_minus = _ar1_steps(noise, times)
+        phi, one_minus = _steps(noise, times)
         for i in range(1, out.shape[1]):
             out[:, i] = phi[i - 1] * out[:, i - 1] + np.sqrt(one_minus[i - 1]) * out[:, i]
     return out

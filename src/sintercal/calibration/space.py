@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy.special import expit, logit
+from scipy.special import expit, logit, ndtr, ndtri
 from scipy.stats import qmc
 
 from sintercal.errors import ConfigError, InputError
@@ -219,7 +219,11 @@ def initial_samples(space: ParameterSpace, n: int, seed, design: str = "halton")
     Returns
     -------
     numpy.ndarray, shape (n, p)
-        Physical parameter values; uniform in unit coordinates (log-uniform for log scales).
+        Physical parameter values; uniform in unit coordinates (log-uniform for log scales). With a
+        population, each row's effects follow their prior given that row's spread instead (the
+        design's coordinates mapped through the truncated normal's quantile), so the design is a
+        draw from the whole prior and the first weights are the likelihood alone: a uniform design
+        would give almost all rows effects far outside a small spread's reach.
     """
     if int(n) != n or n < 1:
         raise InputError(f"n (number of samples) must be a positive integer, got {n!r}")
@@ -237,6 +241,8 @@ def initial_samples(space: ParameterSpace, n: int, seed, design: str = "halton")
     while count < n:  # continue the sequence until n points lie strictly inside
         # Sobol' warns for non-power-of-2 draws; we accept the minor loss of balance.
         theta = space.from_unit(_draw(engine, n - count))
+        if space.population is not None:
+            theta = _effects_from_population(space, theta)
         theta = theta[space.inside(theta)]
         kept.append(theta)
         count += len(theta)
@@ -248,3 +254,22 @@ def _draw(engine, m):
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*balance properties of Sobol.*")
         return engine.random(m)
+
+
+def _effects_from_population(space: ParameterSpace, theta: np.ndarray) -> np.ndarray:
+    """Rows of a uniform design with their effects replaced by the population's quantiles.
+
+    The effect coordinate ``v`` in (0, 1) of a row with spread ``tau`` becomes
+    ``u = tau * Phi^-1(Phi(-U/tau) + v (1 - 2 Phi(-U/tau)))``: inverse-CDF sampling of the normal
+    truncated to (-U, U), which keeps the design's stratification.
+    """
+    pop = space.population
+    out = theta.copy()
+    tau = theta[:, space.names.index(pop.spread)]
+    p0 = ndtr(-pop.bound / tau)
+    unit = space.to_unit(theta)
+    for name in pop.effects:
+        j = space.names.index(name)
+        v = unit[:, j]
+        out[:, j] = tau * ndtri(p0 + v * (1.0 - 2.0 * p0))
+    return out
