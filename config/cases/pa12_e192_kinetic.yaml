@@ -40,7 +40,7 @@ experiments:
     neck_ratio: ../../data/experimental/pa12_e192_neck.csv
     temperature: ../../data/experimental/pa12_e192_temperature.csv
     noise:                          # sigma estimated (inverse-gamma prior, docs/calibration.md)
-      neck_ratio: {scale: 0.01, correlation: ar1, correlation_time_s: 0.1}  # a spline resampled on a 0.035 s grid
+      neck_ratio: {scale: 0.01, correlation: ar1, correlation_time_s: [0.0, 0.05, 0.1, 0.2, 0.5, 1.0]}  # a spline resampled on a 0.035 s grid: AR(1) over the grid [s], chosen by evidence
       temperature: {scale: 1.5}     # K; camera points: independent
 absorption:
   source: raytrace

@@ -49,3 +49,5 @@ parameters:
 experiments:
   - name: pa12_isothermal
     neck_ratio: ../../data/experimental/pa12_isothermal_r32um_neck.csv
+    noise:                          # digitised on a 0.165 s grid; AR(1) over the grid [s] (0: independent)
+      neck_ratio: {scale: 0.01, correlation: ar1, correlation_time_s: [0.0, 0.2, 0.5, 1.0, 2.0, 5.0]}

@@ -1,10 +1,10 @@
 # Four isothermal virgin PA12 pairs of nearly equal size (R = 25.8, 28.9, 30.4, 32.1 um) sintered under
 # the same conditions: replicates (data/experimental/README.md). Their necks differ by more than the
-# radius effect, so one viscosity cannot fit them all: each pair is a draw from a population. The
-# kinetic law (Frenkel's stage into Pokluda's, docs/engine.md "Kinetic pair model") takes the radius
-# of each pair; the viscosity eta is shared and each pair scales it by exp(u_i), u_i ~ N(0, tau^2),
-# with the spread tau calibrated (population; docs/calibration.md "Pairs that differ").
-# Isothermal: no heat, no laser; eta is the viscosity at the (unrecorded) hot-stage temperature
+# radius effect, so one fluidity cannot fit them all: each pair is a draw from a population. The
+# sinter law (MercuryDPM's, implicit plastic-overlap update) takes the radius of each pair; the
+# fluidity C1 is shared and each pair scales it by exp(u_i), u_i ~ N(0, tau^2), with the spread tau
+# calibrated (population; docs/calibration.md "Pairs that differ").
+# Isothermal: no heat, no laser; C1 is the fluidity at the (unrecorded) hot-stage temperature
 # (the chamber temperature below sets nothing but that reference).
 name: pa12_isothermal_pooled
 description: Four isothermal virgin PA12 replicate pairs, one viscosity with a per-pair effect (partial pooling)
@@ -45,15 +45,23 @@ experiments:
   - name: pa12_r25p8
     neck_ratio: ../../data/experimental/pa12_isothermal_r25.8um_neck.csv
     scene: {radius_m: 25.84e-6}
+    noise:                          # digitised on a 0.517 s grid; AR(1) over the grid [s] (0: independent)
+      neck_ratio: {scale: 0.01, correlation: ar1, correlation_time_s: [0.0, 0.5, 1.0, 2.0, 5.0]}
   - name: pa12_r28p9
     neck_ratio: ../../data/experimental/pa12_isothermal_r28.9um_neck.csv
     scene: {radius_m: 28.85e-6}
+    noise:                          # digitised on a 0.517 s grid; AR(1) over the grid [s] (0: independent)
+      neck_ratio: {scale: 0.01, correlation: ar1, correlation_time_s: [0.0, 0.5, 1.0, 2.0, 5.0]}
   - name: pa12_r30p4
     neck_ratio: ../../data/experimental/pa12_isothermal_r30.4um_neck.csv
     scene: {radius_m: 30.44e-6}
+    noise:                          # digitised on a 0.517 s grid; AR(1) over the grid [s] (0: independent)
+      neck_ratio: {scale: 0.01, correlation: ar1, correlation_time_s: [0.0, 0.5, 1.0, 2.0, 5.0]}
   - name: pa12_r32p1
     neck_ratio: ../../data/experimental/pa12_isothermal_r32.1um_neck.csv
     scene: {radius_m: 32.10e-6}
+    noise:                          # digitised on a 0.517 s grid; AR(1) over the grid [s] (0: independent)
+      neck_ratio: {scale: 0.01, correlation: ar1, correlation_time_s: [0.0, 0.5, 1.0, 2.0, 5.0]}
 absorption:
   source: constant
   particle1: 0.0

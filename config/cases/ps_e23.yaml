@@ -44,7 +44,7 @@ experiments:
     neck_ratio: ../../data/experimental/ps_e23_neck.csv
     temperature: ../../data/experimental/ps_e23_temperature.csv
     noise:                          # sigma estimated (inverse-gamma prior, docs/calibration.md)
-      neck_ratio: {scale: 0.01}     # digitised points: independent
+      neck_ratio: {scale: 0.01, correlation: ar1, correlation_time_s: [0.0, 0.05, 0.1, 0.2, 0.5, 1.0]}  # digitised points whose misfit has a shape: AR(1), its correlation time [s] averaged over the grid (0: independent), chosen by evidence (docs/calibration.md)
       temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8]}  # K; a smooth reconstructed curve on a 0.018 s grid, jumping at the pulse end
 absorption:
   source: raytrace

@@ -50,7 +50,7 @@ experiments:
     neck_ratio: ../../data/experimental/ps_e19_neck.csv
     temperature: ../../data/experimental/ps_e19_temperature.csv
     noise:                          # sigma estimated, one per group (inverse-gamma prior, docs/calibration.md)
-      neck_ratio: {scale: 0.01, group: ps_neck}  # digitised points: independent; one figure, one sigma
+      neck_ratio: {scale: 0.01, group: ps_neck, correlation: ar1, correlation_time_s: [0.0, 0.05, 0.1, 0.2, 0.5, 1.0]}  # one figure, one sigma; AR(1) over the grid [s], chosen by evidence
       temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature, one_curve: true}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end; the five files are one curve scaled by E_in: counted once
     scene: {laser_energy_J: 19.0e-6}
     fixed: {initial_neck_ratio: 0.147326}
@@ -58,7 +58,7 @@ experiments:
     neck_ratio: ../../data/experimental/ps_e21_neck.csv
     temperature: ../../data/experimental/ps_e21_temperature.csv
     noise:                          # sigma estimated, one per group (inverse-gamma prior, docs/calibration.md)
-      neck_ratio: {scale: 0.01, group: ps_neck}  # digitised points: independent; one figure, one sigma
+      neck_ratio: {scale: 0.01, group: ps_neck, correlation: ar1, correlation_time_s: [0.0, 0.05, 0.1, 0.2, 0.5, 1.0]}  # one figure, one sigma; AR(1) over the grid [s], chosen by evidence
       temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature, one_curve: true}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end; the five files are one curve scaled by E_in: counted once
     scene: {laser_energy_J: 21.0e-6}
     fixed: {initial_neck_ratio: 0.160722}
@@ -66,7 +66,7 @@ experiments:
     neck_ratio: ../../data/experimental/ps_e23_neck.csv
     temperature: ../../data/experimental/ps_e23_temperature.csv
     noise:                          # sigma estimated, one per group (inverse-gamma prior, docs/calibration.md)
-      neck_ratio: {scale: 0.01, group: ps_neck}  # digitised points: independent; one figure, one sigma
+      neck_ratio: {scale: 0.01, group: ps_neck, correlation: ar1, correlation_time_s: [0.0, 0.05, 0.1, 0.2, 0.5, 1.0]}  # one figure, one sigma; AR(1) over the grid [s], chosen by evidence
       temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature, one_curve: true}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end; the five files are one curve scaled by E_in: counted once
     scene: {laser_energy_J: 23.0e-6}
     fixed: {initial_neck_ratio: 0.146375}
@@ -74,7 +74,7 @@ experiments:
     neck_ratio: ../../data/experimental/ps_e25_neck.csv
     temperature: ../../data/experimental/ps_e25_temperature.csv
     noise:                          # sigma estimated, one per group (inverse-gamma prior, docs/calibration.md)
-      neck_ratio: {scale: 0.01, group: ps_neck}  # digitised points: independent; one figure, one sigma
+      neck_ratio: {scale: 0.01, group: ps_neck, correlation: ar1, correlation_time_s: [0.0, 0.05, 0.1, 0.2, 0.5, 1.0]}  # one figure, one sigma; AR(1) over the grid [s], chosen by evidence
       temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature, one_curve: true}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end; the five files are one curve scaled by E_in: counted once
     scene: {laser_energy_J: 25.0e-6}
     fixed: {initial_neck_ratio: 0.246787}
@@ -82,7 +82,7 @@ experiments:
     neck_ratio: ../../data/experimental/ps_e27_neck.csv
     temperature: ../../data/experimental/ps_e27_temperature.csv
     noise:                          # sigma estimated, one per group (inverse-gamma prior, docs/calibration.md)
-      neck_ratio: {scale: 0.01, group: ps_neck}  # digitised points: independent; one figure, one sigma
+      neck_ratio: {scale: 0.01, group: ps_neck, correlation: ar1, correlation_time_s: [0.0, 0.05, 0.1, 0.2, 0.5, 1.0]}  # one figure, one sigma; AR(1) over the grid [s], chosen by evidence
       temperature: {scale: 1.5, correlation: ar1, correlation_time_s: 0.1, correlation_breaks_s: [0.8], group: ps_temperature, one_curve: true}  # K; smooth reconstructed curves on a 0.018 s grid, jumping at the pulse end; the five files are one curve scaled by E_in: counted once
     scene: {laser_energy_J: 27.0e-6}
     fixed: {initial_neck_ratio: 0.23578}
