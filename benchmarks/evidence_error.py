@@ -6,6 +6,15 @@ Two problems with an exact evidence:
 * ``hierarchical``: four groups, y_jk = mu + u_j + N(0, 0.1^2), u_j ~ N(0, tau^2) with tau
   calibrated (a pooled problem: 6 parameters; log Z by quadrature over (mu, tau)).
 
+and, with ``--real``, one problem on measured data without an exact evidence:
+
+* ``ps_e23``: the paper model on the PS E23 neck and temperature (fluidity and laser gain
+  calibrated, the quasi-static pair; ``benchmarks/reference_posterior.py``'s problem, whose
+  dynesty evidence it also states). Its z-scores are taken against the mean of the other seeds,
+  ``(log Z_i - mean_-i) / sqrt(err_i^2 + mean_-i(err^2) / (n - 1))``.
+
+(The pooled problem on measured data, two PA12 replicate pairs, is ``pooled_reference.py``'s.)
+
 Each is calibrated to beta = 1 with ``--seeds`` seeds. Per run it records the estimate, the stated
 error (the larger of the delta-method error of the pooled weights and the spread of the
 per-iteration estimates at beta = 1, ``sintercal.calibration.tempering``) and the delta-method
@@ -17,6 +26,7 @@ the per-problem summary.
 
     python benchmarks/evidence_error.py            # 20 seeds per problem
     python benchmarks/evidence_error.py --seeds 10 # the 10-minute mode of run_all
+    python benchmarks/evidence_error.py --real --seeds 10  # ps_e23 on measured data
 """
 
 from __future__ import annotations
@@ -82,9 +92,28 @@ def run(name, problem, seed, settings):
             "wall_s": time.perf_counter() - t0}
 
 
+def leave_one_out_z(log_z, error) -> np.ndarray:
+    """z-scores of independent estimates against the mean of the others (no exact value)."""
+    x, e = np.asarray(log_z, dtype=float), np.asarray(error, dtype=float)
+    n = x.size
+    others = (x.sum() - x) / (n - 1)
+    var_others = ((e * e).sum() - e * e) / (n - 1) / (n - 1)
+    return (x - others) / np.sqrt(e * e + var_others)
+
+
 def summarise(runs: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for name, g in runs.groupby("problem", sort=False):
+        if g["exact_log_z"].isna().all():  # measured data: against the other seeds
+            z = leave_one_out_z(g["log_z"], g["stated_error"])
+            zd = leave_one_out_z(g["log_z"], g["delta_error"])
+            rows.append({"problem": name, "runs": len(g), "mean_error": float("nan"),
+                         "sd_log_z": float(g["log_z"].std(ddof=1)),
+                         "mean_stated_error": float(g["stated_error"].mean()),
+                         "z_sd_stated": float(np.std(z, ddof=1)), "z_sd_delta": float(np.std(zd, ddof=1)),
+                         "z_rms_stated": float(np.sqrt(np.mean(z ** 2))),
+                         "z_rms_delta": float(np.sqrt(np.mean(zd ** 2)))})
+            continue
         dev = g["log_z"] - g["exact_log_z"]
         rows.append({"problem": name, "runs": len(g), "mean_error": float(dev.mean()),
                      "sd_log_z": float(g["log_z"].std(ddof=1)),
@@ -121,13 +150,22 @@ def plot(runs: pd.DataFrame, path: Path) -> None:
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seeds", type=int, default=20, help="independent seeds per problem")
+    parser.add_argument("--real", action="store_true",
+                        help="the measured-data problem (ps_e23) instead of the exact ones")
     args = parser.parse_args(argv)
     OUT.mkdir(parents=True, exist_ok=True)
-    problems = {
-        "linear": (linear_problem(), {"n_samples": 200, "max_num_components": 1, "posterior_ess": 400}),
-        "hierarchical": (hierarchical.problem(), {"n_samples": 300, "max_num_components": 2,
-                                                  "posterior_ess": 600}),
-    }
+    if args.real:
+        from reference_posterior import build_problem
+
+        space, obs, model, _ = build_problem()
+        problems = {"ps_e23": ((space, obs, model, float("nan")),
+                               {"n_samples": 80, "posterior_ess": 200})}
+    else:
+        problems = {
+            "linear": (linear_problem(), {"n_samples": 200, "max_num_components": 1, "posterior_ess": 400}),
+            "hierarchical": (hierarchical.problem(), {"n_samples": 300, "max_num_components": 2,
+                                                      "posterior_ess": 600}),
+        }
     rows = []
     for name, (problem, settings) in problems.items():
         if name == "hierarchical":
@@ -138,11 +176,13 @@ def main(argv=None):
             print(f"{name} seed {seed}: log Z {rows[-1]['log_z']:.4f} ± {rows[-1]['stated_error']:.4f} "
                   f"(delta {rows[-1]['delta_error']:.4f}), exact {rows[-1]['exact_log_z']:.4f}", flush=True)
     runs = pd.DataFrame(rows)
-    runs.to_csv(OUT / "evidence_error.csv", index=False, float_format="%.6g")
+    stem = "evidence_error_real" if args.real else "evidence_error"
+    runs.to_csv(OUT / f"{stem}.csv", index=False, float_format="%.6g")
     table = summarise(runs)
     print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
-    table.to_csv(OUT / "evidence_error_summary.csv", index=False, float_format="%.6g")
-    plot(runs, OUT / "evidence_error.png")
+    table.to_csv(OUT / f"{stem}_summary.csv", index=False, float_format="%.6g")
+    if not args.real:
+        plot(runs, OUT / f"{stem}.png")
 
 
 if __name__ == "__main__":

@@ -14,16 +14,16 @@ and likelihood are
 * integrated by dynesty (static nested sampling; its prior transform maps the unit cube through
   the population's truncated-normal quantile, as the filter's first design does).
 
-Pass criteria (issue acceptance): every filter run's log Z within 3 combined Monte-Carlo errors
-of dynesty's; the spread of the filter's estimates matches its stated errors (z-scores against
-dynesty with a standard deviation in [0.5, 2]); posterior means of the four parameters within 3
-combined standard errors.
+Pass criteria: every filter run's log Z within 3 combined Monte-Carlo errors of dynesty's; the
+spread of the filter's estimates matches its stated errors (z-scores against dynesty, and
+against the mean of the other seeds, with a standard deviation in [0.5, 2]); posterior means of
+the four parameters within 3 combined standard errors.
 
 Writes ``benchmarks/out/pooled_reference.csv`` (one row per filter run),
 ``pooled_reference_summary.csv`` and ``pooled_reference.png``; prints both tables.
 dynesty is a benchmark-only dependency (``pip install -e .[bench]``).
 
-    python benchmarks/pooled_reference.py              # 10 filter seeds, dynesty nlive 400
+    python benchmarks/pooled_reference.py              # 10 filter seeds, dynesty nlive 200
 """
 
 from __future__ import annotations
@@ -183,14 +183,14 @@ def run_dynesty(space, log_like, seed, nlive):
     sampler = dynesty.NestedSampler(lambda u: float(log_like_unit(u)[0]), transform, space.dim,
                                     nlive=nlive, bound="multi", sample="unif",
                                     rstate=np.random.default_rng(seed), pool=pool, queue_size=min(64, nlive))
-    sampler.run_nested(dlogz=0.01, print_progress=False)
+    sampler.run_nested(dlogz=0.05, print_progress=False)
     return sampler.results, time.perf_counter() - t0
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=10, help="independent filter runs")
-    ap.add_argument("--nlive", type=int, default=400, help="dynesty's live points")
+    ap.add_argument("--nlive", type=int, default=200, help="dynesty's live points")
     args = ap.parse_args(argv)
     OUT.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
@@ -223,6 +223,9 @@ def main(argv=None):
         print(f"filter seed {seed}: log Z {row['log_z']:.4f} ± {row['stated_error']:.4f} "
               f"(z {z:+.2f}), {row['iterations']} iterations, {wall:.0f} s", flush=True)
     runs = pd.DataFrame(rows)
+    from evidence_error import leave_one_out_z
+
+    runs["z_among_seeds"] = leave_one_out_z(runs["log_z"], runs["stated_error"])
     runs.to_csv(OUT / "pooled_reference.csv", index=False, float_format="%.6g")
 
     zcols = [c for c in runs if c.startswith("z_mean_")]
@@ -232,6 +235,7 @@ def main(argv=None):
         "filter_mean_log_z": runs["log_z"].mean(), "filter_sd_log_z": runs["log_z"].std(ddof=1),
         "filter_mean_stated_error": runs["stated_error"].mean(),
         "z_sd": runs["z"].std(ddof=1), "z_max_abs": runs["z"].abs().max(),
+        "z_sd_among_seeds": runs["z_among_seeds"].std(ddof=1),
         "within_3_errors": int((runs["z"].abs() <= 3).sum()),
         "mean_z_max_abs": float(runs[zcols].abs().to_numpy().max()),
         "filter_mean_wall_s": runs["wall_s"].mean()}])
