@@ -16,6 +16,7 @@ cases: [pa12_e192, pa12_e192_kinetic,
         ps_joint_kinetic_without_e25, ps_joint_kinetic_without_e27,
         pa12_isothermal_pooled, pa12_isothermal_pooled_without_r25p8, pa12_isothermal_pooled_without_r28p9,
         pa12_isothermal_pooled_without_r30p4, pa12_isothermal_pooled_without_r32p1,
+        pa12aged_isothermal_pooled,
         ps_joint_kinetic_pooled, ps_joint_kinetic_pooled_without_e19, ps_joint_kinetic_pooled_without_e21,
         ps_joint_kinetic_pooled_without_e23, ps_joint_kinetic_pooled_without_e25,
         ps_joint_kinetic_pooled_without_e27]

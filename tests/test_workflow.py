@@ -438,8 +438,9 @@ def test_comparison_overlay_lists_both_models_and_every_holdout():
     # hold-outs: the PS kinetic joint case's 5, the pooled PA12 replicates' 4, the pooled PS case's 5
     assert counts["holdout"] == str(5 + 4 + 5) and counts["model_comparison"] == "1"
     assert counts["predict"] == "2"  # the pooled cases' pairs never measured
-    # PA12 x2 laws, PS 5 energies x2, two joints, 5 hold-outs; pooled PA12 + 4, pooled PS + 5
-    assert counts["calibrate"] == str(2 + 2 * 5 + 2 + 5 + 5 + 6)
+    # PA12 x2 laws, PS 5 energies x2, two joints, 5 hold-outs; pooled PA12 + 4, pooled PS + 5;
+    # the pooled aged PA12 pairs
+    assert counts["calibrate"] == str(2 + 2 * 5 + 2 + 5 + 5 + 6 + 1)
 
 
 def _tables(root: Path, case: str) -> dict:

@@ -39,7 +39,7 @@ parameters:
   - {name: separation_distance, unit: m, lower: 1.0e-9, upper: 1.0e-3, scale: log}
 population:
   parameter: fluidity
-  scale: log                        # each pair: eta exp(u_i), u_i in natural-log units
+  scale: log                        # each pair: C1 exp(u_i), u_i in natural-log units
   spread: {upper: 1.5}              # tau uniform on (0, 1.5): up to a factor 4.5 between pairs (1 sd)
 experiments:
   - name: pa12_r25p8
