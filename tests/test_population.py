@@ -328,3 +328,31 @@ def test_a_pair_to_predict_needs_shared_parameters_only(tmp_path):
     with pytest.raises(ConfigError) as err:
         load_case(cases / "ps_joint.yaml")
     assert "shared parameters only" in str(err.value) and "parameters." in str(err.value)
+
+
+def test_the_time_step_bound_covers_a_pooled_stiffness_with_a_trend():
+    """The stiffest value any pair can reach (the shared box's top shifted by the largest effect and
+    by the trend's slope times the pair's covariate) sets the time step: no pair's stiffness at any
+    corner of the box exceeds the bound, and the bound is reached."""
+    from sintercal.engine import model_values
+    from sintercal.engine.scene import _max_over_box
+
+    case = {"name": "t", "parameters": [
+        {"name": "stiffness", "model": "stiffness", "lower": 1e-5, "upper": 1e-3, "scale": "log"},
+        {"name": "stiffness_spread", "model": None, "role": "spread", "lower": 0.0, "upper": 0.5},
+        {"name": "stiffness_effect_a", "model": None, "role": "effect", "lower": -2.0, "upper": 2.0,
+         "experiments": ["a"]},
+        {"name": "stiffness_effect_b", "model": None, "role": "effect", "lower": -2.0, "upper": 2.0,
+         "experiments": ["b"]},
+        {"name": "stiffness_slope", "model": None, "role": "slope", "lower": -5.0, "upper": 5.0}],
+        "population": {"model": "stiffness", "bound": 2.0, "scale": "log",
+                       "effects": {"a": "stiffness_effect_a", "b": "stiffness_effect_b"},
+                       "slope_name": "stiffness_slope", "covariate_values": {"a": -0.1, "b": 0.2}}}
+    bound = _max_over_box(case, "stiffness", 1e-4)
+    assert bound == pytest.approx(1e-3 * np.exp(2.0 + 5.0 * 0.2), rel=1e-12)
+    reached = max(model_values(case, {"stiffness": 1e-3, f"stiffness_effect_{e}": u, "stiffness_slope": m},
+                               e)["stiffness"]
+                  for e in ("a", "b") for u in (-2.0, 2.0) for m in (-5.0, 5.0))
+    assert reached == pytest.approx(bound, rel=1e-12)
+    no_trend = {**case, "population": {**case["population"], "slope_name": None}}
+    assert _max_over_box(no_trend, "stiffness", 1e-4) == pytest.approx(1e-3 * np.exp(2.0), rel=1e-12)

@@ -200,9 +200,13 @@ def step_count(end_time_s: float, dt: float) -> int:
 def _max_over_box(case: dict, model_name: str, base_value: float) -> float:
     uppers = [p["upper"] for p in case["parameters"] if p["model"] == model_name]
     pop = case.get("population")
-    if pop and pop["model"] == model_name:  # an experiment's effect reaches beyond the shared box
-        uppers = [u * math.exp(pop["bound"]) if pop["scale"] == "log" else u + pop["bound"]
-                  for u in uppers]
+    if pop and pop["model"] == model_name:  # an experiment's shift reaches beyond the shared box
+        reach = pop["bound"]
+        if pop.get("slope_name"):  # ... by its effect and by the trend's slope times its covariate
+            slope = next(p for p in case["parameters"] if p["name"] == pop["slope_name"])
+            x_max = max([abs(x) for x in pop.get("covariate_values", {}).values()], default=0.0)
+            reach += max(abs(slope["lower"]), abs(slope["upper"])) * x_max
+        uppers = [u * math.exp(reach) if pop["scale"] == "log" else u + reach for u in uppers]
     return max([base_value, *uppers])
 
 
