@@ -40,7 +40,6 @@ import numpy as np  # noqa: E402
 
 from sintercal.config import load_case  # noqa: E402
 from sintercal.engine import build_scene, model_values, simulate  # noqa: E402
-from sintercal.engine.kinetic import simulate_kinetic  # noqa: E402
 from sintercal.io.absorption import absorption_table  # noqa: E402
 from sintercal.problem import space_from_case  # noqa: E402
 
@@ -88,7 +87,7 @@ def run(n_samples, seed):
             kv[name][-1] = value
         simulate(paper_scene, pick(pv, 0), law="paper", fidelity="dynamic")  # compile / load the kernels
         simulate(paper_scene, pick(pv, 0), law="paper", fidelity="auto")
-        simulate_kinetic(kin_scene, pick(kv, 0))
+        simulate(kin_scene, pick(kv, 0), law="kinetic")
         for i in range(n_samples + 1):
             for fidelity in ("dynamic", "auto"):
                 res, cpu, wall = timed(lambda: simulate(paper_scene, pick(pv, i), law="paper", fidelity=fidelity))
@@ -96,15 +95,15 @@ def run(n_samples, seed):
                                  cpu_s=cpu, wall_s=wall, steps=paper_scene.n_steps if fidelity == "dynamic"
                                  else int(res.qs_steps[0]), status=int(res.status[0]),
                                  max_dneck=np.nan, max_dT_K=np.nan))
-            ref = simulate_kinetic(kin_scene, pick(kv, i), rtol=REF_RTOL)
+            ref = simulate(kin_scene, pick(kv, i), law="kinetic", rtol=REF_RTOL)
             for rtol in RTOLS:
-                res, cpu, wall = timed(lambda: simulate_kinetic(kin_scene, pick(kv, i), rtol=rtol))
+                res, cpu, wall = timed(lambda: simulate(kin_scene, pick(kv, i), law="kinetic", rtol=rtol))
                 rows.append(dict(material=material, model="kinetic", sample=i, setting=rtol, cpu_s=cpu, wall_s=wall,
                                  steps=int(res.qs_steps[0]), status=int(res.status[0]),
                                  max_dneck=float(np.max(np.abs(res.neck_ratio - ref.neck_ratio))),
                                  max_dT_K=float(np.max(np.abs(res.temperature_K - ref.temperature_K)))))
         # the kinetic law in one batched call (how calibration runs it), per simulation
-        res, cpu, wall = timed(lambda: simulate_kinetic(kin_scene, kv))
+        res, cpu, wall = timed(lambda: simulate(kin_scene, kv, law="kinetic"))
         rows.append(dict(material=material, model="kinetic_batch", sample=-1, setting=float(
             kin_case["integration"]["quasistatic"]["rtol"]), cpu_s=cpu / (n_samples + 1), wall_s=wall / (n_samples + 1),
             steps=int(np.median(res.qs_steps)), status=int(np.max(res.status)), max_dneck=np.nan, max_dT_K=np.nan))

@@ -32,6 +32,8 @@ UNTRACED = (0.0, 1.0, np.full(2, np.nan), np.full(2, np.nan))
 
 
 def register(sub) -> None:
+    from ..engine.laws import CONTACT_LAWS
+
     p = sub.add_parser("simulate", help="simulate a case for one or more parameter sets",
                        description="Simulate a case's particle pair; in a single run, parameters not given "
                                    "take their 'default' (or the centre of their box); a batch must give "
@@ -67,7 +69,7 @@ def register(sub) -> None:
     p.add_argument("--allow-outside-box", action="store_true",
                    help="simulate values outside the case's box (lower, upper of its parameters); still "
                         "refused: values outside a parameter's physical range (e.g. emissivity > 1)")
-    p.add_argument("--law", choices=["mercurydpm", "mercurydpm_stable", "paper", "kinetic"],
+    p.add_argument("--law", choices=sorted(CONTACT_LAWS),
                    help="override the case's contact law")
     p.add_argument("--out", required=True, help="output CSV (its directory must exist)")
     p.set_defaults(func=run)
@@ -256,7 +258,7 @@ def run(args: argparse.Namespace) -> int:
     traced = uses_traced_absorption(case)
     scenes = {exp: build_scene(case, experiment=exp, absorption=UNTRACED if traced else None) for exp in experiments}
     for exp, scene in scenes.items():
-        scene.matrix(model_values(case, values, exp), n)  # physically impossible values: always refused
+        scene.matrix(model_values(case, values, exp), n, law=args.law)  # physically impossible values: always refused
     if not args.allow_outside_box:
         _check_box(case, values, source)
     if traced:

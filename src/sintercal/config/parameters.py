@@ -39,7 +39,6 @@ MODEL_PARAMETERS = {p.name: p for p in (
     _P("sinter_adhesion_ratio", "-", "f_s/k1", "sinter adhesion f_s over k1; the pull is f_s * D "
        "(PS driver: 1e-3; replaces the printed delta_a = 1 mm, docs/model.md section 8)", 1.0e-3),
     _P("compliance", "1/Pa", "C0", "instantaneous compliance C0; default (1 - nu^2)/E of the material", None),
-    _P("sinter_rate", "1/s", "s_dot", "sinter rate of the FRENKEL sinter type (mercurydpm law)", 0.0),
     # kinetic law (docs/engine.md, "Kinetic pair model"); defaults from the material's viscosity block
     _P("viscosity", "Pa s", "eta_ref", "zero-shear viscosity at the viscosity law's reference temperature "
        "(Arrhenius: T_ref; WLF: T_g); kinetic law; default: the material's viscosity block", 1.0e3),

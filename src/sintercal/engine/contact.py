@@ -24,8 +24,6 @@ from .layout import (
     REGIME_VISCOELASTIC,
     REGIME_VISCOUS,
     SEPARATION,
-    SINTER_FRENKEL,
-    SINTER_RATE,
     SINTER_TYPE,
     SINTER_ADHESION,
     SINTER_VISCOELASTIC,
@@ -92,7 +90,6 @@ SinterConstants = namedtuple("SinterConstants", (
     "eight_over_ve",   # 8 / c [1/m]
     "fp_a",            # 576 2^(-5/3) C1 gamma [1/s] (Frenkel-Pokluda prefactor)
     "fp_b",            # 2 R* 16^(1/3) [m] (Frenkel-Pokluda, first term)
-    "frenkel_gain",    # 2 sinter_rate [1/s] (FRENKEL type)
     "x_jkr",           # paper law: Eq. 11 JKR neck ratio [-]
     "x_visc",          # paper law: stage-2/stage-3 crossing [-]
     "paper_ve",        # paper law: (4/7) C1 gamma (63 pi^3/16) (delta_c/R0)^2 [m/s]
@@ -118,7 +115,6 @@ def sinter_constants(p):
         (VISC_PREFACTOR * (delta_c / (4.0 * r_eff)) ** 0.4) ** 2,
         ve_coeff, 8.0 / ve_coeff,
         576.0 * TWO_POW_MINUS_FIVE_THIRDS * fluidity * gamma, 2.0 * r_eff * CBRT_16,
-        2.0 * p[SINTER_RATE],
         (9.0 * PI * p[COMPLIANCE] * gamma / r_ref) ** (1.0 / 3.0),
         PAPER_VISC_PREFACTOR * (delta_c / r_ref) ** 0.4,
         PAPER_VE_PREFACTOR * fluidity * gamma * (delta_c / r_ref) ** 2,
@@ -184,8 +180,6 @@ def mercurydpm_sinter_gain(delta, k, w_guess):
         From :func:`sinter_constants`. With u = 8 delta / c the visco-elastic rate
         R* A B (2/7) K^(2/7) t_s^(-5/7) equals (2/7) c u^(-5/2) (no pow in the loop).
     """
-    if k.sinter_type == SINTER_FRENKEL:
-        return k.frenkel_gain, REGIME_VISCOUS, w_guess
     if k.sinter_type != SINTER_VISCOELASTIC:
         return 0.0, REGIME_ADHESIVE, w_guess
     a2 = delta * k.two_over_r_eff  # (a/R*)^2; both comparisons strict, in MercuryDPM's order

@@ -104,12 +104,18 @@ HeatConstants = namedtuple("HeatConstants", (
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def laser_power(p):
+    """Absorbed-power scale gain E_in / t_L [W] of one parameter row ``p`` (layout :mod:`.layout`)."""
+    return p[L.LASER_GAIN] * p[L.LASER_ENERGY] / p[L.PULSE_DURATION]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def heat_constants(p):
     """The :data:`HeatConstants` of one parameter row ``p`` (layout :mod:`.layout`)."""
     return HeatConstants(
         p[L.HEAT] > 0.5, p[L.RADIUS], p[L.EXPANSION], p[L.T_REF], p[L.K1], p[L.T_MELT], p[L.T_VAR],
         p[L.MASS] * p[L.HEAT_CAPACITY], p[L.CONDUCTIVITY], p[L.CONVECTION], p[L.EMISSIVITY], p[L.T_FLUID],
-        p[L.T_ENV], p[L.LASER_GAIN] * p[L.LASER_ENERGY] / p[L.PULSE_DURATION], p[L.PULSE_START],
+        p[L.T_ENV], laser_power(p), p[L.PULSE_START],
         p[L.PULSE_DURATION])
 
 

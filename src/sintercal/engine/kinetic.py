@@ -42,7 +42,7 @@ from . import layout as L
 from .stepping import grown_step, hermite_weights, pulse_segments, shrunk_step
 from .contact import (PAPER_VISC_PREFACTOR, TWO_POW_ONE_THIRD, pokluda_neck, pokluda_theta_of_neck,
                       pokluda_theta_rate)
-from .heat import absorbed_fractions, lag_step, neck_conductance, surface_losses
+from .heat import absorbed_fractions, lag_step, laser_power, neck_conductance, surface_losses
 from .result import SimulationResult
 from .viscosity import VISCOSITY_LAWS, viscosity
 
@@ -53,12 +53,21 @@ HALF_PI = 0.5 * math.pi
 #: the staged law's crossing is kept below the end state 2^(1/3), where dx/dtheta vanishes
 STAGED_X_MAX = 1.2
 
-# columns of the kinetic parameter matrix (SI)
-(K_RADIUS, K_MASS, K_THETA0, K_GAMMA, K_VISC_LAW, K_ETA, K_T_VISC, K_EA, K_WLF_C1, K_WLF_C2, K_TAU,
- K_HEAT_CAPACITY, K_CONDUCTIVITY, K_CONVECTION, K_EMISSIVITY, K_T_FLUID, K_T_ENV, K_T_INITIAL, K_EXPANSION,
- K_T_REF, K_LASER_POWER, K_PULSE_START, K_PULSE_DURATION, K_HEAT, K_NECK_HEATING, K_X_VISC, K_VE_FACTOR,
- K_LASER_GAIN, N_KPARAMS) = range(29)
-#: neck laws (``contact.neck_law``); K_X_VISC <= 0 is pokluda throughout
+# the kinetic law's own columns of the parameter matrix (SI), after the shared ones of :mod:`.layout`
+(THETA0,           # initial Pokluda angle theta_0 [rad]
+ VISCOSITY_LAW,    # VISCOSITY_* code of :mod:`.viscosity`
+ VISCOSITY,        # eta at the law's reference temperature [Pa s]
+ T_VISCOSITY,      # the viscosity law's reference temperature (Arrhenius T_ref, WLF T_g) [K]
+ ACTIVATION,       # Arrhenius activation energy [J/mol]
+ WLF_C1,           # WLF C1 [-]
+ WLF_C2,           # WLF C2 [K]
+ NECK_LAG_TIME,    # tau = l^2 / alpha of the neck temperature [s]
+ NECK_HEATING,     # H, the neck zone's excess per absorbed beam watt [K/W]
+ X_VISC,           # staged neck law: crossing a/R0 of the visco-elastic stage; <= 0: pokluda throughout
+ VE_FACTOR,        # staged neck law: d(x^7)/dt = VE_FACTOR gamma / (eta R0) [-]
+ _END) = range(L.N_PARAMS, L.N_PARAMS + 12)
+N_COLUMNS = _END - L.N_PARAMS
+#: neck laws (``contact.neck_law``); X_VISC <= 0 is pokluda throughout
 NECK_LAWS = ("pokluda", "staged")
 
 # state: theta, T1, T2, absorbed, convected, radiated (explicit RK); the lag states ride alongside
@@ -75,54 +84,54 @@ def _laser_powers(y, x, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2):
     """Absorbed laser power [W] of each particle at state y with neck ratio x (0 off the pulse)."""
     if not laser_on:
         return 0.0, 0.0
-    r0 = p[K_RADIUS]
-    rad_1 = r0 * (1.0 + p[K_EXPANSION] * (y[1] - p[K_T_REF]))
-    rad_2 = r0 * (1.0 + p[K_EXPANSION] * (y[2] - p[K_T_REF]))
+    r0 = p[L.RADIUS]
+    rad_1 = r0 * (1.0 + p[L.EXPANSION] * (y[1] - p[L.T_REF]))
+    rad_2 = r0 * (1.0 + p[L.EXPANSION] * (y[2] - p[L.T_REF]))
     e1, e2 = absorbed_fractions(r0 * x * x / (rad_1 + rad_2), tab_r0, tab_dr, tab_e1, tab_e2)
-    return p[K_LASER_POWER] * e1, p[K_LASER_POWER] * e2
+    return laser_power(p) * e1, laser_power(p) * e2
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _neck_targets(y, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2):
     """The temperatures [K] each particle's neck zone relaxes to: T_i + H (E_in/t_L) e_i, the
     particle's absorbed share of the irradiated power times H = neck_heating [K/W]."""
-    if p[K_NECK_HEATING] <= 0.0 or not laser_on:
+    if p[NECK_HEATING] <= 0.0 or not laser_on:
         return y[1], y[2]
     x, _ = pokluda_neck(min(y[0], HALF_PI))
     q1, q2 = _laser_powers(y, x, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2)
     # the zone sees the beam itself, not the bulk's reconciliation factor: P_i / laser_gain
-    h = p[K_NECK_HEATING] / p[K_LASER_GAIN]
+    h = p[NECK_HEATING] / p[L.LASER_GAIN]
     return y[1] + h * q1, y[2] + h * q2
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _rates(y, tn1, tn2, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2, f):
     """f = dy/dt at state y with neck temperatures tn1, tn2 [K]; returns the neck ratio a/R0."""
-    r0 = p[K_RADIUS]
+    r0 = p[L.RADIUS]
     theta = min(y[0], HALF_PI)
     x, dx_dtheta = pokluda_neck(theta)
-    eta = viscosity(int(p[K_VISC_LAW]), 0.5 * (tn1 + tn2), p[K_ETA], p[K_T_VISC], p[K_EA], p[K_WLF_C1],
-                    p[K_WLF_C2])
-    if x < p[K_X_VISC]:
-        # the paper's visco-elastic stage (Eq. 12, C1 = 1/(8 eta)): d(x^7)/dt = K_VE_FACTOR gamma / (eta R0)
-        f[0] = p[K_VE_FACTOR] * p[K_GAMMA] / (eta * r0) / (7.0 * x ** 6) / dx_dtheta
+    eta = viscosity(int(p[VISCOSITY_LAW]), 0.5 * (tn1 + tn2), p[VISCOSITY], p[T_VISCOSITY], p[ACTIVATION], p[WLF_C1],
+                    p[WLF_C2])
+    if x < p[X_VISC]:
+        # the paper's visco-elastic stage (Eq. 12, C1 = 1/(8 eta)): d(x^7)/dt = VE_FACTOR gamma / (eta R0)
+        f[0] = p[VE_FACTOR] * p[L.SURFACE_TENSION] / (eta * r0) / (7.0 * x ** 6) / dx_dtheta
     else:
-        f[0] = pokluda_theta_rate(theta, p[K_GAMMA] / (eta * r0)) if theta < HALF_PI else 0.0
+        f[0] = pokluda_theta_rate(theta, p[L.SURFACE_TENSION] / (eta * r0)) if theta < HALF_PI else 0.0
     for i in range(1, N_Y):
         f[i] = 0.0
-    if p[K_HEAT] > 0.5:
+    if p[L.HEAT] > 0.5:
         t1 = y[1]
         t2 = y[2]
-        rad_1 = r0 * (1.0 + p[K_EXPANSION] * (t1 - p[K_T_REF]))
-        rad_2 = r0 * (1.0 + p[K_EXPANSION] * (t2 - p[K_T_REF]))
+        rad_1 = r0 * (1.0 + p[L.EXPANSION] * (t1 - p[L.T_REF]))
+        rad_2 = r0 * (1.0 + p[L.EXPANSION] * (t2 - p[L.T_REF]))
         delta = r0 * x * x
-        qc1, qr1 = surface_losses(t1, 4.0 * PI * rad_1 * rad_1, p[K_CONVECTION], p[K_EMISSIVITY], p[K_T_FLUID],
-                                  p[K_T_ENV])
-        qc2, qr2 = surface_losses(t2, 4.0 * PI * rad_2 * rad_2, p[K_CONVECTION], p[K_EMISSIVITY], p[K_T_FLUID],
-                                  p[K_T_ENV])
-        q12 = neck_conductance(p[K_CONDUCTIVITY], rad_1, rad_2, delta) * (t2 - t1)
+        qc1, qr1 = surface_losses(t1, 4.0 * PI * rad_1 * rad_1, p[L.CONVECTION], p[L.EMISSIVITY], p[L.T_FLUID],
+                                  p[L.T_ENV])
+        qc2, qr2 = surface_losses(t2, 4.0 * PI * rad_2 * rad_2, p[L.CONVECTION], p[L.EMISSIVITY], p[L.T_FLUID],
+                                  p[L.T_ENV])
+        q12 = neck_conductance(p[L.CONDUCTIVITY], rad_1, rad_2, delta) * (t2 - t1)
         e_in_1, e_in_2 = _laser_powers(y, x, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2)
-        mcp = p[K_MASS] * p[K_HEAT_CAPACITY]
+        mcp = p[L.MASS] * p[L.HEAT_CAPACITY]
         f[1] = (qc1 + qr1 + q12 + e_in_1) / mcp
         f[2] = (qc2 + qr2 - q12 + e_in_2) / mcp
         f[3] = e_in_1 + e_in_2
@@ -139,11 +148,11 @@ def _write(j, y, tn1, tn2, p, neck, temp1, temp2, tneck, delta_out, regime_out, 
     temp1[j] = y[1]
     temp2[j] = y[2]
     tneck[j] = 0.5 * (tn1 + tn2)
-    delta_out[j] = p[K_RADIUS] * x * x
+    delta_out[j] = p[L.RADIUS] * x * x
     regime_out[j] = (L.REGIME_CAP if theta >= HALF_PI
-                     else L.REGIME_VISCOELASTIC if x < p[K_X_VISC] else L.REGIME_VISCOUS)
+                     else L.REGIME_VISCOELASTIC if x < p[X_VISC] else L.REGIME_VISCOUS)
     ledger_out[j, L.LEDGER_ABSORBED] = y[3]
-    ledger_out[j, L.LEDGER_STORED] = p[K_MASS] * p[K_HEAT_CAPACITY] * (y[1] + y[2] - 2.0 * p[K_T_INITIAL])
+    ledger_out[j, L.LEDGER_STORED] = p[L.MASS] * p[L.HEAT_CAPACITY] * (y[1] + y[2] - 2.0 * p[L.T_INITIAL])
     ledger_out[j, L.LEDGER_CONVECTED] = y[4]
     ledger_out[j, L.LEDGER_RADIATED] = y[5]
     return math.isfinite(x) and math.isfinite(y[1]) and math.isfinite(y[2])
@@ -153,10 +162,10 @@ def _write(j, y, tn1, tn2, p, neck, temp1, temp2, tneck, delta_out, regime_out, 
 def _run_one(p, t_out, rtol, max_steps, tab_r0, tab_dr, tab_e1, tab_e2,
              neck, temp1, temp2, tneck, delta_out, regime_out, ledger_out, stats):
     """Integrate one pair from t = 0; returns 0 ok, 1 non-finite, 2 too many steps, 3 step underflow."""
-    t_init = p[K_T_INITIAL]
-    tau = p[K_TAU]
+    t_init = p[L.T_INITIAL]
+    tau = p[NECK_LAG_TIME]
     y = np.zeros(N_Y)
-    y[0] = p[K_THETA0]
+    y[0] = p[THETA0]
     y[1] = t_init
     y[2] = t_init
     tn1 = t_init
@@ -172,8 +181,8 @@ def _run_one(p, t_out, rtol, max_steps, tab_r0, tab_dr, tab_e1, tab_e2,
 
     n_out = t_out.shape[0]
     t_end = t_out[n_out - 1]
-    bounds, nb, has_laser = pulse_segments(0.0, t_end, p[K_PULSE_START], p[K_PULSE_DURATION],
-                                           p[K_HEAT] > 0.5 and p[K_LASER_POWER] > 0.0)
+    bounds, nb, has_laser = pulse_segments(0.0, t_end, p[L.PULSE_START], p[L.PULSE_DURATION],
+                                           p[L.HEAT] > 0.5 and laser_power(p) > 0.0)
     j = 0
     while j < n_out and t_out[j] <= 0.0:
         if not _write(j, y, tn1, tn2, p, neck, temp1, temp2, tneck, delta_out, regime_out, ledger_out):
@@ -273,7 +282,7 @@ def _allocate(n, k):
 
 @njit(parallel=True, cache=True, error_model="numpy")
 def run_batch_kinetic(P, t_out, rtol, max_steps, tab_r0, tab_dr, tab_e1, tab_e2):
-    """Integrate every row of the kinetic parameter matrix ``P[N, N_KPARAMS]``.
+    """Integrate every row of the kinetic parameter matrix ``P[N, L.N_PARAMS + N_COLUMNS]`` (:mod:`.layout`, then this law's block).
 
     Returns ``neck``, ``temp1``, ``temp2``, ``delta`` (= R0 x^2, also the plastic overlap), ``regime``,
     ``ledger``, ``status`` as the other kernels, the neck temperature ``tneck[N, K]`` [K] and
@@ -305,25 +314,20 @@ def theta_of_neck_ratio(x0) -> np.ndarray:
     return np.array([pokluda_theta_of_neck(float(x), float(x)) for x in x0])
 
 
-def kinetic_matrix(scene, values: dict | None = None, n: int | None = None) -> np.ndarray:
-    """The kinetic kernel's parameter matrix ``P[N, N_KPARAMS]`` of a scene, validated.
+def check(v: dict, scene) -> None:
+    """Refuse values the kinetic law cannot run (finiteness is checked for every law beforehand).
 
     Raises
     ------
     InputError
-        For a material without a ``viscosity`` block, or a non-physical value (naming the parameter).
+        For a material without a ``viscosity`` block, an unknown ``contact.neck_law`` or a
+        non-physical value (naming the parameter).
     """
-    v = scene.values(values, n)
-    n = len(v["viscosity"])
     where = f"case {scene.case_name!r}"
     material = scene.material
-    block = material.get("viscosity")
-    if not block:
+    if not material.get("viscosity"):
         raise InputError(f"{where}: contact law 'kinetic' needs a 'viscosity' block in material file "
                          f"{material.get('source_file', material['name'])!r}")
-    for name, arr in v.items():
-        if not np.all(np.isfinite(arr)):
-            raise InputError(f"{where}: parameter {name!r} has a non-finite value {arr[~np.isfinite(arr)][0]!r}")
     for name in ("viscosity", "surface_tension", "viscosity_reference_temperature", "wlf_c2",
                  "separation_distance"):
         if np.any(v[name] <= 0):
@@ -336,57 +340,40 @@ def kinetic_matrix(scene, values: dict | None = None, n: int | None = None) -> n
     if np.any((x0 <= 0) | (x0 >= TWO_POW_ONE_THIRD)):
         bad = x0[(x0 <= 0) | (x0 >= TWO_POW_ONE_THIRD)][0]
         raise InputError(f"{where}: initial_neck_ratio must lie in (0, 2^(1/3)) for the kinetic law, got {bad!r}")
-    P = np.zeros((n, N_KPARAMS))
-    P[:, K_RADIUS] = scene.radius
-    P[:, K_MASS] = scene.mass
-    P[:, K_THETA0] = theta_of_neck_ratio(x0)
-    P[:, K_GAMMA] = v["surface_tension"]
-    P[:, K_VISC_LAW] = VISCOSITY_LAWS[block["law"]]
-    P[:, K_ETA] = v["viscosity"]
-    P[:, K_T_VISC] = v["viscosity_reference_temperature"]
-    P[:, K_EA] = v["activation_energy"]
-    P[:, K_WLF_C1] = v["wlf_c1"]
-    P[:, K_WLF_C2] = v["wlf_c2"]
-    P[:, K_TAU] = neck_lag_time(v["neck_lag_length"], material)
-    P[:, K_HEAT_CAPACITY] = material["heat_capacity_J_kgK"]
-    P[:, K_CONDUCTIVITY] = material["thermal_conductivity_W_mK"]
-    P[:, K_CONVECTION] = v["convection"]
-    P[:, K_EMISSIVITY] = v["emissivity"]
-    P[:, K_T_FLUID] = scene.chamber_temperature_K
-    P[:, K_T_ENV] = scene.chamber_temperature_K
-    P[:, K_T_INITIAL] = scene.chamber_temperature_K
-    P[:, K_EXPANSION] = material["thermal_expansion_1_K"]
-    P[:, K_T_REF] = scene.chamber_temperature_K
-    pulse = scene.pulse_duration_s if scene.pulse_duration_s > 0 else 1.0
-    P[:, K_LASER_POWER] = v["laser_gain"] * scene.laser_energy_J / pulse
-    P[:, K_PULSE_START] = v["pulse_start"]
-    P[:, K_PULSE_DURATION] = pulse
-    P[:, K_HEAT] = 1.0 if scene.heat else 0.0
-    P[:, K_NECK_HEATING] = v["neck_heating"]
-    P[:, K_LASER_GAIN] = v["laser_gain"]
+    if scene.neck_law not in NECK_LAWS:
+        raise InputError(f"{where}: contact.neck_law {scene.neck_law!r}; known: {', '.join(NECK_LAWS)}")
+
+
+def pack(P: np.ndarray, v: dict, scene) -> None:
+    """Fill the kinetic law's own columns of ``P`` (the shared ones are filled already)."""
+    P[:, THETA0] = theta_of_neck_ratio(v["initial_neck_ratio"])
+    P[:, VISCOSITY_LAW] = VISCOSITY_LAWS[scene.material["viscosity"]["law"]]
+    P[:, VISCOSITY] = v["viscosity"]
+    P[:, T_VISCOSITY] = v["viscosity_reference_temperature"]
+    P[:, ACTIVATION] = v["activation_energy"]
+    P[:, WLF_C1] = v["wlf_c1"]
+    P[:, WLF_C2] = v["wlf_c2"]
+    P[:, NECK_LAG_TIME] = neck_lag_time(v["neck_lag_length"], scene.material)
+    P[:, NECK_HEATING] = v["neck_heating"]
     if scene.neck_law == "staged":
         # the paper's stage 2 up to its crossing with the viscous stage (model.md section 3); kept
         # below the end state, where Pokluda's dx/dtheta vanishes
         ratio = v["separation_distance"] / scene.radius
-        P[:, K_X_VISC] = np.minimum(PAPER_VISC_PREFACTOR * ratio ** 0.4, STAGED_X_MAX)
-        P[:, K_VE_FACTOR] = (63.0 * PI ** 3 / 64.0) * ratio ** 2
-    elif scene.neck_law != "pokluda":
-        raise InputError(f"{where}: contact.neck_law {scene.neck_law!r}; known: {', '.join(NECK_LAWS)}")
-    return P
+        P[:, X_VISC] = np.minimum(PAPER_VISC_PREFACTOR * ratio ** 0.4, STAGED_X_MAX)
+        P[:, VE_FACTOR] = (63.0 * PI ** 3 / 64.0) * ratio ** 2
 
 
-def simulate_kinetic(scene, values: dict | None = None, n: int | None = None, rtol: float | None = None):
-    """Run N pairs of a scene with the kinetic law; see :func:`sintercal.engine.simulate`.
+def run(scene, P: np.ndarray, fidelity: str = "quasistatic") -> SimulationResult:
+    """Run the rows of the parameter matrix ``P`` with the kinetic law; see :func:`sintercal.engine.simulate`.
 
-    ``rtol`` overrides the case's ``integration.quasistatic.rtol`` (for convergence checks).
-    Returns a :class:`~sintercal.engine.result.SimulationResult` with ``fidelity`` ``quasistatic``
-    (the model has no inertia), ``qs_steps`` the adaptive steps and ``neck_temperature_K[N, K]``.
+    The model has no inertia: ``fidelity`` is ``quasistatic`` whatever the case asks for. Returns a
+    :class:`~sintercal.engine.result.SimulationResult` with ``qs_steps`` the adaptive steps and
+    ``neck_temperature_K[N, K]``.
     """
-    P = kinetic_matrix(scene, values, n)
     qs = scene.quasistatic
     r0, dr, e1, e2 = scene.absorption
     times = scene.times_s
-    res = run_batch_kinetic(P, times, float(qs["rtol"] if rtol is None else rtol), int(qs["max_steps"]),
+    res = run_batch_kinetic(P, times, float(qs["rtol"]), int(qs["max_steps"]),
                             float(r0), float(dr), np.ascontiguousarray(e1, dtype=float),
                             np.ascontiguousarray(e2, dtype=float))
     neck, t1, t2, delta, regime, ledger, status, tneck, stats = res
@@ -402,3 +389,8 @@ def simulate_kinetic(scene, values: dict | None = None, n: int | None = None, rt
         plastic_overlap_m=delta.copy(), regime=regime, ledger_J=ledger, status=status, dt=scene.dt,
         n_steps=scene.n_steps, law="kinetic", fidelity="quasistatic", handover_s=np.zeros(nn),
         lag=np.full(nn, np.nan), qs_steps=stats[:, KSTAT_STEPS].astype(np.int64), neck_temperature_K=tneck)
+
+
+def warm(scene, P: np.ndarray, group: str = "kinetic") -> None:
+    """Compile (or load) the kinetic kernel: one run of ``P`` (its only group, ``kinetic``)."""
+    run(scene, P)

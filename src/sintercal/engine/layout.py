@@ -3,6 +3,11 @@
 The kernels take one float64 matrix ``P[N, N_PARAMS]`` (one row per sample) so that a batch of
 parameter sets is a single contiguous array; these integer constants name its columns. All values are
 SI (m, kg, s, N, Pa, J, W, K).
+
+One layout serves every contact law (:mod:`.laws`): the columns below are filled for every law by
+:meth:`sintercal.engine.scene.PairScene.matrix`; a law with parameters of its own (the kinetic law's
+viscosity, neck angle, ...) declares a block of ``ContactLaw.columns`` columns starting at
+``N_PARAMS`` in its module, and its packer fills only that block.
 """
 
 # geometry and inertia
@@ -20,37 +25,35 @@ COMPLIANCE = 9        # instantaneous compliance C0 [1/Pa]
 SURFACE_TENSION = 10  # gamma [N/m]
 FLUIDITY = 11         # C1 [1/(Pa s)]
 SEPARATION = 12       # delta_c [m]
-SINTER_RATE = 13      # FRENKEL sinter rate [1/s] (mercurydpm law, FRENKEL type only)
-SINTER_TYPE = 14      # 0 none, 1 FRENKEL, 2 VISCOELASTIC_CONTACT (mercurydpm law)
+SINTER_TYPE = 13      # 0 none, 2 VISCOELASTIC_CONTACT (mercurydpm law)
 # heat
-HEAT_CAPACITY = 15    # c_p [J/(kg K)]
-CONDUCTIVITY = 16     # k_cond [W/(m K)]
-CONVECTION = 17       # h [W/(m^2 K)]
-EMISSIVITY = 18       # epsilon [-]
-T_FLUID = 19          # surrounding fluid temperature for convection [K]
-T_ENV = 20            # radiative environment temperature [K]
-T_INITIAL = 21        # initial particle temperature [K]
-EXPANSION = 22        # linear thermal expansion alpha [1/K]
-T_REF = 23            # reference temperature of RADIUS [K]
-T_MELT = 24           # melting temperature in k1(T) [K]
-T_VAR = 25            # softening range T_var in k1(T) [K]; <= 0 disables softening
-LASER_ENERGY = 26     # E_in [J]
-PULSE_DURATION = 27   # t_L [s]
-PULSE_START = 28      # pulse-start offset from t = 0 [s]
-LASER_GAIN = 29       # effective absorption gain [-] (explicit, calibratable; docs/model.md section 4.4)
-HEAT = 30             # 1.0: integrate temperatures and expansion; 0.0: isothermal
-PLASTIC0 = 31         # initial plastic overlap delta_p(0) [m]
-N_PARAMS = 32
+HEAT_CAPACITY = 14    # c_p [J/(kg K)]
+CONDUCTIVITY = 15     # k_cond [W/(m K)]
+CONVECTION = 16       # h [W/(m^2 K)]
+EMISSIVITY = 17       # epsilon [-]
+T_FLUID = 18          # surrounding fluid temperature for convection [K]
+T_ENV = 19            # radiative environment temperature [K]
+T_INITIAL = 20        # initial particle temperature [K]
+EXPANSION = 21        # linear thermal expansion alpha [1/K]
+T_REF = 22            # reference temperature of RADIUS [K]
+T_MELT = 23           # melting temperature in k1(T) [K]
+T_VAR = 24            # softening range T_var in k1(T) [K]; <= 0 disables softening
+LASER_ENERGY = 25     # E_in [J]
+PULSE_DURATION = 26   # t_L [s]
+PULSE_START = 27      # pulse-start offset from t = 0 [s]
+LASER_GAIN = 28       # effective absorption gain [-] (explicit, calibratable; docs/model.md section 4.4)
+HEAT = 29             # 1.0: integrate temperatures and expansion; 0.0: isothermal
+PLASTIC0 = 30         # initial plastic overlap delta_p(0) [m]
+N_PARAMS = 31
 
-# contact-law codes
+# codes of the spring laws in the dynamic and quasi-static kernels (their ``law`` argument)
 LAW_MERCURYDPM = 0        # SinterLin, explicit delta_p update: operation-for-operation parity
 LAW_MERCURYDPM_STABLE = 1 # same law, delta_p relaxed exactly over a step (stiffness-proof)
 LAW_PAPER = 2             # Eq. 7-24 made consistent (docs/model.md section 3)
 LAWS = {"mercurydpm": LAW_MERCURYDPM, "mercurydpm_stable": LAW_MERCURYDPM_STABLE, "paper": LAW_PAPER}
 
-# sinter types (mercurydpm law)
+# sinter types (mercurydpm law; MercuryDPM's code 1, FRENKEL, has no case here)
 SINTER_NONE = 0
-SINTER_FRENKEL = 1
 SINTER_VISCOELASTIC = 2
 
 # regimes reported per output row

@@ -2,7 +2,7 @@
 
 A :class:`PairScene` holds one experiment's scene of a case (a joint case has one per experiment).
 Its :meth:`PairScene.matrix` turns model-parameter values (scalars or arrays of N samples, SI) into
-the ``P[N, N_PARAMS]`` matrix of :mod:`.layout`.
+the parameter matrix of :mod:`.layout` for a contact law of :mod:`.laws`.
 """
 
 from __future__ import annotations
@@ -16,9 +16,8 @@ from ..config.case import uses_traced_absorption
 from ..config.parameters import MODEL_PARAMETERS
 from ..errors import InputError
 from . import layout as L
-from .contact import equilibrium_plastic_overlap
-from .heat import STEFAN_BOLTZMANN
 from .integrator import count_steps
+from .laws import contact_law
 from .viscosity import material_viscosity
 
 KELVIN = 273.15
@@ -95,12 +94,21 @@ class PairScene:
             out[name] = np.broadcast_to(value, (n,)).astype(float)
         return out
 
-    def matrix(self, overrides: dict | None = None, n: int | None = None) -> np.ndarray:
-        """The kernels' parameter matrix ``P[N, N_PARAMS]``, validated (clear errors, never NaN)."""
+    def matrix(self, overrides: dict | None = None, n: int | None = None, law: str | None = None) -> np.ndarray:
+        """The kernels' parameter matrix of contact law ``law`` (default: the scene's), validated.
+
+        The one layout of :mod:`.layout`: the shared columns ``P[:, :N_PARAMS]`` for every law, then
+        the law's own block (:class:`sintercal.engine.laws.ContactLaw`). Clear errors, never NaN.
+        """
+        record = contact_law(law or self.law)
         v = self.values(overrides, n)
         n = len(v["stiffness"])
-        _check_physical(v, self)
-        P = np.zeros((n, L.N_PARAMS))
+        where = f"case {self.case_name!r}"
+        for name, arr in v.items():
+            if not np.all(np.isfinite(arr)):
+                raise InputError(f"{where}: parameter {name!r} has a non-finite value {arr[~np.isfinite(arr)][0]!r}")
+        record.check(v, self)
+        P = np.zeros((n, L.N_PARAMS + record.columns))
         k1 = v["stiffness"]
         P[:, L.RADIUS] = self.radius
         P[:, L.MASS] = self.mass
@@ -115,9 +123,7 @@ class PairScene:
         P[:, L.SURFACE_TENSION] = v["surface_tension"]
         P[:, L.FLUIDITY] = v["fluidity"]
         P[:, L.SEPARATION] = v["separation_distance"]
-        P[:, L.SINTER_RATE] = v["sinter_rate"]
-        P[:, L.SINTER_TYPE] = {"none": L.SINTER_NONE, "frenkel": L.SINTER_FRENKEL,
-                               "viscoelastic": L.SINTER_VISCOELASTIC}[self.sinter_type]
+        P[:, L.SINTER_TYPE] = {"none": L.SINTER_NONE, "viscoelastic": L.SINTER_VISCOELASTIC}[self.sinter_type]
         P[:, L.HEAT_CAPACITY] = self.material["heat_capacity_J_kgK"]
         P[:, L.CONDUCTIVITY] = self.material["thermal_conductivity_W_mK"]
         P[:, L.CONVECTION] = v["convection"]
@@ -134,59 +140,8 @@ class PairScene:
         P[:, L.PULSE_START] = v["pulse_start"]
         P[:, L.LASER_GAIN] = v["laser_gain"]
         P[:, L.HEAT] = 1.0 if self.heat else 0.0
-        if self.initial_state == "equilibrium":
-            plastic0 = np.empty(n)
-            equilibrium_plastic_overlap(P, plastic0)
-            P[:, L.PLASTIC0] = plastic0
-        _check_stability(P, self.dt, self)
+        record.pack(P, v, self)
         return P
-
-
-def _check_physical(v: dict, scene: PairScene) -> None:
-    where = f"case {scene.case_name!r}"
-    for name, arr in v.items():
-        if not np.all(np.isfinite(arr)):
-            raise InputError(f"{where}: parameter {name!r} has a non-finite value {arr[~np.isfinite(arr)][0]!r}")
-        if MODEL_PARAMETERS[name].positive and np.any(arr < 0):
-            raise InputError(f"{where}: parameter {name!r} must be >= 0, got {arr[arr < 0][0]!r} "
-                             f"[{MODEL_PARAMETERS[name].unit}]")
-    for name in ("stiffness", "surface_tension", "sinter_adhesion_ratio", "compliance", "plasticity_depth"):
-        if np.any(v[name] <= 0):
-            raise InputError(f"{where}: parameter {name!r} must be > 0, got {v[name][v[name] <= 0][0]!r}")
-    e = v["restitution"]
-    if np.any((e <= 0) | (e > 1)):
-        raise InputError(f"{where}: restitution must lie in (0, 1], got {e[(e <= 0) | (e > 1)][0]!r}")
-    eps = v["emissivity"]
-    if np.any(eps > 1):  # a grey body emits at most as a black one
-        raise InputError(f"{where}: emissivity must lie in [0, 1], got {float(eps[eps > 1][0])!r}")
-    if np.any(v["k2max_ratio"] <= 1):
-        raise InputError(f"{where}: k2max_ratio must exceed 1, got {v['k2max_ratio'].min()!r}")
-    x0 = v["initial_neck_ratio"]
-    if np.any((x0 < 0) | (x0 >= 1)):
-        raise InputError(f"{where}: initial_neck_ratio must lie in [0, 1), got {x0[(x0 < 0) | (x0 >= 1)][0]!r}")
-    if scene.law in ("mercurydpm", "mercurydpm_stable", "paper") and scene.sinter_type == "viscoelastic":
-        if np.any(v["separation_distance"] <= 0) or np.any(v["fluidity"] < 0):
-            raise InputError(f"{where}: separation_distance must be > 0 and fluidity >= 0")
-
-
-def _check_stability(P: np.ndarray, dt: float, scene: PairScene) -> None:
-    """Refuse a Δt above the explicit limits (velocity Verlet: ω dt < 2; explicit heat: dt < 2τ)."""
-    omega = np.sqrt(P[:, L.K2MAX] / (P[:, L.MASS] / 2.0))
-    worst = float(np.max(omega * dt))
-    if worst >= 1.9:
-        limit = 1.9 / float(np.max(omega))
-        raise InputError(f"case {scene.case_name!r}: time step {dt:.3e} s exceeds the explicit stability limit "
-                         f"{limit:.3e} s of the stiffest contact (k2max = {P[np.argmax(omega), L.K2MAX]:.3e} N/m); "
-                         f"raise integration.steps_per_collision or lower integration.time_step_s")
-    if scene.heat:
-        t_hot = scene.material["melting_temperature_K"] + 300.0
-        area = 4.0 * math.pi * scene.radius**2 * 1.1
-        conductance = P[:, L.CONVECTION] * area + 4.0 * P[:, L.EMISSIVITY] * STEFAN_BOLTZMANN * area * t_hot**3 \
-            + P[:, L.CONDUCTIVITY] * 2.0 * math.pi * scene.radius  # neck conductance bound (delta <= 2R)
-        tau = P[:, L.MASS] * P[:, L.HEAT_CAPACITY] / conductance
-        if dt >= float(np.min(tau)):
-            raise InputError(f"case {scene.case_name!r}: time step {dt:.3e} s is not below the thermal time "
-                             f"scale {float(np.min(tau)):.3e} s; lower integration.max_time_step_s")
 
 
 def step_count(end_time_s: float, dt: float) -> int:

@@ -9,20 +9,15 @@ compile of a run is the longest group, not the sum.
 
 from __future__ import annotations
 
-#: Kernel groups, in the order a run needs them least urgently last.
-GROUPS = ("quasistatic", "dynamic", "kinetic", "optics")
+from sintercal.engine.laws import CONTACT_LAWS, contact_law, kernel_groups
+
+#: Kernel groups, in the order a run needs them least urgently last: the laws' (:mod:`.laws`), then the tracer's.
+GROUPS = tuple(dict.fromkeys(g for law in CONTACT_LAWS.values() for g in law.kernel_groups())) + ("optics",)
 
 
 def engine_groups(case: dict) -> tuple[str, ...]:
     """The engine kernels :func:`sintercal.engine.simulate` runs for a case's law and fidelity."""
-    if case["contact"]["law"] == "kinetic":
-        return ("kinetic",)  # its own quasi-static kernel, whatever the fidelity
-    fidelity = case["integration"].get("fidelity", "dynamic")
-    if fidelity == "auto" and case["contact"]["law"] == "mercurydpm":
-        return ("dynamic",)  # simulate runs the parity law dynamic only
-    if fidelity == "auto":
-        return ("dynamic", "quasistatic")
-    return (fidelity,)
+    return kernel_groups(case["contact"]["law"], case["integration"].get("fidelity", "dynamic"))
 
 
 def group_laws(group: str) -> list[str]:
@@ -32,11 +27,9 @@ def group_laws(group: str) -> list[str]:
     of a group serves every law in it, whichever of them a run's cases use: what a warm-up job
     depends on is this list (it changes when the engine gains a law), not the case files.
     """
-    from sintercal.engine.layout import LAWS
-
     if group not in GROUPS:
         raise ValueError(f"unknown kernel group {group!r}; known: {list(GROUPS)}")
-    return {"kinetic": ["kinetic"], "optics": []}.get(group, sorted(LAWS))
+    return sorted(law.name for law in CONTACT_LAWS.values() if group in law.kernel_groups())
 
 
 def warm_groups(cases) -> list[str]:
@@ -79,32 +72,18 @@ def warm_kernels(case_paths=(), groups=None) -> list[str]:
     if engine:
         from sintercal.config import uses_traced_absorption
         from sintercal.engine import build_scene
-        from sintercal.engine.simulate import _Runner
 
         # compiling needs a table of the engine's types only, not the material's traced values: a
         # flat one keeps the warm-up independent of the trace (which the pipeline runs beside it)
         flat = (0.0, 1.0, np.full(2, 0.5), np.full(2, 0.5))
         for case in cases:
-            for fidelity in engine_groups(case):
-                key = (case["contact"]["law"], case["scene"].get("heat"), fidelity)
-                if fidelity not in engine or key in seen:
+            for group in engine_groups(case):
+                key = (case["contact"]["law"], case["scene"].get("heat"), group)
+                if group not in engine or key in seen:
                     continue
                 seen.add(key)
                 scene = build_scene(case, absorption=flat if uses_traced_absorption(case) else None)
-                if fidelity == "kinetic":
-                    from sintercal.engine import simulate
-
-                    simulate(scene, n=1)
-                    done.append(f"engine {key} via {case['name']}")
-                    continue
-                # the kernels themselves, without simulate's model-validity report: under `auto` the
-                # quasi-static kernel is only ever run where its criterion holds, so a forced run here
-                # must not warn about the model the case never uses outside its validity
-                runner = _Runner(scene, scene.matrix(None, 1), scene.law)
-                if fidelity == "quasistatic":
-                    runner.quasistatic()
-                else:
-                    runner.dynamic(np.full(1, scene.n_steps))
+                contact_law(scene.law).warm(scene, scene.matrix(None, 1), group)
                 done.append(f"engine {key} via {case['name']}")
     if "optics" in groups and cases:
         from sintercal.optics.tracer import DoubletOptics, trace_doublet
