@@ -286,12 +286,12 @@ def calibrate_case(case_path, absorption_path, filter_cfg, max_iterations, root_
 
     from sintercal.calibration import IterativeFilter, iteration_line
     from sintercal.io.batch import write_batch
-    from sintercal.problem import BatchModel
+    from sintercal.scenes import build_model
 
     case, space, obs, settings = _problem(case_path, filter_cfg)
     store = open_store(store_root, space, obs, settings, root_seed,
                        physics_metadata(case, absorption_path, temperature_mode))
-    model = BatchModel(case, absorption_path, temperature_mode)
+    model = build_model(case, absorption_path, temperature_mode)
     t_start = time.perf_counter()
     console = ConsoleProgress(case["name"], settings, max_iterations)
 
@@ -341,12 +341,12 @@ def simulate_step(case_path, samples_path, absorption_path, rows, batch, tempera
     """Simulate rows ``[start, stop)`` of an iteration's samples into one batch file."""
     from sintercal.config import load_case
     from sintercal.io.batch import read_samples, write_batch
-    from sintercal.problem import BatchModel
+    from sintercal.scenes import build_model
 
     case = load_case(case_path)
     iteration, samples = read_samples(samples_path)
     start, stop = rows
-    model = BatchModel(case, absorption_path, temperature_mode)
+    model = build_model(case, absorption_path, temperature_mode)
     runs = model.runs(samples[start:stop])
     write_batch(out_path, case=case["name"], iteration=iteration, batch=int(batch),
                 rows=slice(start, stop), samples=samples[start:stop],

@@ -6,7 +6,7 @@ import math
 from pathlib import Path
 
 from ..errors import ConfigError
-from .experiments import check_plausible, read_series
+from .experiments import COLUMNS, check_plausible, read_series
 from .loader import is_path, load_material, load_yaml, validate
 from .parameters import MODEL_PARAMETERS
 
@@ -247,7 +247,7 @@ def read_case_mapping(path: Path, _chain: tuple = ()) -> tuple[dict, list]:
         raise ConfigError(f"case file not found: {base_path}", file=file, key="extends", value=base_name)
     base, files = read_case_mapping(base_path, chain)
     for exp in base.get("experiments") or []:
-        for observable in ("neck_ratio", "temperature"):
+        for observable in COLUMNS:
             if isinstance(exp, dict) and isinstance(exp.get(observable), str):
                 exp[observable] = str((base_path.parent / exp[observable]).resolve())
     if isinstance(base.get("material"), str) and is_path(base["material"]):
@@ -306,7 +306,7 @@ def load_case(path: str | Path) -> dict:
     for i, exp in enumerate(case["experiments"]):
         _check_fixed(exp.get("fixed", {}), file, f"experiments.{i}.fixed")
         exp["data"] = {}
-        for observable in ("neck_ratio", "temperature"):
+        for observable in COLUMNS:
             if observable in exp:
                 data_path = (path.parent / exp[observable]).resolve()
                 exp[observable] = str(data_path)

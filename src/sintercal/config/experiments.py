@@ -10,7 +10,8 @@ import pandas as pd
 
 from ..errors import ConfigError
 
-#: observable -> CSV value column
+#: the series a case's experiments read from data files (their keys ``experiments[].<observable>``)
+#: -> the CSV value column; which of them a case may use is its scene's choice (:mod:`sintercal.scenes`)
 COLUMNS = {"neck_ratio": "neck_ratio", "temperature": "temperature_C"}
 
 

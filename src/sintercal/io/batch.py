@@ -13,6 +13,9 @@ Layout of ``batch_BBB.h5``::
         handover_s [n]           attrs: units="s"; when the sample went quasi-static (0: throughout, inf: never)
         lag [n]                  attrs: units="1"; validity number of its quasi-static part (NaN: none)
     <experiment> attrs also: dt_s, fidelity (the model requested: auto, dynamic or quasistatic)
+
+These are the pair scene's arrays; another scene kind's runs name theirs in ``run["units"]``
+(array key -> unit), and those are written and read back the same way.
 """
 
 from __future__ import annotations
@@ -26,8 +29,8 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-#: CF units of the datasets (sintercal.calibration.naming)
-_UNITS = {"times_s": "s", "neck_ratio": "1", "temperature_K": "K", "pair_temperature_K": "K",
+#: CF units of the pair scene's datasets (sintercal.calibration.naming)
+PAIR_UNITS = {"times_s": "s", "neck_ratio": "1", "temperature_K": "K", "pair_temperature_K": "K",
           "status": "1", "handover_s": "s", "lag": "1"}
 
 
@@ -72,10 +75,16 @@ def _write_batch_file(tmp, *, case, iteration, batch, rows, samples, names, unit
             g.attrs["wall_time_s"] = float(run["wall_time_s"])
             g.attrs["dt_s"] = float(run["dt_s"])
             g.attrs["fidelity"] = str(run.get("fidelity", "dynamic"))
-            for key, unit in _UNITS.items():
+            for key, unit in _units(run).items():
                 d = g.create_dataset(key, data=run[key])
                 d.attrs["units"] = unit
-            g["pair_temperature_K"].attrs["mode"] = temperature_mode
+            if "pair_temperature_K" in g:
+                g["pair_temperature_K"].attrs["mode"] = temperature_mode
+
+
+def _units(run: dict) -> dict:
+    """The arrays of one experiment's run that a batch file keeps, with their units."""
+    return {**{k: u for k, u in PAIR_UNITS.items() if k in run}, **run.get("units", {})}
 
 
 def read_batches(paths) -> tuple[np.ndarray, dict]:
@@ -99,7 +108,7 @@ def read_batches(paths) -> tuple[np.ndarray, dict]:
                     "params": f["params"][()], "path": str(path), "runs": {}}
             for exp in (k for k in f if isinstance(f[k], h5py.Group)):
                 g = f[exp]
-                part["runs"][exp] = {k: g[k][()] for k in _UNITS}
+                part["runs"][exp] = {k: g[k][()] for k in g}
                 part["runs"][exp]["wall_time_s"] = float(g.attrs["wall_time_s"])
                 part["runs"][exp]["dt_s"] = float(g.attrs["dt_s"])
                 part["runs"][exp]["fidelity"] = str(g.attrs.get("fidelity", "dynamic"))
@@ -119,8 +128,8 @@ def read_batches(paths) -> tuple[np.ndarray, dict]:
         for p in parts[1:]:
             if not np.array_equal(p["runs"][exp]["times_s"], t):
                 raise ValueError(f"{p['path']}: output times of {exp!r} differ from the first batch")
-        runs[exp] = {k: np.concatenate([p["runs"][exp][k] for p in parts]) for k in _UNITS
-                     if k != "times_s"}
+        runs[exp] = {k: np.concatenate([p["runs"][exp][k] for p in parts]) for k in parts[0]["runs"][exp]
+                     if k not in ("times_s", "wall_time_s", "dt_s", "fidelity")}
         runs[exp]["times_s"] = t
         runs[exp]["dt_s"] = parts[0]["runs"][exp]["dt_s"]
         runs[exp]["fidelity"] = parts[0]["runs"][exp]["fidelity"]
