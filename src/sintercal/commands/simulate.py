@@ -268,7 +268,7 @@ def run(args: argparse.Namespace) -> int:
     for exp, scene in scenes.items():
         start = time.perf_counter()
         res = simulate(scene, model_values(case, values, exp), n=n, law=args.law)
-        steps = (f"up to {int(res.qs_steps.max())} adaptive steps" if res.law == "kinetic"
+        steps = (f"up to {int(res.qs_steps.max())} adaptive steps" if res.fidelity == "quasistatic"
                  else f"{res.n_steps} steps of {res.dt:.3e} s")
         log.info("case %s%s: %d sample(s), %s, law %s: %.2f s", case["name"],
                  f" ({exp})" if exp and len(experiments) > 1 else "", n, steps, res.law,
