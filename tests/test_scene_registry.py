@@ -140,3 +140,24 @@ def test_three_in_a_row_calibrates_through_problem_filter_and_tables(repo_root, 
     np.testing.assert_array_equal(back_theta, theta)
     for name, (times, curves) in to_simulations(case, runs, THREE_IN_A_ROW).items():
         np.testing.assert_array_equal(to_simulations(case, back, THREE_IN_A_ROW)[name][1], curves)
+
+
+def test_a_case_file_may_name_its_scene_kind(repo_root, tmp_path):
+    """``scene.kind`` of a case file selects the kind; a kind the registry lacks is refused."""
+    import yaml
+
+    doc = yaml.safe_load((repo_root / "config/cases/pa12_isothermal.yaml").read_text())
+    doc["material"] = str(repo_root / "config/materials" / f"{doc['material']}.yaml")
+    for exp in doc["experiments"]:
+        exp["neck_ratio"] = str((repo_root / "config/cases" / exp["neck_ratio"]).resolve())
+    for kind, ok in (("isothermal_pair", True), ("laser_pair", True), ("nine_in_a_cube", False)):
+        doc["scene"]["kind"] = doc["name"] = kind
+        path = tmp_path / f"{kind}.yaml"
+        path.write_text(yaml.safe_dump(doc))
+        case = load_case(path)
+        if ok:
+            assert scene_kind(case).name == kind
+        else:
+            with pytest.raises(ConfigError, match="unknown scene kind") as err:
+                scene_kind(case)
+            assert err.value.key == "scene.kind" and err.value.file == str(path)
