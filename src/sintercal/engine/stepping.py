@@ -1,5 +1,10 @@
 """Pieces shared by the adaptive integrators (quasi-static pair, kinetic law): step-size control
-for an order-3 error estimate and cubic Hermite dense output (numba, scalar, pure)."""
+for an order-3 error estimate and cubic Hermite dense output (numba, scalar, pure).
+
+The two step loops themselves stay in their kernels: one driver for both would take the stage
+function as an argument, and numba does not load a function with a function argument from its
+on-disk cache (numba 0.68: no cache hit, every process recompiles it), which the warm-up relies on.
+"""
 
 import numpy as np
 from numba import njit
