@@ -17,7 +17,7 @@ from .commands import plain
 from .errors import SintercalError
 
 #: Subcommand modules under ``sintercal.commands``, in the order ``--help`` lists them.
-COMMANDS = ("simulate", "raytrace", "absorption_fit")
+COMMANDS = ("simulate", "raytrace", "absorption_fit", "export")
 
 
 def build_parser() -> argparse.ArgumentParser:

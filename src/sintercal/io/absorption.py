@@ -277,8 +277,9 @@ def _write_absorption_h5(h5_path, fit, table, source: str):
     return r, e1, e2
 
 
-def read_table(path):
-    """``(r0, dr, e1, e2)`` from the ``/table`` of an ``absorption_fit.h5`` (what the engine interpolates).
+def read_table(path, group: str = "/"):
+    """``(r0, dr, e1, e2)`` from the ``table`` under ``group`` of an ``absorption_fit.h5`` (what the
+    engine interpolates); ``group="absorption_fit"`` reads the copy in a ``calibration.h5``.
 
     Raises
     ------
@@ -288,7 +289,7 @@ def read_table(path):
     """
     try:
         with h5py.File(path, "r") as f:
-            t = {k: f["table"][k][()] for k in ("overlap_ratio", "e_abs_particle1", "e_abs_particle2")}
+            t = {k: f[group]["table"][k][()] for k in ("overlap_ratio", "e_abs_particle1", "e_abs_particle2")}
     except (OSError, KeyError) as exc:
         raise InputError(f"{path}: not a readable absorption table ({exc})") from None
     return _engine_table(t["overlap_ratio"], t["e_abs_particle1"], t["e_abs_particle2"], path)
