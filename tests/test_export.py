@@ -133,14 +133,15 @@ def test_isothermal_export_round_trips_through_the_cli(repo_root, tmp_path, monk
     monkeypatch.chdir(repo_root)
     case = load_case(repo_root / "config" / "cases" / "pa12_isothermal.yaml")
     median = {"fluidity": 0.123456789012, "separation_distance": 2.34567890123e-07}
-    results = _results(tmp_path, case, median, n_draws=4)
+    results = _results(tmp_path, case, median, n_draws=13)
     out = tmp_path / "export"
-    assert main(["export", "mercurydpm", str(results), "--out", str(out), "--draws", "4"]) == 0
+    # 5 draws evenly spaced through the 13: a systematic resample repeats neighbouring samples
+    assert main(["export", "mercurydpm", str(results), "--out", str(out), "--draws", "5"]) == 0
     for name in ("SintercalPair.cpp", "SintercalBed.cpp", "SintercalParameters.h", "SintercalSpecies.h",
                  "CMakeLists.txt", "README.md"):
         assert (out / name).is_file()
     f = X.read_parameter_file(out / "parameters.txt")
-    assert f["runs"].shape == (5, len(X.RUN_COLUMNS))
+    assert f["runs"].shape == (6, len(X.RUN_COLUMNS))
     run = dict(zip(f["columns"], f["runs"][0]))
     summary = pd.read_csv(results / "posterior_summary.csv").set_index("parameter")["q50"]
     assert abs(run["fluidity"] - summary["fluidity"]) <= 1e-12 * summary["fluidity"]
@@ -156,8 +157,8 @@ def test_isothermal_export_round_trips_through_the_cli(repo_root, tmp_path, monk
     assert f["scalars"]["numberOfTimeSteps"] == 11053031
     steps = f["arrays"]["outputSteps"]
     assert len(steps) == 122 and steps[1] == 92108 and steps[-1] == 11053031
-    draws = xr.open_dataset(results / "posterior.nc", group="posterior", engine="h5netcdf")
-    assert f["runs"][1:, f["columns"].index("fluidity")] == pytest.approx(draws["fluidity"].values.ravel(), rel=1e-15)
+    draws = xr.open_dataset(results / "posterior.nc", group="posterior", engine="h5netcdf")["fluidity"].values.ravel()
+    assert f["runs"][1:, f["columns"].index("fluidity")] == pytest.approx(draws[[0, 3, 6, 9, 12]], rel=1e-15)
     assert "SintercalPair parameters.txt 0" in (out / "README.md").read_text()
 
 

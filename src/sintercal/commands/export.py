@@ -20,6 +20,8 @@ from .simulate import _read_calibrated
 
 log = logging.getLogger("sintercal.export")
 
+#: read at most this many draws of a posterior.nc (the pipeline writes a few thousand)
+MAX_DRAWS = 1_000_000
 #: the driver sources shipped with the package (sintercal/export/drivers/)
 DRIVER_FILES = ("SintercalPair.cpp", "SintercalBed.cpp", "SintercalParameters.h", "SintercalSpecies.h", "CMakeLists.txt")
 
@@ -39,7 +41,8 @@ def register(sub) -> None:
     m.add_argument("--case", help="case YAML (default: config/cases/<case>.yaml, <case> from calibration.h5 "
                                   "or the results directory's name)")
     m.add_argument("--draws", type=int, default=10, metavar="N",
-                   help="posterior draws to export besides the median (default 10; 0: the median only)")
+                   help="posterior draws to export besides the median, evenly spaced through posterior.nc's "
+                        "draws (default 10; 0: the median only)")
     m.add_argument("--absorption", metavar="FILE",
                    help="absorption_fit.h5 to use (default: the copy in the results' calibration.h5)")
     m.add_argument("--neck-tolerance", type=float, default=5e-4,
@@ -49,6 +52,16 @@ def register(sub) -> None:
     m.add_argument("--max-steps", type=float, default=2e7,
                    help="step budget of one run when choosing the time step (default 2e7)")
     m.set_defaults(func=run)
+
+
+def draw_indices(n: int, k: int) -> np.ndarray:
+    """``k`` of ``n`` equal-weight draws, evenly spaced from the first to the last.
+
+    posterior.nc's draws are a systematic resample of the pooled samples, in the samples' order, so
+    neighbouring draws repeat one sample: the first k would cover a few samples only, while evenly
+    spaced ones are one draw from each of k equal strata of the posterior.
+    """
+    return np.rint(np.linspace(0, n - 1, k)).astype(np.int64) if k > 1 else np.array([n // 2] * k, dtype=np.int64)
 
 
 def _case_file(results: Path, given: str | None) -> tuple[Path, str | None]:
@@ -114,12 +127,15 @@ def run(args: argparse.Namespace) -> int:
         nc = results / "posterior.nc"
         if not nc.is_file():
             raise InputError(f"{results}: no posterior.nc for --draws {args.draws} (use --draws 0)")
-        draws, n = _read_calibrated(str(nc), case, "q50", args.draws)
+        draws, n = _read_calibrated(str(nc), case, "q50", MAX_DRAWS)
         if n < args.draws:
             raise InputError(f"{nc}: only {n} posterior draws, --draws {args.draws} asked")
-        values = {k: np.r_[values[k], draws[k]] for k in values}
+        picked = draw_indices(n, args.draws)
+        values = {k: np.r_[values[k], draws[k][picked]] for k in values}
+    else:
+        picked = np.zeros(0, dtype=int)
     labels = ["posterior median (q50 of posterior_summary.csv)"] + [
-        f"posterior draw {i} (posterior.nc)" for i in range(args.draws)]
+        f"posterior draw {i} of {n} (posterior.nc)" for i in picked]
     table = _absorption(case, results, args.absorption)
     experiments = [e for e in case["experiments"]] or [None]
     scenes, checks, model = {}, {}, {}
