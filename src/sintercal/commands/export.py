@@ -115,6 +115,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"{results}: no posterior_summary.csv (is it a calibrated case's results directory?)")
     if args.draws < 0:
         raise InputError(f"--draws must be >= 0, got {args.draws}")
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        raise InputError(f"--out {args.out}: is a file; expected a directory (created if missing)")
     case_path, recorded = _case_file(results, args.case)
     case = load_case(case_path)
     if recorded and recorded != case["name"]:
