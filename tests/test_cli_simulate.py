@@ -146,3 +146,25 @@ def test_all_samples_failed_exits_nonzero(repo_root, tmp_path, capsys, monkeypat
     case = str(repo_root / "config/cases/ps_e23.yaml")
     assert main(["simulate", case, "--param", "laser_gain=1e4", "--allow-outside-box", "--out", str(out)]) == 2
     assert "every sample failed" in capsys.readouterr().err and not out.exists()
+
+
+def test_draws_from_a_posterior_file_span_it(repo_root, tmp_path):
+    """posterior.nc's equal-weight draws are a systematic resample in the samples' order, so
+    neighbours repeat a sample: ``--draws N`` takes N evenly spaced through the file (its first
+    and last included), not its first N, and all of them where it holds no more."""
+    import xarray as xr
+
+    from sintercal.commands.simulate import _read_calibrated
+    from sintercal.config import load_case
+
+    case = load_case(repo_root / "config/cases/pa12_isothermal.yaml")
+    ordered = np.repeat(np.arange(100.0), 4)[None]  # 400 draws of 100 samples, 4 in a row
+    post = xr.Dataset({"fluidity": (("chain", "draw"), ordered),
+                       "separation_distance": (("chain", "draw"), 1e-9 * (1.0 + ordered))})
+    path = tmp_path / "posterior.nc"
+    post.to_netcdf(path, group="posterior", engine="h5netcdf")
+    values, n = _read_calibrated(str(path), case, "q50", 10)
+    assert n == 10 and values["fluidity"][0] == 0.0 and values["fluidity"][-1] == 99.0
+    assert len(set(values["fluidity"])) == 10  # ten different samples, where the first 10 are 3
+    values, n = _read_calibrated(str(path), case, "q50", 1000)
+    assert n == 400 and np.array_equal(values["fluidity"], ordered[0])

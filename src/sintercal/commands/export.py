@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .simulate import _read_calibrated
+from .simulate import _read_calibrated, draw_indices
 
 log = logging.getLogger("sintercal.export")
 
@@ -52,16 +52,6 @@ def register(sub) -> None:
     m.add_argument("--max-steps", type=float, default=2e7,
                    help="step budget of one run when choosing the time step (default 2e7)")
     m.set_defaults(func=run)
-
-
-def draw_indices(n: int, k: int) -> np.ndarray:
-    """``k`` of ``n`` equal-weight draws, evenly spaced from the first to the last.
-
-    posterior.nc's draws are a systematic resample of the pooled samples, in the samples' order, so
-    neighbouring draws repeat one sample: the first k would cover a few samples only, while evenly
-    spaced ones are one draw from each of k equal strata of the posterior.
-    """
-    return np.rint(np.linspace(0, n - 1, k)).astype(np.int64) if k > 1 else np.array([n // 2] * k, dtype=np.int64)
 
 
 def _case_file(results: Path, given: str | None) -> tuple[Path, str | None]:

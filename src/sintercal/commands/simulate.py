@@ -60,7 +60,8 @@ def register(sub) -> None:
                    help="with a posterior_summary.csv: which column to run (default q50, the marginal "
                         "medians; 'best' is the best sample, whose curve is predictive.csv's 'best')")
     p.add_argument("--draws", type=int, default=100, metavar="N",
-                   help="with a posterior.nc: the number of equal-weight posterior draws to run (default 100)")
+                   help="with a posterior.nc: the number of equal-weight posterior draws to run, evenly spaced "
+                        "through the file (default 100)")
     p.add_argument("--absorption", metavar="FILE",
                    help="the absorption table to use (an absorption_fit.h5, e.g. the one a pipeline run "
                         "wrote under results/materials/): a run's curves again, with the table that run "
@@ -163,10 +164,21 @@ def _read_params_csv(path: str, case: dict, given: dict) -> tuple[dict, int]:
     return values, len(frame)
 
 
+def draw_indices(n: int, k: int) -> np.ndarray:
+    """``k`` of ``n`` equal-weight draws, evenly spaced from the first to the last.
+
+    posterior.nc's draws are a systematic resample of the pooled samples, in the samples' order, so
+    neighbouring draws repeat one sample: the first k would cover a few samples only, while evenly
+    spaced ones are one draw from each of k equal strata of the posterior.
+    """
+    return np.rint(np.linspace(0, n - 1, k)).astype(np.int64) if k > 1 else np.array([n // 2] * k, dtype=np.int64)
+
+
 def _read_calibrated(path: str, case: dict, stat: str, draws: int) -> tuple[dict, int]:
     """Parameter values of a calibrated case: a ``posterior_summary.csv`` column or a
-    ``calibration.h5``'s ``posterior/<stat>`` (one set), or the first ``draws`` equal-weight draws
-    of a ``posterior.nc``'s posterior group."""
+    ``calibration.h5``'s ``posterior/<stat>`` (one set), or ``draws`` equal-weight draws of a
+    ``posterior.nc``'s posterior group, evenly spaced through it (:func:`draw_indices`; all of
+    them where it holds no more)."""
     names = [p["name"] for p in case["parameters"]]
     if path.endswith(".csv"):
         try:
@@ -197,7 +209,10 @@ def _read_calibrated(path: str, case: dict, stat: str, draws: int) -> tuple[dict
             if missing:
                 raise InputError(f"--from {path}: no posterior variable {missing}: the file is of another "
                                  f"case than {case['name']!r}")
-            values = {n: np.asarray(post[n].values, dtype=float).ravel()[:draws] for n in names}
+            values = {n: np.asarray(post[n].values, dtype=float).ravel() for n in names}
+        total = len(next(iter(values.values())))
+        if draws < total:
+            values = {n: v[draw_indices(total, draws)] for n, v in values.items()}
         return values, len(next(iter(values.values())))
     if path.endswith(".h5"):
         import h5py

@@ -35,7 +35,7 @@ FORMAT = "sintercal-mercurydpm 1"
 EXPLICIT_LAW = "mercurydpm"
 STABLE_LAW = "mercurydpm_stable"
 #: MercuryDPM's SINTER_APPROACH for our sinter types ("none": FRENKEL with sinter rate 0 grows nothing)
-SINTER_APPROACH = {"viscoelastic": "VISCOELASTIC_CONTACT", "frenkel": "FRENKEL", "none": "FRENKEL"}
+SINTER_APPROACH = {"viscoelastic": "VISCOELASTIC_CONTACT", "none": "FRENKEL"}
 #: divisors of the case's Δt tried for a mercurydpm_stable case, in order
 DIVISORS = (1, 2, 5, 10, 20, 50, 100)
 #: uniform rows added to the measured times' rows of a laser export (for plots of the driver's curve)
@@ -53,7 +53,6 @@ RUN_COLUMNS = (
     ("surfTension", "N/m", L.SURFACE_TENSION, "gamma"),
     ("fluidity", "1/(Pa s)", L.FLUIDITY, "C1"),
     ("separationDis", "m", L.SEPARATION, "delta_c (a length)"),
-    ("sinterRate", "1/s", L.SINTER_RATE, "FRENKEL sinter rate"),
     ("initialOverlap", "m", L.OVERLAP0, "delta_0 = R0 x0^2"),
     ("initialPlasticOverlap", "m", L.PLASTIC0, "delta_p(0) (the relaxed initial neck, or 0 at rest)"),
     ("convection", "W/(m^2 K)", L.CONVECTION, "h"),
@@ -244,6 +243,7 @@ def driver_runs(scene: PairScene, values: dict, n: int) -> tuple[dict, np.ndarra
     shared = {name: float(P[0, col]) for name, _, col, _ in SHARED_COLUMNS}
     shared["density"] = float(scene.density)
     shared["sinterType"] = SINTER_APPROACH[scene.sinter_type]
+    shared["sinterRate"] = 0.0  # MercuryDPM's FRENKEL rate: our laws have none (type none grows nothing)
     table = np.stack([P[:, col] for _, _, col, _ in RUN_COLUMNS], axis=1)
     return shared, table
 
@@ -262,7 +262,8 @@ def write_parameter_file(path, *, case_name: str, experiment: str | None, scene:
     path = Path(path)
     units = {n: (u, m) for n, u, _, m in SHARED_COLUMNS}
     units.update(density=("kg/m^3", "density (mass = 4/3 pi R0^3 density)"),
-                 sinterType=("-", "MercuryDPM SINTER_APPROACH"))
+                 sinterType=("-", "MercuryDPM SINTER_APPROACH"),
+                 sinterRate=("1/s", "FRENKEL sinter rate (0: the FRENKEL type stands for no sintering)"))
     r0, dr, e1, e2 = scene.absorption
     lines = [f"# MercuryDPM parameter file of case {case_name}"
              + (f", experiment {experiment}" if experiment else "") + " (written by sintercal export)",
