@@ -11,6 +11,7 @@ include: "workflow/rules/common.smk"
 include: "workflow/rules/raytrace.smk"
 include: "workflow/rules/calibrate.smk"
 include: "workflow/rules/report.smk"
+include: "workflow/rules/plots.smk"
 
 
 rule all:

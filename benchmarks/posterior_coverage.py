@@ -62,10 +62,9 @@ NOMINAL = (0.5, 0.9)
 
 def build_problem():
     """The cheap case: its space, observations (measured times) and batch model."""
-    from sintercal.config import load_case
+    from sintercal.config import load_case, restrict_case
     from sintercal.io.absorption import absorption_table
-    from sintercal.problem import (BatchModel, observations_from_case, restrict_case,
-                                   space_from_case)
+    from sintercal.problem import BatchModel, observations_from_case, space_from_case
 
     case = restrict_case(load_case(ROOT / "config" / "cases" / "ps_e23.yaml"), CALIBRATED,
                          fidelity="quasistatic")

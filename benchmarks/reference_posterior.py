@@ -42,10 +42,9 @@ def build_problem():
 
     from sintercal.calibration.likelihood import compute_log_likelihood
     from sintercal.errors import InputError
-    from sintercal.config import load_case
+    from sintercal.config import load_case, restrict_case
     from sintercal.io.absorption import absorption_table
-    from sintercal.problem import (BatchModel, observations_from_case, restrict_case,
-                                   space_from_case)
+    from sintercal.problem import BatchModel, observations_from_case, space_from_case
 
     logging.getLogger("sintercal.engine").setLevel(logging.ERROR)  # quasi-static by choice
     case = restrict_case(load_case(ROOT / "config" / "cases" / "ps_e23.yaml"), CALIBRATED,

@@ -11,8 +11,8 @@ import yaml
 from sintercal.comparison import model_comparison_table
 from sintercal.config import load_case
 from sintercal.errors import ConfigError
-from sintercal.problem import (BatchModel, energy_table, holdout_case, holdout_table, posterior_runs,
-                              simulate_samples, scenes)
+from sintercal.predictive import energy_table, holdout_case, holdout_table, posterior_runs
+from sintercal.problem import BatchModel, scenes, simulate_samples
 
 ENERGIES = (19, 21, 23, 25, 27)
 #: absorbed fractions 0.3 and 0.3 at every overlap (r0 = 0, dr = 1: a two-point table)
@@ -184,7 +184,7 @@ def test_posterior_predictive_band_of_a_calibrated_series_is_student_t():
 
     from sintercal.calibration import Experiment, Observations
     from sintercal.calibration.summary import predictive_table
-    from sintercal.problem import add_measurement_band, noise_sums
+    from sintercal.predictive import add_measurement_band, noise_sums
 
     t1, t2 = np.linspace(0.1, 1.0, 30), np.linspace(0.1, 2.0, 50)
     x1, x2 = 0.2 + 0.1 * t1, 0.3 + 0.05 * t2

@@ -169,7 +169,7 @@ def test_a_held_out_pair_is_a_new_draw_from_the_population():
     """The hold-out of a pooled case gets an effect column of its own, drawn per posterior draw
     from N(0, tau^2) with that draw's tau (the best sample: u = 0); the calibrated pairs' effects
     do not reach it."""
-    from sintercal.problem import holdout_case, posterior_runs
+    from sintercal.predictive import holdout_case, posterior_runs
 
     case = load_case(REPO / "config" / "cases" / "pa12_isothermal_pooled_without_r30p4.yaml")
     assert case["holdout_experiment"]["name"] == "pa12_r30p4"
@@ -220,7 +220,7 @@ def test_a_pair_never_measured_carries_the_spread_between_pairs():
     """predict: a 40 um pair of the pooled replicates. With every posterior draw equal, its model
     band has zero width at tau = 0 and widens with the spread; the band of a new measurement is
     wider than the model's; its radius is its own."""
-    from sintercal.problem import prediction_table
+    from sintercal.predictive import prediction_table
 
     case = load_case(POOLED)
     case["scene"]["end_time_s"] = 1.5
@@ -268,7 +268,7 @@ def test_a_trend_with_the_energy_shifts_each_pair_by_slope_times_its_relative_en
     assert x["ps_e23"] == pytest.approx(23.0 / reference - 1.0, abs=1e-12)  # held out: 0
     full = load_case(REPO / "config" / "cases" / "ps_joint_kinetic_pooled.yaml")
     from sintercal.config.case import covariate_value
-    from sintercal.problem import holdout_case
+    from sintercal.predictive import holdout_case
 
     e26 = next(p for p in full["predict"] if p["name"] == "ps_e26")
     assert "ps_e26" not in full["population"]["covariate_values"]  # predicted pairs: no part of the key

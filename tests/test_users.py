@@ -160,7 +160,8 @@ def test_table5_writes_energy_19_uj_and_hdf5_keeps_full_precision(repo_root, tmp
     post = pd.DataFrame({"parameter": names, "unit": [p["unit"] for p in case["parameters"]],
                          **{c: third for c in ("mean", "std", "q05", "q50", "q95", "best")}})
     rows = table5_rows(case, post)
-    assert rows["energy_uJ"].iloc[0] != 19.0  # 19e-6 J * 1e6 is not exactly 19 in float64 ...
+    assert rows["energy_uJ"].iloc[0] == 19.0  # J -> uJ once: 19.0e-6 * 1e6 is 19 exactly
+    rows["energy_uJ"] = 19 * 1e-6 * 1e6  # a unit round trip's last bit: 18.999999999999996 ...
     write_csv(rows, tmp_path / "table5.csv")
     lines = (tmp_path / "table5.csv").read_text().splitlines()
     assert lines[1].split(",")[2] == "19"  # ... but is written as 19
@@ -233,7 +234,7 @@ def _pooled_toy():
 
 
 def test_predictive_table_is_in_degc_with_the_model_grid():
-    from sintercal.problem import case_predictive_table, case_rmse_table
+    from sintercal.predictive import case_predictive_table, case_rmse_table
 
     observations, pooled, sim_t = _pooled_toy()
     table = case_predictive_table(observations, pooled)
@@ -252,7 +253,7 @@ def test_predictive_table_is_in_degc_with_the_model_grid():
 
 def test_predictive_table_names_the_best_samples_stage_at_each_time():
     from sintercal.engine.layout import REGIME_VISCOELASTIC, REGIME_VISCOUS
-    from sintercal.problem import case_predictive_table
+    from sintercal.predictive import case_predictive_table
 
     observations, pooled, sim_t = _pooled_toy()
     codes = np.where(sim_t < 0.5 - 1e-9, REGIME_VISCOELASTIC, REGIME_VISCOUS)

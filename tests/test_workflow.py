@@ -106,11 +106,12 @@ def test_dry_run_default_config():
     res = snakemake("-n", "--forceall")  # the whole DAG, whatever results/ already holds
     out = res.stdout + res.stderr
     assert res.returncode == 0, out
-    # one job per case runs its whole filter; two materials (PA12, PS) -> two absorption jobs;
-    # three kernel groups to warm; Table 5 and the model comparison across the cases
+    # one job per case runs its whole filter and one draws its figures; two materials (PA12,
+    # PS) -> two absorption jobs; three kernel groups to warm; Table 5, its figures and the model
+    # comparison across the cases
     assert _job_counts(out) == {"warm_numba": "3", "absorption": "2", "calibrate": "6",
-                                "summarize": "1", "model_comparison": "1", "all": "1",
-                                "total": "14"}, out
+                                "plot_case": "6", "summarize": "1", "plot_summary": "1",
+                                "model_comparison": "1", "all": "1", "total": "21"}, out
 
 
 def test_dry_run_split_iterations_become_batch_jobs():
@@ -442,6 +443,37 @@ def test_comparison_overlay_lists_both_models_and_every_holdout():
     assert counts["calibrate"] == str(2 + 2 * 5 + 2 + 5 + 5 + 6)
 
 
+@pytest.mark.slow
+def test_a_failed_figure_loses_no_table(tmp_path):
+    """The figures are jobs of their own: with matplotlib unimportable every table job still
+    succeeds (none imports it), each figure job fails, and once matplotlib is back only the
+    figures are drawn, the tables left as they were."""
+    root = copy_repo(tmp_path / "project")
+    broken = tmp_path / "no_matplotlib/matplotlib"
+    broken.mkdir(parents=True)
+    (broken / "__init__.py").write_text("raise ImportError('matplotlib is broken here')\n")
+    path = os.pathsep.join(filter(None, [str(broken.parent), os.environ.get("PYTHONPATH")]))
+    args = TINY + ("--config", "cases=[ps_e19]", "iterations=2")
+    res = snakemake(*args, "--cores", "2", "--keep-going", cwd=root, env={"PYTHONPATH": path})
+    assert res.returncode != 0, res.stdout[-3000:]
+    assert "matplotlib is broken here" in (root / "logs/plot_case/ps_e19.log").read_text()
+    tables = [f"results/ps_e19/{name}" for name in CASE_FILES if not name.startswith("plots/")]
+    tables += [f"results/subsets/ps_e19/{name}" for name in ("table5.csv", "parameters_vs_energy.csv",
+                                                             "model_comparison.csv")]
+    for name in tables:
+        assert (root / name).is_file(), name
+    assert not list(root.glob("results/**/*.png"))
+    before = _snapshot(root, tables)
+    dry = snakemake(*args, "-n", cwd=root)
+    assert _changed_jobs(dry.stdout + dry.stderr) == {"plot_case": "1", "plot_summary": "1"}, dry.stdout[-3000:]
+    again = snakemake(*args, "--cores", "2", cwd=root)
+    assert again.returncode == 0, again.stdout[-3000:] + again.stderr[-3000:]
+    assert _snapshot(root, tables) == before
+    for name in CASE_FILES:
+        assert (root / "results/ps_e19" / name).is_file(), name
+    assert (root / "results/subsets/ps_e19/summary.png").is_file()
+
+
 def _tables(root: Path, case: str) -> dict:
     """The result tables of a case, without wall-clock columns."""
     out = {}
@@ -550,10 +582,11 @@ def _changed_jobs(out):
 
 
 def _assert_reruns_one_case(dry):
-    """A dry run that would rerun one calibration and the summaries, nothing else."""
+    """A dry run that would rerun one calibration, its figures and the summaries, nothing else."""
     assert dry.returncode == 0, dry.stderr[-3000:]
     assert _changed_jobs(dry.stdout + dry.stderr) == {
-        "calibrate": "1", "summarize": "1", "model_comparison": "1"}, dry.stdout[-3000:]
+        "calibrate": "1", "plot_case": "1", "summarize": "1", "plot_summary": "1",
+        "model_comparison": "1"}, dry.stdout[-3000:]
 
 
 def _snapshot(root: Path, paths) -> dict:
@@ -589,7 +622,8 @@ def test_workflow_reruns_exactly_what_changed(tmp_path):
     tables = {n: (root / "results/ps_e19" / n).read_bytes() for n in CASE_FILES if n.endswith(".csv")}
     subset = snakemake(*TINY, "--config", "cases=[ps_e19]", "--cores", "2", cwd=root)
     assert subset.returncode == 0, subset.stderr[-3000:]
-    assert _changed_jobs(subset.stdout + subset.stderr) == {"summarize": "1", "model_comparison": "1"}
+    assert _changed_jobs(subset.stdout + subset.stderr) == {"summarize": "1", "plot_summary": "1",
+                                                            "model_comparison": "1"}
     t5 = pd.read_csv(root / "results/subsets/ps_e19/table5.csv")
     assert set(t5["case"]) == {"ps_e19"} and (root / "results/subsets/ps_e19/summary.png").is_file()
     assert _snapshot(root, summaries) == before  # the full run's summaries untouched
@@ -617,7 +651,8 @@ def test_workflow_reruns_exactly_what_changed(tmp_path):
     (root / "config/rays.yaml").write_text("raytrace: {n_rays: 1500}\n")  # new tables: new inputs
     dry = snakemake(*TINY, "config/rays.yaml", "-n", cwd=root)
     assert _changed_jobs(dry.stdout + dry.stderr) == {
-        "absorption": "2", "calibrate": "2", "summarize": "1", "model_comparison": "1"}, dry.stdout[-3000:]
+        "absorption": "2", "calibrate": "2", "plot_case": "2", "summarize": "1", "plot_summary": "1",
+        "model_comparison": "1"}, dry.stdout[-3000:]
 
     # an edited energy: the case reruns (not the warm-up, not the trace), in a new store, and
     # its tables are those of a fresh project with that energy

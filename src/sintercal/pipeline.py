@@ -396,135 +396,29 @@ def store_from_steps(case_path, filter_cfg, root_seed, analysed_paths, store_roo
 
 
 def _atomic_record(path, record, space):
+    from sintercal.atomic import write_atomically
     from sintercal.calibration import write_record
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.unlink(missing_ok=True)
-    write_record(tmp, record, space)
-    os.replace(tmp, path)
+    write_atomically(path, lambda tmp: write_record(tmp, record, space))
 
 
 # ---------------------------------------------------------------------- outputs
 
 def write_case_outputs(case, space, obs, settings, store, out, *, workflow_config, seed,
-                       root_seed, raytrace_path, absorption_path, table_points, plots=None):
-    """Every per-case output from the store: ``out`` maps ``h5, iterations, posterior,
-    predictive, samples, rmse, correlation, evidence, energy, netcdf`` to paths; ``plots`` maps
-    ``predictive, corner, iterations, absorption`` to PNG paths (or None)."""
-    from sintercal.calibration import (correlation_table, evidence_table, iterations_table,
-                                       pooled, posterior_table, samples_table)
-    from sintercal.calibration.naming import series_name
-    from sintercal.io.batch import read_wall_times_of_store
-    from sintercal.io.netcdf import write_inference_data
-    from sintercal.io.results import write_calibration
-    from sintercal.io.tables import read_csv, write_csv
-    from sintercal.calibration.summary import resample_equal_weights
-    from sintercal.calibration.checks import series_checks
-    from sintercal.problem import (DERIVED_DRAWS, HOLDOUT_DRAWS, BatchModel, add_measurement_band,
-                                   case_predictive_table, case_rmse_table, energy_table, noise_sums,
-                                   posterior_runs, regimes_of, sigma_draws)
+                       root_seed, raytrace_path, absorption_path, table_points):
+    """Every per-case table from the store (:func:`sintercal.outputs.case_results`, then one
+    writer per file): ``out`` maps ``h5, iterations, posterior, predictive, samples, rmse,
+    correlation, evidence, energy, netcdf`` to paths. The figures are the plot rules' job."""
+    from sintercal.outputs import case_results, write_case_tables
+    from sintercal.problem import BatchModel
 
-    import tempfile
-
-    from sintercal.config import uses_traced_absorption
-    from sintercal.io.absorption import fit_absorption, read_raytrace, write_absorption
-
-    records = [r for r in store.read() if r.analysed]
-    last = records[-1]
-    pool = pooled(records)
     model = BatchModel(case, absorption_path, workflow_config.get("temperature_observable", "mean"))
-    tmp = tempfile.TemporaryDirectory()
-    absorption_csv = Path(absorption_path).with_suffix(".csv")
-    if not uses_traced_absorption(case):  # the table this case's engine used (zeros, or its constants)
-        absorption_path, absorption_csv = Path(tmp.name) / "fit.h5", Path(tmp.name) / "fit.csv"
-        write_absorption(absorption_path, absorption_csv,
-                         *fit_absorption(case, read_raytrace(raytrace_path), table_points))
-    write_calibration(out["h5"], case=case, workflow_config=workflow_config, seed=seed,
-                      root_seed=root_seed, space=space, observations=obs, settings=settings,
-                      records=records, pool=pool, raytrace_path=raytrace_path,
-                      absorption_path=absorption_path)
-    write_csv(iterations_table(records, read_wall_times_of_store(store.path),
-                               posterior_ess=settings.posterior_ess), out["iterations"])
-    write_csv(posterior_table(space, last), out["posterior"])
-    write_csv(samples_table(space, records), out["samples"])
-    # the best sample and a few posterior draws rerun once: the store keeps the observables only,
-    # not the sintering stages or the energy ledger
-    runs, row_weights = posterior_runs(model, pool["theta"], pool["weights"], pool["log_likelihood"],
-                                       DERIVED_DRAWS, seed=root_seed)
-    write_csv(energy_table(case, runs, row_weights), out["energy"])
-    predictive = case_predictive_table(obs, pool, regimes_of(runs))
-    if all(exp.noise is not None for exp in obs):
-        # the posterior-predictive check: equal-weight draws plus each series' (or group's) sigma
-        # as learned at that draw
-        w = np.where(np.isfinite(pool["weights"]), pool["weights"], 0.0)
-        rng = np.random.default_rng([root_seed, 2])
-        draws = resample_equal_weights(w / w.sum(), HOLDOUT_DRAWS, rng)
-        add_measurement_band(predictive, obs, pool["curves"], draws, rng, noise_sums(obs, pool["curves"]))
-    predictive["series"] = predictive["series"].map(series_name)  # the unit is in its own column
-    write_csv(predictive, out["predictive"])
-    write_csv(correlation_table(space, pool), out["correlation"])
-    rmse = case_rmse_table(predictive)
-    if all(exp.noise is not None for exp in obs):
-        checks = series_checks(obs, predictive, sigma_draws(obs, pool["curves"], draws,
-                                                            np.random.default_rng([root_seed, 3])))
-        rmse = rmse.merge(checks, on="series", how="left")
-        for row in checks[checks["flags"] != ""].itertuples():
-            log.warning("%s %s fails its posterior-predictive checks: %s (lag-1 innovation "
-                        "autocorrelation %.2f against +-%.2f, runs z %.2f, sigma %.3g against a prior "
-                        "scale %.3g)", case["name"], row.series, row.flags.replace(";", ", "),
-                        row.lag1_innovation, row.lag1_limit, row.runs_z, row.sigma_q50,
-                        row.sigma_prior_scale)
-    write_csv(rmse, out["rmse"])
-    write_csv(evidence_table(case["name"], records, neck_evidence(space, obs, records, last)),
-              out["evidence"])
-    write_inference_data(out["netcdf"], space, obs, records, pool, seed=root_seed)
-    for row in rmse.itertuples():
-        log.info("%s %s: RMSE posterior median %.4g %s, best sample %.4g %s; of the points %.0f %% "
-                 "inside the parameters' 90 %% band, %s inside a new measurement's", row.series,
-                 row.observable, row.rmse_q50, row.unit, row.rmse_best, row.unit, 100 * row.inside_90,
-                 f"{100 * row.inside_90_measured:.0f} %" if hasattr(row, "inside_90_measured") else "n/a")
-    if not last.converged:
-        log.warning("%s: the tables describe iteration %d, not the converged posterior "
-                    "(at_posterior=%s, pooled ESS %.0f)", case["name"], last.iteration,
-                    last.at_posterior, last.ess_pooled or float("nan"))
-    if plots:
-        from sintercal.calibration import column_name
-        from sintercal.report import plot_absorption, plot_corner, plot_iterations, plot_predictive
-
-        names = [p["name"] for p in case["parameters"]]
-        columns = [column_name(p["name"], p["unit"]) for p in case["parameters"]]
-        log_scale = [p["name"] for p in case["parameters"] if p["scale"] == "log"]
-        plot_predictive(read_csv(out["predictive"]), plots["predictive"], title=case["name"])
-        # samples.csv names parameters with unit suffixes; the plots label them by name and unit
-        samples = read_csv(out["samples"]).rename(columns=dict(zip(columns, names)))
-        units = {p["name"]: p["unit"] for p in case["parameters"]}  # a population's spread: "-"
-        plot_corner(samples, names, plots["corner"], weight_column="weight", log_scale=log_scale,
-                    bounds={p["name"]: (p["lower"], p["upper"]) for p in case["parameters"]},
-                    units=units)
-        plot_iterations(read_csv(out["iterations"]), names, plots["iterations"],
-                        log_scale=log_scale, units=units)
-        plot_absorption(read_csv(Path(raytrace_path).with_suffix(".csv")),
-                        read_csv(absorption_csv), plots["absorption"], title=case["name"])
-    tmp.cleanup()
-
-
-def neck_evidence(space, obs, records, last) -> tuple | None:
-    """``("neck", log Z, mc_error)``: the evidence of the neck series alone, so that no model
-    comparison rests on a temperature curve (the PS files are a reconstruction); the run's own
-    evidence where it has no other series; None for the grainlearning likelihood."""
-    from sintercal.calibration import Observations
-    from sintercal.calibration.summary import subset_log_evidence
-
-    if last.log_evidence is None or not np.isfinite(last.log_evidence):
-        return None
-    necks = [exp for exp in obs if exp.observables[0] == "neck_ratio"]
-    if len(necks) == len(obs):
-        return ("neck", last.log_evidence, last.log_evidence_se)
-    if not necks:
-        return None
-    return ("neck", *subset_log_evidence(space, records, Observations(necks)))
+    results = case_results(store, (case, space, obs, settings), model=model, root_seed=root_seed,
+                           raytrace_path=raytrace_path, absorption_path=absorption_path,
+                           table_points=table_points)
+    write_case_tables(results, out, workflow_config=workflow_config, seed=seed, root_seed=root_seed,
+                      raytrace_path=raytrace_path)
+    return results
 
 
 # ---------------------------------------------------------------------- hold-out, comparison
@@ -543,21 +437,20 @@ def posterior_samples(case_path, samples_csv) -> tuple:
             samples["log_likelihood"].to_numpy(float))
 
 
-def predict_holdout(case_path, samples_csv, absorption_path, out_csv, plot_path=None,
-                    temperature_mode="mean", seed=0):
-    """``results/{case}/holdout.csv`` (and its figure): the held-out experiment of a case
-    predicted from the pooled posterior samples of its ``samples.csv``."""
+def predict_holdout(case_path, samples_csv, absorption_path, out_csv, temperature_mode="mean",
+                    seed=0):
+    """``results/{case}/holdout.csv``: the held-out experiment of a case predicted from the pooled
+    posterior samples of its ``samples.csv`` (its figure: rule ``plot_holdout``)."""
     from sintercal.calibration.naming import series_name
+    from sintercal.comparison import inside_90
     from sintercal.io.tables import write_csv
-    from sintercal.problem import case_rmse_table, holdout_table
+    from sintercal.predictive import case_rmse_table, holdout_table
 
     case, theta, weights, log_likelihood = posterior_samples(case_path, samples_csv)
     table = holdout_table(case, theta, weights, log_likelihood, absorption_path, temperature_mode,
                           seed=seed)
     table["series"] = table["series"].map(series_name)  # the unit is in its own column
     write_csv(table, out_csv)
-    from sintercal.comparison import inside_90
-
     for row in case_rmse_table(table).itertuples():
         series = table[table["series"] == row.series]
         measured = inside_90(series, row.observable, ("q05_measured", "q95_measured"))
@@ -566,20 +459,16 @@ def predict_holdout(case_path, samples_csv, absorption_path, out_csv, plot_path=
                  "parameters' band (%d distinct posterior draws)", case["name"], row.series,
                  row.observable, row.rmse_q50, row.unit, row.n_points, 100 * measured,
                  100 * row.inside_90, table["n_draws"].iloc[0])
-    if plot_path:
-        from sintercal.report import plot_predictive
-
-        plot_predictive(table, plot_path, title=f"{case['name']}: {table['holdout'].iloc[0]} "
-                        "predicted from the other experiments' posterior")
     return table
 
 
-def predict_new_pairs(case_path, samples_csv, absorption_path, out_csv, plot_path=None,
-                      temperature_mode="mean", seed=0):
-    """``results/{case}/predictions.csv`` (and its figure): the case's pairs never measured
-    (``predict:``) predicted from the pooled posterior samples of its ``samples.csv``."""
+def predict_new_pairs(case_path, samples_csv, absorption_path, out_csv, temperature_mode="mean",
+                      seed=0):
+    """``results/{case}/predictions.csv``: the case's pairs never measured (``predict:``)
+    predicted from the pooled posterior samples of its ``samples.csv`` (its figure: rule
+    ``plot_predictions``)."""
     from sintercal.io.tables import write_csv
-    from sintercal.problem import prediction_table
+    from sintercal.predictive import prediction_table
 
     case, theta, weights, log_likelihood = posterior_samples(case_path, samples_csv)
     table = prediction_table(case, theta, weights, log_likelihood, absorption_path, temperature_mode,
@@ -591,10 +480,6 @@ def predict_new_pairs(case_path, samples_csv, absorption_path, out_csv, plot_pat
                  "measurement [%.4g, %.4g] (%d posterior draws)", case["name"], name, observable,
                  last.time_s, last.q50, last.unit, last.q05, last.q95, last.q05_measured,
                  last.q95_measured, last.n_draws)
-    if plot_path:
-        from sintercal.report import plot_predictions
-
-        plot_predictions(table, plot_path, title=f"{case['name']}: pairs never measured, predicted")
     return table
 
 

@@ -11,7 +11,7 @@ if not SPLIT:
 
     rule calibrate:
         """Run (or resume from its store) the filter of one case to the posterior and write the
-        case's tables, posterior.nc and plots."""
+        case's tables and posterior.nc (its figures: rule plot_case)."""
         input:
             case=case_file,
             material=case_material,
@@ -21,7 +21,6 @@ if not SPLIT:
             absorption=absorption_table,
         output:
             **case_output_files(),
-            **PLOT_OUTPUTS,
         params:
             **CALIBRATE_PARAMS,
             store=lambda w: f"results/{w.case}/store",
@@ -98,7 +97,7 @@ else:
 
     rule collect:
         """The analysed iterations of a finished split run as the case's store, and its outputs
-        (the same writer as the local rule calibrate)."""
+        (the same writer as the local rule calibrate; its figures: rule plot_case)."""
         input:
             case=case_file,
             material=case_material,
@@ -107,7 +106,6 @@ else:
             absorption=absorption_table,
         output:
             **case_output_files(),
-            **PLOT_OUTPUTS,
         params:
             **CALIBRATE_PARAMS,
             store=lambda w: f"results/{w.case}/store",

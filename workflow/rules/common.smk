@@ -228,17 +228,16 @@ CASE_TABLES = ("calibration.h5", "iterations.csv", "posterior_summary.csv", "pre
                "samples.csv", "rmse.csv", "correlation.csv", "evidence.csv", "energy.csv",
                "posterior.nc")
 CASE_PLOTS = ("predictive", "corner", "iterations", "absorption")
-#: named outputs of the job that writes a case's results (it draws the plots too)
+#: named outputs of the job that writes a case's tables (its figures: rule plot_case)
 CASE_OUTPUTS = {"h5": "calibration.h5", "iterations": "iterations.csv",
                 "posterior": "posterior_summary.csv", "predictive": "predictive.csv",
                 "samples": "samples.csv", "rmse": "rmse.csv", "correlation": "correlation.csv",
                 "evidence": "evidence.csv", "energy": "energy.csv", "netcdf": "posterior.nc"}
-PLOT_OUTPUTS = ({f"plot_{name}": report(f"results/{{case}}/plots/{name}.png",
-                                         caption=f"../report/{name}.rst", category="Cases",
-                                         subcategory="{case}", labels={"case": "{case}",
-                                                                         "figure": name})
-                 for name in CASE_PLOTS}
-                if config["plots"] else {})
+#: outputs of rule plot_case, by figure name
+PLOT_OUTPUTS = {name: report(f"results/{{case}}/plots/{name}.png", caption=f"../report/{name}.rst",
+                             category="Cases", subcategory="{case}",
+                             labels={"case": "{case}", "figure": name})
+                for name in CASE_PLOTS}
 
 
 #: per-case tables shown in the report (output key -> caption file under workflow/report/)

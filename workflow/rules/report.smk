@@ -1,22 +1,16 @@
 rule summarize:
-    """Table 5 across cases (tidy: one row per case and parameter) and, with plots, one page."""
+    """Table 5 across cases (tidy: one row per case and parameter) and each parameter against
+    E_in (their figures: rule plot_summary)."""
     input:
         cases=[CASE_DIR / f"{c}.yaml" for c in CASES],
         posteriors=expand("results/{case}/posterior_summary.csv", case=CASES),
         energy=expand("results/{case}/energy.csv", case=CASES),
-        predictive=expand("results/{case}/predictive.csv", case=CASES),
         rmse=expand("results/{case}/rmse.csv", case=CASES),
     output:
         table5=report(f"{SUMMARY_DIR}/table5.csv", caption="../report/table5.rst", category="Summary",
                       labels={"table": "Table 5"}),
         energy=report(f"{SUMMARY_DIR}/parameters_vs_energy.csv", caption="../report/parameters_vs_energy.rst",
                       category="Summary", labels={"table": "parameters against E_in"}),
-        **({"summary_plot": report(f"{SUMMARY_DIR}/summary.png", caption="../report/summary.rst",
-                                   category="Summary", labels={"figure": "all cases"}),
-            "energy_plot": report(f"{SUMMARY_DIR}/parameters_vs_energy.png",
-                                  caption="../report/parameters_vs_energy.rst", category="Summary",
-                                  labels={"figure": "parameters against E_in"})}
-           if config["plots"] else {}),
     params:
         cases=list(CASES),
     log:
@@ -26,7 +20,8 @@ rule summarize:
 
 
 rule holdout:
-    """A hold-out case's left-out experiment predicted from its posterior (5-95 % band)."""
+    """A hold-out case's left-out experiment predicted from its posterior (5-95 % band; its
+    figure: rule plot_holdout)."""
     input:
         case=case_file,
         material=case_material,
@@ -37,9 +32,6 @@ rule holdout:
     output:
         table=report("results/{case}/holdout.csv", caption="../report/holdout.rst",
                      category="Hold-out", labels={"case": "{case}", "table": "hold-out"}),
-        **({"plot": report("results/{case}/plots/holdout.png", caption="../report/holdout.rst",
-                           category="Hold-out", labels={"case": "{case}", "figure": "hold-out"})}
-           if config["plots"] else {}),
     params:
         temperature_observable=config["temperature_observable"],
         seed=root_seed,
@@ -50,7 +42,8 @@ rule holdout:
 
 
 rule predict:
-    """A case's pairs never measured (predict:) predicted from its posterior (5-95 % bands)."""
+    """A case's pairs never measured (predict:) predicted from its posterior (5-95 % bands; their
+    figure: rule plot_predictions)."""
     input:
         case=case_file,
         material=case_material,
@@ -61,9 +54,6 @@ rule predict:
     output:
         table=report("results/{case}/predictions.csv", caption="../report/predictions.rst",
                      category="Predictions", labels={"case": "{case}", "table": "predictions"}),
-        **({"plot": report("results/{case}/plots/predictions.png", caption="../report/predictions.rst",
-                           category="Predictions", labels={"case": "{case}", "figure": "predictions"})}
-           if config["plots"] else {}),
     params:
         temperature_observable=config["temperature_observable"],
         seed=root_seed,

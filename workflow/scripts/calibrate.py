@@ -1,4 +1,4 @@
-"""One case, locally: the whole filter in this process, then the case's outputs."""
+"""One case, locally: the whole filter in this process, then the case's tables."""
 import logging
 
 from sintercal.pipeline import calibrate_case, start_job, write_case_outputs
@@ -11,5 +11,4 @@ problem = calibrate_case(smk.input.case, smk.input.absorption, p.filter, p.max_i
                          p.root_seed, p.store, p.temperature_observable)
 write_case_outputs(*problem, dict(smk.output), workflow_config=dict(smk.config), seed=p.seed,
                    root_seed=p.root_seed, raytrace_path=smk.input.raytrace,
-                   absorption_path=smk.input.absorption, table_points=p.table_points,
-                   plots={k[5:]: v for k, v in dict(smk.output).items() if k.startswith("plot_")})
+                   absorption_path=smk.input.absorption, table_points=p.table_points)

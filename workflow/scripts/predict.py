@@ -4,4 +4,4 @@ from sintercal.pipeline import predict_new_pairs, start_job
 smk = snakemake  # noqa: F821 (injected by Snakemake)
 start_job(smk.log[0], smk.threads)
 predict_new_pairs(smk.input.case, smk.input.samples, smk.input.absorption, smk.output.table,
-                  smk.output.get("plot"), smk.params.temperature_observable, smk.params.seed)
+                  smk.params.temperature_observable, smk.params.seed)

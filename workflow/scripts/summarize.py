@@ -1,4 +1,4 @@
-"""Table 5 across cases and, with ``plots: true``, the one-page summary figure."""
+"""Table 5 across cases and each parameter against E_in (their figures: rule plot_summary)."""
 from sintercal.pipeline import start_job
 
 smk = snakemake  # noqa: F821 (injected by Snakemake)
@@ -20,13 +20,3 @@ for case, g in table5[table5["series_flags"] != ""].groupby("case", sort=False):
     log.warning("%s: series failing their posterior-predictive checks: %s", case, g["series_flags"].iloc[0])
 energy = parameters_vs_energy(table5, loaded)
 write_csv(energy, smk.output.energy)
-if hasattr(smk.output, "energy_plot"):
-    from sintercal.report import plot_parameters_vs_energy
-
-    plot_parameters_vs_energy(energy, smk.output.energy_plot)
-if hasattr(smk.output, "summary_plot"):
-    from sintercal.report import plot_summary
-
-    plot_summary(dict(zip(smk.params.cases, posteriors)),
-                 {c: read_csv(p) for c, p in zip(smk.params.cases, smk.input.predictive)},
-                 smk.output.summary_plot)

@@ -293,14 +293,10 @@ def grouped_sums(series) -> dict:
             out[key], first[key] = (exp.noise, s, exp.n_times, log_det), exp.name
             continue
         noise, s0, n0, d0 = out[key]
-        if exp.noise.prior != noise.prior:
-            raise InputError(f"noise group {key[1]!r}: series {exp.name!r} has prior "
-                             f"(kind, scale, shape, one_curve) {exp.noise.prior}, series "
-                             f"{first[key]!r} {noise.prior}; a shared sigma needs one prior")
-        if exp.noise.correlation_grid != noise.correlation_grid:
-            raise InputError(f"noise group {key[1]!r}: series {exp.name!r} and {first[key]!r} have "
-                             f"different correlation-time grids {exp.noise.correlation_grid} and "
-                             f"{noise.correlation_grid}; a shared sigma needs one grid")
+        conflict = exp.noise.sharing_conflict(noise)
+        if conflict is not None:
+            raise InputError(f"noise group {key[1]!r} shares one sigma: series {exp.name!r} and "
+                             f"{first[key]!r} differ in {conflict[1]}")
         if is_copy(exp, out):
             continue  # the first member already counted this curve
         out[key] = (noise, s0 + s, n0 + exp.n_times, d0 + log_det)

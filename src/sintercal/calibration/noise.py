@@ -155,6 +155,19 @@ class NoiseModel:
         """What members of one group must share: kind, scale, shape and one_curve."""
         return self.kind, self.scale, self.shape, self.one_curve
 
+    def sharing_conflict(self, first: "NoiseModel") -> tuple | None:
+        """Why this series cannot share one sigma with ``first``, its noise group's first member:
+        ``(setting, what)``, the setting to change (``one_curve``, ``group`` for the rest of the
+        prior, or ``correlation_time_s`` for the grid of correlation times) and what differs;
+        None where they can share it."""
+        if self.prior != first.prior:
+            setting = "one_curve" if self.prior[:-1] == first.prior[:-1] else "group"
+            return setting, f"kind, scale, shape and one_curve {self.prior} against {first.prior}"
+        if self.correlation_grid != first.correlation_grid:
+            return "correlation_time_s", (f"correlation-time grid {self.correlation_grid} against "
+                                          f"{first.correlation_grid}")
+        return None
+
     @property
     def correlation_grid(self) -> tuple:
         """The correlation times [s] the likelihood averages over (uniform prior): the grid of

@@ -34,13 +34,13 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import os
 from importlib import metadata
 from pathlib import Path
 
 import h5py
 import numpy as np
 
+from ..atomic import write_atomically
 from ..errors import StoreError
 from .naming import cf_unit, series_unit, squared_unit
 from .posterior import PosteriorSummary
@@ -277,18 +277,12 @@ class DirectoryStore:
     def iteration_path(self, iteration: int) -> Path:
         return self.path / f"iteration_{int(iteration):03d}.h5"
 
-    def _atomic(self, final: Path, write):
-        tmp = final.with_name(f".{final.name}.{os.getpid()}.tmp")
-        tmp.unlink(missing_ok=True)
-        write(tmp)
-        os.replace(tmp, final)
-
     def exists(self) -> bool:
         return self.metadata_path.exists()
 
     def write_metadata(self, meta: dict):
         self.path.mkdir(parents=True, exist_ok=True)
-        self._atomic(self.metadata_path, lambda tmp: write_metadata(tmp, meta))
+        write_atomically(self.metadata_path, lambda tmp: write_metadata(tmp, meta))
 
     def read_metadata(self) -> dict:
         try:
@@ -297,7 +291,7 @@ class DirectoryStore:
             raise StoreError(f"{exc} (store folder {self.path})") from None
 
     def write(self, record: IterationRecord, space=None):
-        self._atomic(self.iteration_path(record.iteration),
+        write_atomically(self.iteration_path(record.iteration),
                      lambda tmp: write_record(tmp, record, space))
 
     def read(self) -> list[IterationRecord]:

@@ -1,6 +1,7 @@
 """Validated configuration: materials and cases as plain data, checked against JSON schemas."""
 
-from .case import has_laser, load_case, uses_traced_absorption
+from .case import (experiment_laser_energy_J, experiment_radius_m, has_laser, load_case,
+                   restrict_case, uses_traced_absorption)
 from .loader import (
     MATERIALS_DIR,
     load_material,
@@ -9,5 +10,6 @@ from .loader import (
     validate,
 )
 
-__all__ = ["MATERIALS_DIR", "has_laser", "load_case", "load_material", "material_path", "load_yaml",
+__all__ = ["MATERIALS_DIR", "experiment_laser_energy_J", "experiment_radius_m", "has_laser",
+           "load_case", "load_material", "material_path", "load_yaml", "restrict_case",
            "uses_traced_absorption", "validate"]

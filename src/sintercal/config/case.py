@@ -136,9 +136,25 @@ def covariate_value(case: dict, experiment: dict) -> float:
 
 def _covariate_of(case: dict, experiment: dict, name: str) -> float:
     """An experiment's laser energy [J] or particle radius [m] (its own scene, else the case's)."""
-    scene = {**(case["scene"].get("laser") or {}), **case["scene"], **experiment.get("scene", {})}
     if name == "laser_energy_J":
-        return float(scene.get("laser_energy_J", scene.get("energy_J", 0.0)))
+        return experiment_laser_energy_J(case, experiment)
+    return experiment_radius_m(case, experiment)
+
+
+def experiment_laser_energy_J(case: dict, experiment: dict) -> float:
+    """The irradiated laser energy E_in [J] of one experiment of a case (calibrated, held out or
+    to predict): its own ``scene.laser_energy_J``, else the case's ``scene.laser.energy_J``; 0
+    without a laser."""
+    own = experiment.get("scene", {}).get("laser_energy_J")
+    if own is not None:
+        return float(own)
+    return float((case["scene"].get("laser") or {}).get("energy_J", 0.0))
+
+
+def experiment_radius_m(case: dict, experiment: dict) -> float:
+    """The particle radius [m] of one experiment of a case: its own ``scene.radius_m``, else the
+    case's ``scene.radius_m``, else the material's."""
+    scene = {**case["scene"], **experiment.get("scene", {})}
     return float(scene.get("radius_m", case["material"]["radius_m"]))
 
 
@@ -327,12 +343,9 @@ def load_case(path: str | Path) -> dict:
 
 def has_laser(case: dict) -> bool:
     """Whether the case's scene has a laser pulse with non-zero energy (in any of its experiments)."""
-    laser = case["scene"].get("laser")
-    if not laser:
+    if not case["scene"].get("laser"):
         return False
-    energies = [float(laser.get("energy_J", 0.0))]
-    energies += [float(e["scene"]["laser_energy_J"]) for e in case.get("experiments", [])
-                 if "laser_energy_J" in e.get("scene", {})]
+    energies = [experiment_laser_energy_J(case, e) for e in [{}, *case.get("experiments", [])]]
     return max(energies) > 0
 
 
@@ -345,3 +358,22 @@ def uses_traced_absorption(case: dict) -> bool:
     no absorption at all.
     """
     return has_laser(case) and case.get("absorption", {}).get("source", "raytrace") == "raytrace"
+
+
+def restrict_case(case: dict, calibrated, fidelity: str | None = None) -> dict:
+    """A copy of a loaded case that calibrates only the parameters named in ``calibrated``; the
+    others are fixed at the centres of their boxes (geometric centre for log-scale ones), and
+    ``fidelity`` (if given) replaces ``integration.fidelity``. For reduced calibrations and
+    benchmarks on cheap variants of a case."""
+    import copy
+
+    out = copy.deepcopy(case)
+    if fidelity is not None:
+        out["integration"]["fidelity"] = fidelity
+    for p in out["parameters"]:
+        if p["name"] not in calibrated:
+            lo, hi = p["lower"], p["upper"]
+            out["fixed"][p.get("model", p["name"])] = (math.sqrt(lo * hi) if p["scale"] == "log"
+                                                      else 0.5 * (lo + hi))
+    out["parameters"] = [p for p in out["parameters"] if p["name"] in calibrated]
+    return out

@@ -19,13 +19,13 @@ import hashlib
 import json
 import logging
 import os
-import tempfile
 from pathlib import Path
 
 import h5py
 import numpy as np
 import pandas as pd
 
+from ..atomic import write_atomically
 from ..config.case import has_laser, traced_material, uses_traced_absorption
 from ..errors import InputError
 from .seeds import job_seed
@@ -180,18 +180,13 @@ def _write_cache_entry(path: Path, write, attrs: dict) -> bool:
     """Write one cache file whole: ``write(tmp)`` into a temporary file beside ``path``, add
     ``attrs``, rename it into place. Returns False (and says so) when the cache cannot be
     written; no temporary is left either way."""
+    def whole(tmp):
+        write(tmp)
+        with h5py.File(tmp, "a") as f:
+            f.attrs.update(attrs)
+
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".h5.tmp")
-        os.close(fd)
-        try:
-            write(tmp)
-            with h5py.File(tmp, "a") as f:
-                f.attrs.update(attrs)
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        write_atomically(path, whole)
     except OSError as exc:
         log.warning("cannot write the absorption cache %s (%s); set SINTERCAL_CACHE to a writable "
                     "directory", path, exc)
@@ -219,31 +214,37 @@ def read_raytrace(path) -> pd.DataFrame:
     return table
 
 
-def fit_absorption(case: dict, sweep: pd.DataFrame, n_points: int):
-    """Fit the traced curve with :func:`sintercal.optics.fit_absorption_curve` and tabulate it.
+def constant_absorption(case: dict, r_min: float, n_points: int):
+    """The absorption table of a case whose engine does not take the traced curve
+    (:func:`sintercal.config.uses_traced_absorption` false), for the record of what it used.
+
+    Parameters
+    ----------
+    case : dict
+        A loaded case.
+    r_min : float
+        The smallest traced overlap ratio r = delta/(2R) [-] (the table spans [r_min, 1]).
+    n_points : int
+        Points of the uniform grid.
 
     Returns
     -------
-    fit : AbsorptionFit or None
-        None for cases whose DEM does not use the traced curve (no laser, or
-        ``absorption.source: constant``).
     table : tuple
-        ``(r_grid, e1, e2)`` on a uniform grid (zeros without laser, the case's constants for a
-        constant source).
+        ``(r_grid, e1, e2)`` [-]: the case's constants for a constant source, zeros without laser.
     source : str
     """
-    src = case.get("absorption", {})
-    if not uses_traced_absorption(case):
-        r = np.linspace(float(sweep["overlap_ratio"].min()), 1.0, int(n_points))
-        if has_laser(case):
-            table = (r, np.full_like(r, float(src["particle1"])), np.full_like(r, float(src["particle2"])))
-            return None, table, "case absorption block (constant)"
-        return None, (r, np.zeros_like(r), np.zeros_like(r)), "no laser"
-    return fit_sweep(sweep, n_points)
+    r = np.linspace(float(r_min), 1.0, int(n_points))
+    if has_laser(case):
+        src = case.get("absorption", {})
+        return ((r, np.full_like(r, float(src["particle1"])), np.full_like(r, float(src["particle2"]))),
+                "case absorption block (constant)")
+    return (r, np.zeros_like(r), np.zeros_like(r)), "no laser"
 
 
 def fit_sweep(sweep: pd.DataFrame, n_points: int):
-    """``(fit, table, source)`` of :func:`fit_absorption` for a case that uses the trace."""
+    """``(fit, table, source)``: the traced curve fitted with
+    :func:`sintercal.optics.fit_absorption_curve` and tabulated on ``n_points`` (for a case that
+    uses the trace)."""
     from sintercal.optics import fit_absorption_curve
 
     meta = {k: sweep.attrs[k] for k in ("n_rays", "method", "sampling", "seed", "material")}
@@ -266,15 +267,22 @@ def _write_absorption_h5(h5_path, fit, table, source: str):
         from sintercal.optics.io import write_hdf5
 
         write_hdf5(h5_path, fit, (r, e1, e2))
+        with h5py.File(h5_path, "a") as f:
+            f.attrs.update(source=source, unit_system="SI")
     else:
         with h5py.File(h5_path, "w") as f:
-            t = f.create_group("table")
-            for name, values in (("overlap_ratio", r), ("e_abs_particle1", e1), ("e_abs_particle2", e2)):
-                t.create_dataset(name, data=values).attrs["units"] = "1"
-    with h5py.File(h5_path, "a") as f:
-        f.attrs["source"] = source
-        f.attrs["unit_system"] = "SI"
+            write_table_group(f, (r, e1, e2), source)
     return r, e1, e2
+
+
+def write_table_group(group, table, source: str) -> None:
+    """An absorption table without a fit (:func:`constant_absorption`) into an open HDF5 group:
+    ``table/overlap_ratio, e_abs_particle1, e_abs_particle2`` (units "1") and the group's
+    ``source`` and ``unit_system`` attributes (the layout of an ``absorption_fit.h5``)."""
+    t = group.create_group("table")
+    for name, values in zip(("overlap_ratio", "e_abs_particle1", "e_abs_particle2"), table):
+        t.create_dataset(name, data=np.asarray(values, dtype=float)).attrs["units"] = "1"
+    group.attrs.update(source=source, unit_system="SI")
 
 
 def read_table(path):

@@ -56,11 +56,14 @@ def _copy_file(dst_group, src_path):
 
 def write_calibration(path, *, case: dict, workflow_config: dict, seed: int, root_seed: int,
                       space, observations, settings, records, pool, raytrace_path,
-                      absorption_path) -> Path:
+                      absorption) -> Path:
     """Write ``results/{case}/calibration.h5`` (a fresh file; one writer).
 
-    ``pool`` is :func:`sintercal.calibration.pooled` of ``records``.
+    ``pool`` is :func:`sintercal.calibration.pooled` of ``records``; ``absorption`` the table the
+    engine used: an ``absorption_fit.h5`` to copy, or ``(table, source)`` of a case that does not
+    take the traced curve (:func:`sintercal.io.absorption.constant_absorption`).
     """
+    from sintercal.io.absorption import write_table_group
     from sintercal.calibration import write_metadata, write_record
     from sintercal.calibration.naming import cf_unit, series_name, split_observable
     from sintercal.calibration.store import run_metadata
@@ -93,7 +96,10 @@ def write_calibration(path, *, case: dict, workflow_config: dict, seed: int, roo
                 g["simulations"].move(old, series_name(old))
                 g["simulations"][series_name(old)].attrs["name"] = series_name(old)
         _copy_file(f.create_group("raytrace"), raytrace_path)
-        _copy_file(f.create_group("absorption_fit"), absorption_path)
+        if isinstance(absorption, tuple):
+            write_table_group(f.create_group("absorption_fit"), *absorption)
+        else:
+            _copy_file(f.create_group("absorption_fit"), absorption)
         eg = f.create_group("experiment")
         for exp in observations:
             g = eg.create_group(series_name(exp.name))
@@ -128,3 +134,11 @@ def write_calibration(path, *, case: dict, workflow_config: dict, seed: int, roo
                         estimator="deterministic-mixture importance sampling of prior x likelihood "
                                   "over all iterations' samples")
     return path
+
+
+def read_absorption_used(path) -> pd.DataFrame:
+    """The absorption table the engine used, from a ``calibration.h5``: ``overlap_ratio,
+    e_abs_particle1, e_abs_particle2`` [-] (its ``absorption_fit/table``)."""
+    with h5py.File(path, "r") as f:
+        t = f["absorption_fit/table"]
+        return pd.DataFrame({k: t[k][()] for k in ("overlap_ratio", "e_abs_particle1", "e_abs_particle2")})

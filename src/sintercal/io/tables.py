@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..config import has_laser
+from ..config import experiment_laser_energy_J, has_laser
 
 #: 12 significant digits: beyond the precision of any measured, simulated or sampled value, and
-#: free of the last-bit noise of unit conversions (19e-6 J * 1e6 is 18.999999999999996 uJ, written 19).
+#: free of the last-bit noise of unit conversions (19 * 1e-6 * 1e6 uJ is 18.999999999999996, written 19).
 FLOAT_FORMAT = "%.12g"
 
 TABLE5_COLUMNS = ["case", "material", "energy_uJ", "parameter", "unit", "mean", "std", "q05",
@@ -36,10 +36,8 @@ def read_csv(path) -> pd.DataFrame:
 
 
 def _experiment_energies_uJ(case: dict) -> dict:
-    laser = case["scene"].get("laser") or {}
-    base = float(laser.get("energy_J", 0.0)) * 1e6
-    return {e["name"]: float(e.get("scene", {}).get("laser_energy_J", base * 1e-6)) * 1e6
-            for e in case["experiments"]} or {None: base}
+    return ({e["name"]: experiment_laser_energy_J(case, e) * 1e6 for e in case["experiments"]}
+            or {None: experiment_laser_energy_J(case, {}) * 1e6})
 
 
 #: the derived quantity Table 5 reports beside the parameters (``energy.csv`` of each case)

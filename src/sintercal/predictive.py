@@ -1,0 +1,384 @@
+"""Prediction from a calibrated posterior: the model rerun at posterior draws, its bands in the
+data files' units, and the pairs a case did not calibrate on (a hold-out, the pairs to predict).
+
+It runs the engine (through :class:`sintercal.problem.BatchModel`), so it sits beside
+:mod:`sintercal.problem`, above :mod:`sintercal.calibration` (which knows nothing of sintering).
+Units: SI inside; the tables report temperatures in degC like the data files
+(:data:`REPORT_UNITS`) and laser energies in uJ.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sintercal.config import experiment_laser_energy_J, experiment_radius_m
+from sintercal.problem import KELVIN, OBSERVABLES, BatchModel, observations_from_case, to_simulations
+
+#: reporting units of the likelihood's observables (the data files' units: temperatures in degC)
+REPORT_UNITS = {"neck_ratio": ("neck_ratio", "-", 0.0), "temperature_K": ("temperature", "degC", -KELVIN)}
+
+
+#: equal-weight posterior draws a case's derived outputs simulate (absorbed energy fraction)
+DERIVED_DRAWS = 32
+
+
+def posterior_runs(model: BatchModel, theta, weights, log_likelihood, n_draws: int, seed: int = 0,
+                   new_pair: str | None = None):
+    """The engine's full output for the pooled best sample and equal-weight posterior draws.
+
+    Parameters
+    ----------
+    model : BatchModel
+        The batch model to run.
+    theta, weights, log_likelihood : ndarray
+        The pooled samples ``[N, p]``, their posterior weights and log-likelihoods.
+    n_draws : int
+        Systematic-resampling draws; each distinct sample is simulated once.
+    seed : int
+        Seed of the resampling.
+    new_pair : str, optional
+        A case with a ``population``: the experiment of ``model`` that is a pair not calibrated
+        (a hold-out). Every draw then gets its own new effect from the population, u ~ N(0, tau^2)
+        with tau of that draw (the best sample: u = 0, the population's typical pair), so
+        repeated draws are simulated once each, as their effects differ.
+
+    Returns
+    -------
+    runs : dict
+        :func:`simulate_samples` output; row 0 is the best sample (largest log-likelihood), rows
+        1.. the distinct draws (with ``new_pair`` or a population: every draw).
+    weights : ndarray
+        Row weights: 0 for the best sample, each draw's multiplicity for the others.
+    """
+    from sintercal.calibration.summary import resample_equal_weights
+
+    theta = np.asarray(theta, dtype=float)
+    w = np.where(np.isfinite(weights), np.asarray(weights, dtype=float), 0.0)
+    draws = resample_equal_weights(w / w.sum(), n_draws, np.random.default_rng(seed))
+    ll = np.where(np.isfinite(log_likelihood), log_likelihood, -np.inf)
+    best = int(np.argmax(ll))
+    pop = model.case.get("population")
+    if pop is None:
+        unique, counts = np.unique(draws, return_counts=True)
+        rows = np.r_[best, unique]
+        return model.runs(theta[rows]), np.r_[0.0, counts.astype(float)]
+    # one row per draw, so that the calibrated and the new pair's runs share their rows
+    rows = np.r_[best, np.sort(draws)]
+    theta = theta[rows]
+    if new_pair is not None:
+        from sintercal.calibration.population import PopulationPrior
+
+        names = [p["name"] for p in model.case["parameters"]]
+        prior = PopulationPrior(pop["spread_name"], tuple(pop["effects"].values()), pop["bound"])
+        tau = theta[:, names.index(pop["spread_name"])]
+        u = prior.draw_new(tau, np.random.default_rng([seed, 2]))
+        u[0] = 0.0
+        theta = np.c_[theta, u]
+    return model.runs(theta), np.r_[0.0, np.ones(len(rows) - 1)]
+
+
+def regimes_of(runs) -> dict:
+    """``{experiment: (times_s[K], regime[K])}`` of row 0 (the best sample) of
+    :func:`posterior_runs`: the REGIME_* codes of :data:`sintercal.engine.layout.REGIME_NAMES`."""
+    return {name: (run["times_s"], run["regime"][0]) for name, run in runs.items()}
+
+
+def energy_table(case: dict, runs, weights):
+    """Absorbed laser energy over the irradiated E_in per experiment of a case (the energy factor
+    the lumped heat balance needs: laser_gain x the absorbed fractions, averaged over the pulse).
+
+    ``runs, weights`` from :func:`posterior_runs`. Columns: ``dataset, energy_uJ, mean, std, q05,
+    q50, q95`` (over the draws), ``best`` (the best sample), ``n_draws``; no rows without a laser.
+    """
+    import pandas as pd
+
+    from sintercal.calibration.posterior import weighted_quantiles
+
+    rows = []
+    for exp in case["experiments"]:
+        energy = experiment_laser_energy_J(case, exp)
+        value = np.asarray(runs[exp["name"]]["absorbed_over_irradiated"], dtype=float)
+        if not energy > 0:
+            continue
+        ok = np.isfinite(value) & (weights > 0)
+        x, w = value[ok], weights[ok] / weights[ok].sum()
+        mean = float(w @ x)
+        q = weighted_quantiles(x, w, [0.05, 0.5, 0.95])
+        rows.append({"dataset": exp["name"], "energy_uJ": energy * 1e6, "mean": mean,
+                     "std": float(np.sqrt(w @ (x - mean) ** 2)), "q05": q[0], "q50": q[1],
+                     "q95": q[2], "best": float(value[0]), "n_draws": int(ok.sum())})
+    return pd.DataFrame(rows, columns=["dataset", "energy_uJ", "mean", "std", "q05", "q50", "q95",
+                                       "best", "n_draws"])
+
+
+def regime_at(times_s, regime, at_s) -> np.ndarray:
+    """The regime names at times ``at_s``: the output row at or just before each (a row's stage
+    holds until the next row)."""
+    from sintercal.engine.layout import REGIME_NAMES
+
+    times_s = np.asarray(times_s, dtype=float)
+    rows = np.clip(np.searchsorted(times_s, np.asarray(at_s, dtype=float) * (1 + 1e-12), side="right") - 1,
+                   0, len(times_s) - 1)
+    return np.array([REGIME_NAMES[int(c)] for c in np.asarray(regime)[rows]], dtype=object)
+
+
+def case_predictive_table(observations, pool, regimes: dict | None = None):
+    """The posterior-predictive table of :func:`sintercal.calibration.predictive_table` in the
+    data files' units (temperatures in degC), with the experiment each series belongs to.
+
+    Columns: ``dataset`` (the case's experiment), ``series``, ``observable``, ``grid``
+    (``data``: the measured times; ``model``: the engine's output grid), ``time_s``,
+    ``experiment`` (the measured value), ``best``, ``q05``, ``q50``, ``q95``, ``unit`` and, given
+    ``regimes`` (:func:`regimes_of`), ``regime``: the best sample's sintering stage at the
+    row's time.
+    """
+    from sintercal.calibration import predictive_table
+
+    table = predictive_table(observations, pool)
+    name = table["observable"].map(lambda o: REPORT_UNITS[o][0])
+    offset = table["observable"].map(lambda o: REPORT_UNITS[o][2])
+    for col in ("experiment", "best", "q05", "q50", "q95"):
+        table[col] = table[col] + offset
+    table["unit"] = table["observable"].map(lambda o: REPORT_UNITS[o][1])
+    table["observable"] = name
+    table.insert(0, "dataset", table["series"].str.split(".").str[0])
+    if regimes is not None:
+        table["regime"] = ""
+        for dataset, rows in table.groupby("dataset").groups.items():
+            times, codes = regimes[dataset]
+            table.loc[rows, "regime"] = regime_at(times, codes, table.loc[rows, "time_s"])
+    return table
+
+
+def case_rmse_table(predictive):
+    """:func:`sintercal.calibration.rmse_table` of :func:`case_predictive_table` (a temperature
+    RMSE is a difference: in K), with the experiment each series belongs to."""
+    from sintercal.calibration import rmse_table
+
+    table = rmse_table(predictive)
+    table["unit"] = table["unit"].replace({"degC": "K"})
+    table.insert(0, "dataset", table["series"].str.split(".").str[0])
+    return table
+
+
+# ------------------------------------------------------------------------------------ hold-out
+
+def holdout_case(case: dict) -> dict | None:
+    """The case as it predicts its held-out experiment (that experiment alone), or None for a case
+    without ``holdout``."""
+    exp = case.get("holdout_experiment")
+    if exp is None:
+        return None
+    out = {**case, "experiments": [exp], "holdout": None, "holdout_experiment": None}
+    pop = case.get("population")
+    if pop is not None:
+        # a new pair: its effect is one more column, drawn from the population per draw
+        # (posterior_runs(new_pair=...)); the calibrated pairs' effects do not apply to it
+        effect = f"{pop['parameter']}_effect_{exp['name']}"
+        template = next(p for p in case["parameters"] if p.get("role") == "effect")
+        out["parameters"] = [*case["parameters"], {**template, "name": effect, "experiments": [exp["name"]]}]
+        out["population"] = {**pop, "effects": {**pop["effects"], exp["name"]: effect}}
+        if pop.get("slope_name"):  # the trend at this pair's own covariate
+            from sintercal.config.case import covariate_value
+
+            out["population"]["covariate_values"] = {**pop["covariate_values"],
+                                                     exp["name"]: covariate_value(case, exp)}
+    return out
+
+
+#: equal-weight posterior draws a hold-out prediction simulates (repeated draws once)
+HOLDOUT_DRAWS = 400
+#: measurement-noise draws per posterior draw in the band of a new measurement
+NOISE_DRAWS = 25
+
+
+def noise_sums(observations, simulations) -> dict:
+    """``{noise_key: (S[N], n, log_det)}``: the (decorrelated) sums of squares of every simulated
+    row, the point count and the correlation term of each noise group or ungrouped series
+    (``S[N, G]`` and ``log_det[G]`` for a grid of correlation times)
+    (:func:`sintercal.calibration.likelihood.grouped_sums`)."""
+    from sintercal.calibration.likelihood import grouped_sums, interpolate_curves
+
+    series = [(exp, interpolate_curves(np.asarray(simulations[exp.name][0], float),
+                                       np.asarray(simulations[exp.name][1], float), exp.times))
+              for exp in observations]
+    return {key: (s, n, log_det) for key, (_, s, n, log_det) in grouped_sums(series).items()}
+
+
+def sigma_draws(observations, simulations, draws, rng) -> dict:
+    """``{series: sigma[len(draws)]}``: one draw of each series' noise sigma [unit of the series]
+    per equal-weight posterior draw, from its posterior given that row's sums (its noise group's,
+    where it shares one; :meth:`~sintercal.calibration.noise.NoiseModel.draw_sigma_given`)."""
+    from sintercal.calibration.likelihood import noise_key
+
+    sums = noise_sums(observations, simulations)
+    out, by_key = {}, {}
+    for exp in observations:
+        key = noise_key(exp)
+        if key not in by_key:
+            s, n, log_det = sums[key]
+            s = np.asarray(s, dtype=float)[draws]
+            finite = np.all(np.isfinite(s.reshape(len(s), -1)), axis=1)
+            by_key[key] = exp.noise.draw_sigma_given(s[finite], n, rng, log_det)
+        out[exp.name] = by_key[key]
+    return out
+
+
+def add_measurement_band(table, observations, simulations, draws, rng, learned=None) -> None:
+    """Columns ``q05_measured, q95_measured`` on the ``data`` rows of a predictive table: the
+    5-95 % band of a new measurement, each equal-weight posterior draw plus ``NOISE_DRAWS`` noise
+    draws (the marginal per point, which an AR(1) correlation leaves unchanged).
+
+    Parameters
+    ----------
+    simulations : dict
+        ``{series: (times, curves[N, 1, T])}`` of the simulated rows.
+    draws : ndarray[int]
+        Row indices of the equal-weight posterior draws (repeats allowed).
+    learned : dict, optional
+        :func:`noise_sums` of the calibrated series on the same rows. A series whose noise key
+        (:func:`sintercal.calibration.likelihood.noise_key`) is there draws sigma from its
+        posterior given that row's sums
+        (:meth:`~sintercal.calibration.noise.NoiseModel.draw_sigma_given`); any other from its
+        noise model before data (:meth:`~sintercal.calibration.noise.NoiseModel.draw_sigma`).
+    """
+    from sintercal.calibration.likelihood import interpolate_curves, noise_key
+
+    table["q05_measured"] = np.nan
+    table["q95_measured"] = np.nan
+    for exp in observations:
+        times, curves = simulations[exp.name]
+        x = interpolate_curves(np.asarray(times, float), np.asarray(curves, float), exp.times)[draws, 0, :]
+        sums = (learned or {}).get(noise_key(exp))
+        keep = np.all(np.isfinite(x), axis=1)
+        if sums is None:
+            x = x[keep]
+            sigma = exp.noise.draw_sigma(len(x) * NOISE_DRAWS, rng)
+        else:
+            s = np.asarray(sums[0], dtype=float)[draws]
+            keep &= np.all(np.isfinite(s.reshape(len(s), -1)), axis=1)
+            x = x[keep]
+            sigma = exp.noise.draw_sigma_given(np.repeat(s[keep], NOISE_DRAWS, axis=0), sums[1], rng,
+                                               sums[2])
+        noisy = np.repeat(x, NOISE_DRAWS, axis=0) + sigma[:, None] * rng.standard_normal((len(sigma), x.shape[1]))
+        q05, q95 = np.quantile(noisy, [0.05, 0.95], axis=0)
+        rows = (table["series"] == exp.name) & (table["grid"] == "data")
+        offset = REPORT_UNITS[exp.observables[0]][2]
+        table.loc[rows, "q05_measured"] = q05 + offset
+        table.loc[rows, "q95_measured"] = q95 + offset
+
+
+def holdout_table(case: dict, theta, weights, log_likelihood, absorption=None,
+                  temperature_mode: str = "mean", seed: int = 0, n_draws: int = HOLDOUT_DRAWS):
+    """Posterior prediction of a case's held-out experiment.
+
+    Parameters
+    ----------
+    case : dict
+        A loaded case with ``holdout``.
+    theta : ndarray[N, p]
+        The pooled posterior samples (columns: the case's parameters, SI).
+    weights : ndarray[N]
+        Their posterior weights.
+    log_likelihood : ndarray[N]
+        Their log-likelihoods on the calibrated experiments (the best one is drawn as ``best``).
+    absorption, temperature_mode
+        As :class:`BatchModel`.
+    seed : int
+        Seed of the systematic resampling of ``n_draws`` equal-weight draws.
+
+    Returns
+    -------
+    pandas.DataFrame
+        :func:`case_predictive_table` of the held-out experiment (its measured times and the
+        model's grid; q05/q50/q95 over the draws: the parameters' uncertainty; ``best`` the
+        calibration's best sample) with ``q05_measured, q95_measured`` (the band of a new
+        measurement: the draws plus the series' noise, on the data rows; a noise ``group`` the
+        calibration shared gives its sigma as learned there), ``energy_uJ`` [uJ],
+        ``holdout`` (the experiment's name) and ``n_draws`` (distinct samples simulated).
+    """
+    predict = holdout_case(case)
+    if predict is None:
+        raise ValueError(f"case {case['name']!r} has no holdout")
+    model = BatchModel(predict, absorption, temperature_mode)
+    new_pair = predict["experiments"][0]["name"] if predict.get("population") else None
+    runs, row_weights = posterior_runs(model, theta, weights, log_likelihood, n_draws, seed, new_pair)
+    pool = {"weights": row_weights, "best_index": 0, "curves": to_simulations(predict, runs)}
+    observations = observations_from_case(predict)
+    table = case_predictive_table(observations, pool, regimes_of(runs))
+    learned = None
+    if any(exp.noise.group is not None for exp in observations):
+        # the held-out series' sigma as its group learned it on the calibrated series, draw by draw
+        calibrated, _ = posterior_runs(BatchModel(case, absorption, temperature_mode), theta, weights,
+                                       log_likelihood, n_draws, seed)
+        learned = noise_sums(observations_from_case(case), to_simulations(case, calibrated))
+    draws = np.repeat(np.arange(len(row_weights)), row_weights.astype(int))  # the best has weight 0
+    add_measurement_band(table, observations, pool["curves"], draws, np.random.default_rng([seed, 1]),
+                         learned)
+    exp = predict["experiments"][0]
+    table.insert(1, "energy_uJ", experiment_laser_energy_J(case, exp) * 1e6)
+    table["holdout"] = exp["name"]
+    table["n_draws"] = len(row_weights) - 1
+    return table
+
+
+def prediction_table(case: dict, theta, weights, log_likelihood, absorption=None,
+                     temperature_mode: str = "mean", seed: int = 0, n_draws: int = HOLDOUT_DRAWS):
+    """Posterior prediction of a case's pairs never measured (``predict:``).
+
+    Each predicted pair runs at ``n_draws`` equal-weight posterior draws (a pooled case: each
+    draw with a new effect from the population, :func:`posterior_runs` ``new_pair``). Per
+    observable the table gives, on the model's output grid, the band of the model (``q05, q50,
+    q95``: parameters, and the population's spread) and of a new measurement (``q05_measured,
+    q95_measured``: each draw plus noise whose sigma is the one the calibrated series of that
+    observable learned at the same draw, its noise group's where it has one), and ``best`` (the
+    best sample, u = 0). Temperatures in degC like the data.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``dataset, energy_uJ, radius_m, observable, time_s, best, q05, q50, q95,
+        q05_measured, q95_measured, unit, n_draws``.
+    """
+    import pandas as pd
+
+    from sintercal.calibration.likelihood import noise_key
+
+    rng = np.random.default_rng([seed, 5])
+    calibrated_obs = observations_from_case(case)
+    calibrated, _ = posterior_runs(BatchModel(case, absorption, temperature_mode), theta, weights,
+                                   log_likelihood, n_draws, seed)
+    sums = noise_sums(calibrated_obs, to_simulations(case, calibrated))
+    rows = []
+    for entry in case.get("predict", []):
+        predict = holdout_case({**case, "holdout_experiment": entry})
+        new_pair = entry["name"] if predict.get("population") else None
+        runs, w = posterior_runs(BatchModel(predict, absorption, temperature_mode), theta, weights,
+                                 log_likelihood, n_draws, seed, new_pair)
+        run = runs[entry["name"]]
+        radius = experiment_radius_m(case, entry)
+        curves = {"neck_ratio": (run["neck_ratio"], 0.0)}
+        if case["scene"]["heat"]:
+            curves["temperature"] = (run["pair_temperature_K"], -KELVIN)
+        for observable, (x, offset) in curves.items():
+            draws = np.repeat(np.arange(len(w)), w.astype(int))
+            x_draws = x[draws]
+            keep = np.all(np.isfinite(x_draws), axis=1)
+            q = np.quantile(x_draws[keep], [0.05, 0.5, 0.95], axis=0).T  # equal-weight draws
+            measured = np.full((x.shape[1], 2), np.nan)
+            series = [e for e in calibrated_obs if e.observables[0] == OBSERVABLES[observable][0]]
+            if series:
+                s, n, log_det = sums[noise_key(series[0])]
+                s = np.asarray(s, dtype=float)[draws]
+                ok = keep & np.all(np.isfinite(s.reshape(len(s), -1)), axis=1)  # a failed calibrated row
+                sigma = series[0].noise.draw_sigma_given(np.repeat(s[ok], NOISE_DRAWS, axis=0), n, rng, log_det)
+                noisy = np.repeat(x_draws[ok], NOISE_DRAWS, axis=0)
+                noisy = noisy + sigma[:, None] * rng.standard_normal(noisy.shape)
+                measured = np.quantile(noisy, [0.05, 0.95], axis=0).T
+            rows.append(pd.DataFrame({
+                "dataset": entry["name"], "energy_uJ": experiment_laser_energy_J(case, entry) * 1e6, "radius_m": radius,
+                "observable": observable, "time_s": run["times_s"], "best": x[0] + offset,
+                "q05": q[:, 0] + offset, "q50": q[:, 1] + offset, "q95": q[:, 2] + offset,
+                "q05_measured": measured[:, 0] + offset, "q95_measured": measured[:, 1] + offset,
+                "unit": REPORT_UNITS[OBSERVABLES[observable][0]][1], "n_draws": int(keep.sum())}))
+    return pd.concat(rows, ignore_index=True) if rows else pd.DataFrame()
