@@ -1,7 +1,9 @@
 """sintercal.io: file formats between the library and the pipeline.
 
 The problem definition (case -> space, observations, batch model) is :mod:`sintercal.problem`;
-kernel warm-up is :mod:`sintercal.engine.warm`; config checks are :mod:`sintercal.config.check`.
+a case's tables are computed by :mod:`sintercal.outputs` and written here; kernel warm-up is
+:mod:`sintercal.engine.warm`; config checks are :mod:`sintercal.config.check`; whole-file writes
+are :func:`sintercal.atomic.write_atomically`.
 
 * :mod:`.seeds` -- job seeds from the config seed and (case, iteration, batch);
 * :mod:`.batch` -- one DEM batch per HDF5 file, and gathering them;

@@ -156,7 +156,7 @@ def _figure_legend(fig, axes, where="outside lower center", fontsize=7) -> None:
 
 def plot_predictive(predictive: pd.DataFrame, path, title: str = "") -> Path:
     """Neck ratio and temperature vs time: experiment, posterior median and 5–95 % band, best sample
-    (the model on its own output grid, :func:`sintercal.problem.case_predictive_table`)."""
+    (the model on its own output grid, :func:`sintercal.predictive.case_predictive_table`)."""
     groups = list(predictive.groupby(["dataset", "observable"], sort=True))
     fig, axes = plt.subplots(1, len(groups), figsize=(5 * len(groups), 4.4), squeeze=False,
                              layout="constrained")
@@ -493,7 +493,7 @@ def plot_parameters_vs_energy(table: pd.DataFrame, path) -> Path:
 
 
 def plot_predictions(table: pd.DataFrame, path, title: str = "") -> Path:
-    """Predicted curves of pairs never measured (:func:`sintercal.problem.prediction_table`): per
+    """Predicted curves of pairs never measured (:func:`sintercal.predictive.prediction_table`): per
     observable, each pair's median with the band of the model (parameters and population) and
     the wider band of a new measurement."""
     observables = list(dict.fromkeys(table["observable"]))
