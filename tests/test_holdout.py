@@ -282,6 +282,16 @@ def test_a_noise_group_with_differing_priors_names_file_and_key(project):
     assert "experiments.0.noise.neck_ratio" in text  # the first member it differs from
 
 
+def test_a_noise_group_with_differing_correlation_grids_names_file_and_key(project):
+    """Members of one group average their likelihood over one grid of correlation times: a member
+    with a grid of its own is refused at the case, naming its key (not later, in the likelihood)."""
+    doc = yaml.safe_load((project / "ps_joint_kinetic.yaml").read_text())
+    doc["experiments"][2]["noise"]["temperature"]["correlation_time_s"] = [0.0, 0.1]
+    text = _refusal(project, "mixed_grid", doc)
+    assert "experiments.2.noise.temperature.correlation_time_s" in text and "ps_temperature" in text
+    assert "(0.0, 0.1) against ()" in text and "experiments.0.noise.temperature" in text
+
+
 def test_an_unbroken_ar1_series_across_a_jump_names_file_and_key(project):
     """The PS temperature files jump at the pulse end between t = 0.8 and 0.800001 s; without the
     break there the AR(1) likelihood is dominated by that one step, and the case is refused."""

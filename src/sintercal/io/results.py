@@ -69,6 +69,7 @@ def write_calibration(path, *, case: dict, workflow_config: dict, seed: int, roo
     from sintercal.calibration.store import run_metadata
 
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     if path.exists():
         path.unlink()
     write_metadata(path, run_metadata(space, observations, settings, root_seed))

@@ -1,0 +1,56 @@
+"""A case's outputs built once: sintercal.outputs.case_results computes every table and writes
+nothing; the writers then write exactly those tables."""
+
+import numpy as np
+import pandas as pd
+
+from sintercal.outputs import TABLES, case_results, write_case_tables
+from sintercal.pipeline import calibrate_case
+from sintercal.problem import BatchModel
+
+FILTER = {"n_samples": 8, "posterior_ess": 8}
+
+
+def _files(root):
+    return {p: p.stat().st_mtime_ns for p in root.rglob("*") if p.is_file()}
+
+
+def test_case_results_writes_nothing_and_the_writers_write_its_tables(repo_root, tmp_path):
+    import h5py
+
+    from sintercal.io.absorption import write_raytrace
+    from sintercal.io.tables import read_csv
+
+    # an isothermal case (no laser): its engine takes no absorption table, so calibration.h5
+    # records zeros on the traced grid [r_min, 1] of the material's raytrace.h5
+    sweep = pd.DataFrame({c: np.linspace(-0.5, 1.0, 4) if c == "overlap_ratio" else np.full(4, 0.25)
+                          for c in ("overlap_ratio", "e_abs_particle1", "e_abs_particle2", "std_error",
+                                    "escaped", "cut_off", "change_on_doubling", "seconds")})
+    raytrace = tmp_path / "raytrace.h5"
+    write_raytrace(raytrace, None, sweep)
+    case_path = repo_root / "config/cases/pa12_isothermal.yaml"
+    case, space, obs, settings, store = calibrate_case(case_path, None, FILTER, 2, 5, tmp_path / "store")
+    before = _files(tmp_path)
+    results = case_results(store, (case, space, obs, settings), model=BatchModel(case), root_seed=5,
+                           raytrace_path=raytrace, absorption_path=None, table_points=7)
+    assert _files(tmp_path) == before  # nothing written, nothing touched
+    assert set(results.tables) == set(TABLES) and results.last is results.records[-1]
+    (r, e1, e2), source = results.absorption
+    np.testing.assert_array_equal(r, np.linspace(-0.5, 1.0, 7))
+    assert source == "no laser" and not e1.any() and not e2.any()
+    assert results.tables["energy"].empty  # no laser: no absorbed energy
+
+    out = {name: tmp_path / "out" / f"{name}.csv" for name in TABLES}
+    out.update(h5=tmp_path / "out/calibration.h5", netcdf=tmp_path / "out/posterior.nc")
+    write_case_tables(results, out, workflow_config={"filter": FILTER}, seed=0, root_seed=5,
+                      raytrace_path=raytrace)
+    for name in TABLES:
+        back = read_csv(out[name])
+        assert list(back.columns) == list(results.tables[name].columns), name
+        assert len(back) == len(results.tables[name]), name
+    post = read_csv(out["posterior"])
+    np.testing.assert_allclose(post["q50"], results.tables["posterior"]["q50"], rtol=1e-11)
+    with h5py.File(out["h5"], "r") as f:
+        assert f["absorption_fit"].attrs["source"] == "no laser"
+        np.testing.assert_array_equal(f["absorption_fit/table/overlap_ratio"][()], r)
+        assert f["absorption_fit/table/e_abs_particle1"].attrs["units"] == "1"
