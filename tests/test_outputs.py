@@ -54,3 +54,18 @@ def test_case_results_writes_nothing_and_the_writers_write_its_tables(repo_root,
         assert f["absorption_fit"].attrs["source"] == "no laser"
         np.testing.assert_array_equal(f["absorption_fit/table/overlap_ratio"][()], r)
         assert f["absorption_fit/table/e_abs_particle1"].attrs["units"] == "1"
+
+
+def test_no_table_module_imports_matplotlib():
+    """The modules the table jobs run (and their imports) leave matplotlib unimported: only the
+    plot rules' sintercal.report draws."""
+    import subprocess
+    import sys
+
+    modules = ["sintercal.pipeline", "sintercal.outputs", "sintercal.predictive", "sintercal.comparison",
+               "sintercal.io.tables", "sintercal.io.results", "sintercal.io.netcdf", "sintercal.io.absorption",
+               "sintercal.io.batch", "sintercal.calibration", "sintercal.problem", "sintercal.config"]
+    code = ("import sys\n" + "".join(f"import {m}\n" for m in modules)
+            + "print('matplotlib' in sys.modules, 'sintercal.report' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"], out.stdout + out.stderr
