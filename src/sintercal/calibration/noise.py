@@ -164,7 +164,7 @@ class NoiseModel:
             setting = "one_curve" if self.prior[:-1] == first.prior[:-1] else "group"
             return setting, f"kind, scale, shape and one_curve {self.prior} against {first.prior}"
         if self.correlation_grid != first.correlation_grid:
-            return "correlation_time_s", (f"correlation-time grid {self.correlation_grid} against "
+            return "correlation_time_s", (f"correlation-time grids {self.correlation_grid} against "
                                           f"{first.correlation_grid}")
         return None
 
