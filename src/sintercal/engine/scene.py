@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..config.case import uses_traced_absorption
+from ..config.case import experiment_laser_energy_J, experiment_radius_m, uses_traced_absorption
 from ..config.parameters import MODEL_PARAMETERS
 from ..errors import InputError
 from . import layout as L
@@ -224,9 +224,7 @@ def build_scene(case: dict, experiment: str | None = None, absorption: tuple | N
             raise InputError(f"case {case['name']!r} has no experiment {experiment!r}; "
                              f"known: {[e['name'] for e in exps]}")
         exp = matches[0]
-    radius = float(scene_cfg.get("radius_m", material["radius_m"]))
-    if exp is not None and "radius_m" in exp.get("scene", {}):
-        radius = float(exp["scene"]["radius_m"])
+    radius = experiment_radius_m(case, exp or {})
     density = float(scene_cfg.get("density_kg_m3", material["density_kg_m3"]))
     mass = 4.0 / 3.0 * math.pi * radius**3 * density
     base = {}
@@ -245,9 +243,7 @@ def build_scene(case: dict, experiment: str | None = None, absorption: tuple | N
         if exp is None or not par.get("experiments") or exp["name"] in par["experiments"]:
             base[par["model"]] = par.get("default", _box_centre(par))
     laser = scene_cfg.get("laser")
-    energy = float(laser["energy_J"]) if laser else 0.0
-    if exp is not None and "laser_energy_J" in exp.get("scene", {}):
-        energy = float(exp["scene"]["laser_energy_J"])
+    energy = experiment_laser_energy_J(case, exp or {})
     pulse = float(laser["pulse_duration_s"]) if laser else 0.0
     dt = _time_step(case, mass, base, pulse)
     end = float(scene_cfg["end_time_s"])

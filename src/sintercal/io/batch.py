@@ -21,11 +21,12 @@ These are the pair scene's arrays; another scene kind's runs name theirs in ``ru
 from __future__ import annotations
 
 import logging
-import os
 from pathlib import Path
 
 import h5py
 import numpy as np
+
+from ..atomic import write_atomically
 
 log = logging.getLogger(__name__)
 
@@ -50,16 +51,9 @@ def write_batch(path, *, case: str, iteration: int, batch: int, rows: slice, sam
                 names, units, runs: dict, temperature_mode: str = "mean") -> None:
     """Write one batch (``runs`` from :func:`sintercal.problem.simulate_samples`), atomically: to a
     temporary file renamed into place, so that a run killed while writing leaves no half file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        _write_batch_file(tmp, case=case, iteration=iteration, batch=batch, rows=rows, samples=samples,
-                          names=names, units=units, runs=runs, temperature_mode=temperature_mode)
-    except BaseException:
-        tmp.unlink(missing_ok=True)  # a full disk or a kill mid-write leaves no stale half file
-        raise
-    os.replace(tmp, path)
+    write_atomically(path, lambda tmp: _write_batch_file(
+        tmp, case=case, iteration=iteration, batch=batch, rows=rows, samples=samples, names=names,
+        units=units, runs=runs, temperature_mode=temperature_mode))
 
 
 def _write_batch_file(tmp, *, case, iteration, batch, rows, samples, names, units, runs, temperature_mode):
