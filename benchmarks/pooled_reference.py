@@ -12,7 +12,7 @@ and likelihood are
 * calibrated by the filter (``sintercal.calibration.IterativeFilter``, to beta = 1) with
   ``--seeds`` independent seeds at the workflow's default settings, and
 * integrated by dynesty (static nested sampling; its prior transform maps the unit cube through
-  the population's truncated-normal quantile, as the filter's first design does).
+  the population's truncated-normal quantile, ``population_quantiles``).
 
 Pass criteria: every filter run's log Z within 3 combined Monte-Carlo errors of dynesty's; the
 spread of the filter's estimates matches its stated errors (z-scores against dynesty, and
@@ -163,10 +163,10 @@ class _BatchPool:
 
 def prior_transform(space):
     """Unit cube -> unit coordinates of the space under the hierarchical prior."""
-    from sintercal.calibration.space import _effects_from_population
+    from sintercal.calibration.space import population_quantiles
 
     def transform(v):
-        return space.to_unit(_effects_from_population(space, space.from_unit(np.asarray(v)[None])))[0]
+        return space.to_unit(population_quantiles(space, space.from_unit(np.asarray(v)[None])))[0]
 
     return transform
 

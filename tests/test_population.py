@@ -59,36 +59,29 @@ def test_space_prior_adds_the_population_and_keeps_the_box():
                        population={"spread": "tau", "effects": ["u"], "bound": 4.0})
 
 
-def test_first_design_of_a_pooled_space_is_a_draw_of_its_prior():
-    """With a population, iteration 0 draws the effects from N(0, tau^2) given each row's spread
-    (standardised effects are N(0, 1) by a KS test, the truncation respected) and records the
-    prior as its proposal density, so the first importance weights are the likelihood alone."""
+def test_population_quantiles_turn_a_uniform_design_into_a_draw_of_the_prior():
+    """The prior transform of the nested-sampling reference: rows uniform on the box get effects
+    N(0, tau^2) given each row's spread (the probability integral transform under the truncated
+    normal is uniform by a KS test, the truncation respected), the other coordinates untouched."""
     from scipy.stats import kstest
 
-    from sintercal.calibration.filter import start
-    from sintercal.calibration.settings import FilterSettings
+    from sintercal.calibration.space import initial_samples, population_quantiles
 
     space = ParameterSpace([{"name": "mu", "lower": -1.0, "upper": 1.0},
                             {"name": "tau", "lower": 0.0, "upper": 1.0},
                             {"name": "u_a", "lower": -1.5, "upper": 1.5},
                             {"name": "u_b", "lower": -1.5, "upper": 1.5}],
                            population={"spread": "tau", "effects": ["u_a", "u_b"], "bound": 1.5})
-    record = start(space, FilterSettings(n_samples=2000), seed=3)
-    theta = record.samples
+    uniform = initial_samples(space, 2000, 3)
+    theta = population_quantiles(space, uniform)
     assert np.all(space.inside(theta))
-    # the shared parameter and the spread stay uniform on their box
-    assert kstest(theta[:, 0], "uniform", args=(-1.0, 2.0)).pvalue > 0.01
-    assert kstest(theta[:, 1], "uniform", args=(0.0, 1.0)).pvalue > 0.01
+    assert np.array_equal(theta[:, :2], uniform[:, :2])
     tau = theta[:, 1]
     for j in (2, 3):
-        # the probability integral transform under the truncated normal is uniform
         mass = 1.0 - 2.0 * norm.cdf(-1.5 / tau)
         pit = (norm.cdf(theta[:, j] / tau) - norm.cdf(-1.5 / tau)) / mass
         assert kstest(pit, "uniform").pvalue > 0.01
-    assert np.array_equal(record.log_proposal, space.log_prior(theta))
-    # without a population the design and its proposal density are unchanged: uniform, log q = 0
-    box = ParameterSpace(space.parameters[:2])
-    assert np.array_equal(start(box, FilterSettings(n_samples=50), seed=3).log_proposal, np.zeros(50))
+        assert kstest(uniform[:, j], "uniform", args=(-1.5, 3.0)).pvalue > 0.01  # the filter's design
 
 
 @pytest.mark.slow

@@ -49,11 +49,10 @@ def iteration_seeds(root_seed: int, iteration: int):
 
 
 def start(space: ParameterSpace, settings: FilterSettings, seed: int = 0) -> IterationRecord:
-    """Iteration 0: ``settings.n_samples`` scrambled quasi-random samples of the prior (uniform on
-    the box; with a population, its effects from their prior given the spread)."""
+    """Iteration 0: ``settings.n_samples`` scrambled quasi-random samples (uniform proposal)."""
     rng, _ = iteration_seeds(seed, 0)
     theta = initial_samples(space, settings.n_samples, rng, settings.initial_design)
-    return IterationRecord(0, theta, log_proposal_density(space, None, theta), None, int(seed), -1)
+    return IterationRecord(0, theta, np.zeros(len(theta)), None, int(seed), -1)
 
 
 def _check_samples(space, record):

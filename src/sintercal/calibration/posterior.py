@@ -98,8 +98,10 @@ def log_mixture_density(space, samples, proposals) -> np.ndarray:
     proposals : list of (Mixture or None)
         The proposal that generated each iteration (None: uniform initial design).
 
-    Because the initial design, a draw of the prior, is one of the components, ``prior / q_mix``
-    is bounded by ``N_tot / N_0``: pooled weights never blow up in a proposal's thin tail.
+    Because the uniform initial design is one of the components, ``prior / q_mix`` is bounded by
+    ``N_tot / N_0`` for a box prior: pooled weights never blow up in a proposal's thin tail. A
+    population prior (normal effects of a calibrated spread) is not bounded on the box, so that
+    bound does not hold for it.
     """
     theta = np.concatenate(samples)
     n_k = np.array([len(s) for s in samples], dtype=float)

@@ -229,13 +229,10 @@ def _defensive(weights, means, covariances, fraction, scale) -> Mixture:
 def log_proposal_density(space, mixture, theta) -> np.ndarray:
     """Log density in unit coordinates of ``theta[N, p]`` under a proposal.
 
-    ``mixture=None`` denotes the initial design: uniform (density 1 on the unit cube), or, with a
-    population, the prior itself (:func:`~sintercal.calibration.space.initial_samples`).
+    ``mixture=None`` denotes the initial uniform design (density 1 on the unit cube).
     """
     theta = np.asarray(theta, dtype=float)
     if mixture is None:
-        if space.population is not None:
-            return space.log_prior(theta)
         return np.zeros(theta.shape[0])
     u = space.to_unit(theta)
     with np.errstate(divide="ignore", invalid="ignore"):

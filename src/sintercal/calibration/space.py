@@ -219,11 +219,9 @@ def initial_samples(space: ParameterSpace, n: int, seed, design: str = "halton")
     Returns
     -------
     numpy.ndarray, shape (n, p)
-        Physical parameter values; uniform in unit coordinates (log-uniform for log scales). With a
-        population, each row's effects follow their prior given that row's spread instead (the
-        design's coordinates mapped through the truncated normal's quantile), so the design is a
-        draw from the whole prior and the first weights are the likelihood alone: a uniform design
-        would give almost all rows effects far outside a small spread's reach.
+        Physical parameter values; uniform in unit coordinates (log-uniform for log scales), also
+        for a population's effects (a draw of the population prior itself was tried and stalls the
+        tempering of the PA12 replicates: docs/calibration.md, "Pairs that differ").
     """
     if int(n) != n or n < 1:
         raise InputError(f"n (number of samples) must be a positive integer, got {n!r}")
@@ -241,8 +239,6 @@ def initial_samples(space: ParameterSpace, n: int, seed, design: str = "halton")
     while count < n:  # continue the sequence until n points lie strictly inside
         # Sobol' warns for non-power-of-2 draws; we accept the minor loss of balance.
         theta = space.from_unit(_draw(engine, n - count))
-        if space.population is not None:
-            theta = _effects_from_population(space, theta)
         theta = theta[space.inside(theta)]
         kept.append(theta)
         count += len(theta)
@@ -256,12 +252,13 @@ def _draw(engine, m):
         return engine.random(m)
 
 
-def _effects_from_population(space: ParameterSpace, theta: np.ndarray) -> np.ndarray:
-    """Rows of a uniform design with their effects replaced by the population's quantiles.
+def population_quantiles(space: ParameterSpace, theta: np.ndarray) -> np.ndarray:
+    """Rows ``theta[N, p]`` with their effects mapped from uniform to the population's prior: the
+    prior transform of a nested sampler (``benchmarks/pooled_reference.py``).
 
     The effect coordinate ``v`` in (0, 1) of a row with spread ``tau`` becomes
     ``u = tau * Phi^-1(Phi(-U/tau) + v (1 - 2 Phi(-U/tau)))``: inverse-CDF sampling of the normal
-    truncated to (-U, U), which keeps the design's stratification.
+    truncated to (-U, U). Rows uniform on the box become a draw of the whole prior.
     """
     pop = space.population
     out = theta.copy()

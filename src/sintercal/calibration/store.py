@@ -66,15 +66,10 @@ def _version(name):
 
 def run_metadata(space, observations, settings, root_seed) -> dict:
     """Root attributes identifying a run (compared on resume)."""
-    meta = {"settings": json.dumps(settings.to_dict(), sort_keys=True),
+    return {"settings": json.dumps(settings.to_dict(), sort_keys=True),
             "space": json.dumps(space.to_dict(), sort_keys=True),
             "observations": json.dumps(observations.to_dict(), sort_keys=True),
             "root_seed": int(root_seed)}
-    if space.population is not None:
-        # iteration 0 draws the effects from their prior, and its weights assume so: a store whose
-        # first design was uniform on the box cannot be resumed with this one
-        meta["first_design"] = "population_prior"
-    return meta
 
 
 def write_metadata(path, meta: dict):
