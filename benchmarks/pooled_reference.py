@@ -190,13 +190,25 @@ def run_dynesty(space, log_like, seed, nlive):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=10, help="independent filter runs")
-    ap.add_argument("--nlive", type=int, default=200, help="dynesty's live points")
+X
     args = ap.parse_args(argv)
     OUT.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         space, obs, model, log_like = build_problem(derived_case(Path(tmp)))
     print(f"problem: {space}")
 
+    rows = []
+    for seed in range(args.seeds):
+        last, wall = run_filter(space, obs, model, seed)
+        post = last.posterior
+        row = {"seed": seed, "log_z": last.log_evidence, "stated_error": last.log_evidence_se,
+               "iterations": last.iteration + 1, "converged": bool(last.converged), "wall_s": wall}
+        for j, name in enumerate(space.names):
+            row[f"mean_{name}"], row[f"mean_se_{name}"] = post.mean[j], post.mean_se[j]
+        rows.append(row)
+        print(f"filter seed {seed}: log Z {row['log_z']:.4f} ± {row['stated_error']:.4f}, "
+              f"{row['iterations']} iterations, {wall:.0f} s", flush=True)
+        pd.DataFrame(rows).to_csv(OUT / "pooled_reference.csv", index=False, float_format="%.6g")
     res, dyn_wall = run_dynesty(space, log_like, 0, args.nlive)
     w = np.exp(res.logwt - res.logz[-1])
     w /= w.sum()
@@ -207,21 +219,12 @@ def main(argv=None):
     dyn_z, dyn_err = float(res.logz[-1]), float(res.logzerr[-1])
     print(f"dynesty: log Z {dyn_z:.4f} ± {dyn_err:.4f}, {int(np.sum(res.ncall))} calls, {dyn_wall:.0f} s")
 
-    rows = []
-    for seed in range(args.seeds):
-        last, wall = run_filter(space, obs, model, seed)
-        post = last.posterior
-        z = (last.log_evidence - dyn_z) / np.hypot(last.log_evidence_se, dyn_err)
-        row = {"seed": seed, "log_z": last.log_evidence, "stated_error": last.log_evidence_se,
-               "dynesty_log_z": dyn_z, "dynesty_error": dyn_err, "z": z,
-               "iterations": last.iteration + 1, "converged": bool(last.converged), "wall_s": wall}
+    for row in rows:
+        row.update(dynesty_log_z=dyn_z, dynesty_error=dyn_err,
+                   z=(row["log_z"] - dyn_z) / np.hypot(row["stated_error"], dyn_err))
         for j, name in enumerate(space.names):
-            se = np.hypot(post.mean_se[j], dyn_sd[j] / np.sqrt(dyn_ess))
-            row[f"mean_{name}"] = post.mean[j]
-            row[f"z_mean_{name}"] = (post.mean[j] - dyn_mean[j]) / se
-        rows.append(row)
-        print(f"filter seed {seed}: log Z {row['log_z']:.4f} ± {row['stated_error']:.4f} "
-              f"(z {z:+.2f}), {row['iterations']} iterations, {wall:.0f} s", flush=True)
+            se = np.hypot(row[f"mean_se_{name}"], dyn_sd[j] / np.sqrt(dyn_ess))
+            row[f"z_mean_{name}"] = (row[f"mean_{name}"] - dyn_mean[j]) / se
     runs = pd.DataFrame(rows)
     from evidence_error import leave_one_out_z
 
