@@ -23,7 +23,7 @@ Writes ``benchmarks/out/pooled_reference.csv`` (one row per filter run),
 ``pooled_reference_summary.csv`` and ``pooled_reference.png``; prints both tables.
 dynesty is a benchmark-only dependency (``pip install -e .[bench]``).
 
-    python benchmarks/pooled_reference.py              # 10 filter seeds, dynesty nlive 200
+    python benchmarks/pooled_reference.py              # 10 filter seeds, dynesty nlive 150
 """
 
 from __future__ import annotations
@@ -190,7 +190,7 @@ def run_dynesty(space, log_like, seed, nlive):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=10, help="independent filter runs")
-X
+    ap.add_argument("--nlive", type=int, default=150, help="dynesty's live points")
     args = ap.parse_args(argv)
     OUT.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
