@@ -121,6 +121,26 @@ def test_nan_rows_excluded_with_warning():
         analyse(toy.space(), obs, s, rec, sims)
 
 
+def test_failed_samples_weigh_zero_when_the_tempering_stays_at_zero():
+    """Under the bayesian likelihood, most of an iteration failing keeps beta at 0 (the ESS of
+    the rest is below target); the failed samples must still weigh exactly 0 (0 * -inf is NaN,
+    which once emptied every weighted quantile)."""
+    y = toy.curves(toy.TRUTH[None], toy.OBS_TIMES)[0, 0]
+    obs = Observations([Experiment("toy", toy.OBS_TIMES, ("length_m",), y,
+                                   noise={"kind": "estimated", "scale": 0.05})])
+    s = FilterSettings(n_samples=20, ess_target=0.5)
+    rec = start(toy.space(), s, 0)
+    sims = {"toy": (toy.SIM_TIMES, toy.curves(rec.samples, toy.SIM_TIMES)[:, :1])}
+    failed = np.arange(20) % 4 != 0  # three in four fail
+    sims["toy"][1][failed, 0, 10] = np.nan
+    with pytest.warns(FailedSampleWarning):
+        out = analyse(toy.space(), obs, s, rec, sims)
+    assert out.beta == 0.0
+    assert np.all(out.weights[failed] == 0) and np.all(np.isfinite(out.weights))
+    assert np.allclose(out.weights[~failed], 1.0 / (~failed).sum())
+    assert np.all(np.isfinite(out.posterior.q50))
+
+
 def test_per_step_zero_observation_is_floored():
     with pytest.warns(UserWarning, match="floored"):
         v = unit_variances([[0.0, 1.0, 2.0]], cov_scale="per_step")

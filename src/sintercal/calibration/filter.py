@@ -149,7 +149,9 @@ def _analyse_tempered(space, observations, settings, record, sims, pool, theta, 
     ll = np.concatenate([h.log_likelihood for h in pool[:-1]] + [ll_new])
     beta_prev = pool[-2].beta if len(pool) > 1 else 0.0
     sol = solve_beta(ll, log_base, beta_prev, settings.ess_target, n_ref=n)
-    log_w = log_base + sol.beta * ll
+    # a failed sample weighs exactly 0, at beta = 0 too (0 * -inf would be NaN)
+    with np.errstate(invalid="ignore"):
+        log_w = np.where(np.isfinite(ll), log_base + sol.beta * ll, -np.inf)
     w = normalize_log_weights(log_w)
     post = summarize(space, theta, log_w, log_prior + ll, settings.pileup_edge,
                      settings.pileup_mass, warn=False)
