@@ -145,13 +145,16 @@ def test_a_system_file_as_data_is_refused_without_echoing_it(project, tmp_path):
 
 # ------------------------------------------------------------------ schema-valid values out of range
 
+#: the PS neck series' noise block as shipped
+NECK_NOISE = "neck_ratio: {scale: 0.01, correlation: ar1, correlation_time_s: [0.0, 0.05, 0.1, 0.2, 0.5, 1.0]}"
+
 
 @pytest.mark.parametrize("sigma", ["1.0e-300", "1.0e+300"])
 def test_noise_sigma_out_of_range_names_file_and_key(project, sigma):
     from sintercal.problem import observations_from_case
 
     case_file = project / "config/cases/ps_e19.yaml"
-    _replace(case_file, "neck_ratio: {scale: 0.01}", f"neck_ratio: {{kind: fixed, sigma: {sigma}}}")
+    _replace(case_file, NECK_NOISE, f"neck_ratio: {{kind: fixed, sigma: {sigma}}}")
     case = load_case(case_file)  # schema-valid: sigma > 0
     message = _refusal(observations_from_case, case, match="must lie in")
     assert str(case_file) in message and "key 'experiments.0.noise.neck_ratio.sigma'" in message
@@ -162,7 +165,7 @@ def test_noise_sigma_within_range_is_accepted(project):
     from sintercal.problem import observations_from_case
 
     case_file = project / "config/cases/ps_e19.yaml"
-    _replace(case_file, "neck_ratio: {scale: 0.01}", "neck_ratio: {kind: fixed, sigma: 0.005}")
+    _replace(case_file, NECK_NOISE, "neck_ratio: {kind: fixed, sigma: 0.005}")
     obs = observations_from_case(load_case(case_file))
     assert obs.experiments[0].noise.sigma == 0.005
 
