@@ -59,6 +59,44 @@ def test_space_prior_adds_the_population_and_keeps_the_box():
                        population={"spread": "tau", "effects": ["u"], "bound": 4.0})
 
 
+def test_the_prior_as_first_design_is_drawn_weighted_stored_and_keyed_as_such(tmp_path):
+    """first_design: prior draws iteration 0 from the population prior and records the prior as
+    its proposal (PRIOR_DESIGN; the pooled mixture then bounds prior/q_mix by N_tot/N_0); the
+    store reads it back as such, and only such runs get a key entry of their own."""
+    from sintercal.calibration.filter import start
+    from sintercal.calibration.posterior import log_mixture_density
+    from sintercal.calibration.proposal import PRIOR_DESIGN
+    from sintercal.calibration.settings import FilterSettings
+    from sintercal.calibration.store import DirectoryStore, run_metadata
+
+    space = ParameterSpace([{"name": "mu", "lower": -1.0, "upper": 1.0},
+                            {"name": "tau", "lower": 0.0, "upper": 1.0},
+                            {"name": "u_a", "lower": -4.0, "upper": 4.0}],
+                           population={"spread": "tau", "effects": ["u_a"], "bound": 4.0})
+    prior = FilterSettings(n_samples=400, first_design="prior")
+    rec = start(space, prior, seed=2)
+    assert rec.proposal is PRIOR_DESIGN and np.array_equal(rec.log_proposal, space.log_prior(rec.samples))
+    assert np.all(np.abs(rec.samples[:, 2]) < 4.0 * rec.samples[:, 1] + 1e-12)  # within 4 spreads
+    log_base = space.log_prior(rec.samples) - log_mixture_density(space, [rec.samples], [rec.proposal])
+    assert np.allclose(log_base, 0.0)  # equal weights at beta = 0
+    uniform = start(space, FilterSettings(n_samples=400), seed=2)
+    assert uniform.proposal is None and not np.any(uniform.log_proposal)
+    assert np.abs(uniform.samples[:, 2]).max() > 3.0  # the box's design reaches its edges
+    store = DirectoryStore(tmp_path / "s")
+    store.write(rec, space)
+    assert store.read()[0].proposal is PRIOR_DESIGN
+    assert "first_design" not in FilterSettings().to_dict()
+    assert run_metadata(space, _one_series(), prior, 0)["first_design"] == "population_prior"
+    assert "first_design" not in run_metadata(space, _one_series(), FilterSettings(), 0)
+
+
+def _one_series():
+    from sintercal.calibration import Experiment, Observations
+
+    return Observations([Experiment("e", np.array([0.0, 1.0]), ("y",), np.array([0.0, 1.0]),
+                                    noise={"kind": "fixed", "sigma": 0.1})])
+
+
 def test_population_quantiles_turn_a_uniform_design_into_a_draw_of_the_prior():
     """The prior transform of the nested-sampling reference: rows uniform on the box get effects
     N(0, tau^2) given each row's spread (the probability integral transform under the truncated

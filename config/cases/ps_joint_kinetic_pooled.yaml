@@ -8,6 +8,8 @@
 extends: ps_joint_kinetic.yaml
 name: ps_joint_kinetic_pooled
 description: PS pairs at 19-27 uJ, kinetic law, shared parameters with a per-pair viscosity effect (partial pooling)
+filter:                             # iteration 0 a draw of the population prior: bounded pooled weights
+  first_design: prior               # (uniform: the pooled ESS kept collapsing, no posterior in 250 iterations)
 population:
   parameter: viscosity
   scale: log                        # each pair: eta_g exp(u_i), u_i in natural-log units

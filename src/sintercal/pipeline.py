@@ -149,9 +149,10 @@ def _problem(case_path, filter_cfg):
 
 #: keys of a loaded case that name where it came from, not what it computes (a moved project, an
 #: edited comment or description keeps its store)
-#: case keys that change no calibration: provenance, and the pairs to predict after it
+#: case keys that change no calibration's physics: provenance, the pairs to predict after it, and
+#: the case's filter settings (keyed with the settings, run_metadata)
 _PROVENANCE_KEYS = frozenset({"source_file", "source_files", "source_dir", "description", "sources",
-                              "initial_neck_note", "predict"})
+                              "initial_neck_note", "predict", "filter"})
 
 
 def _canonical(value):

@@ -112,6 +112,12 @@ properties:
         description: Scrambled quasi-random design of iteration 0.
         enum: [halton, sobol]
         default: halton
+      first_design:
+        description: >-
+          Iteration 0 of a pooled case (a population): uniform on the box, or a draw of the
+          population prior (bounded pooled weights; docs/calibration.md "Pairs that differ").
+        enum: [uniform, prior]
+        default: uniform
   raytrace:
     description: >-
       Ray tracing of the doublet (sintercal.optics.sweep_absorption over the optics' default overlap

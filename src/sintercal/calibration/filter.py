@@ -24,11 +24,11 @@ from sintercal.errors import ConfigError, InputError
 from .likelihood import Misfit, compute_log_likelihood, compute_misfit, counted_points
 from .observations import Observations
 from .posterior import log_mixture_density, summarize
-from .proposal import draw_samples, fit_proposal, log_proposal_density
+from .proposal import PRIOR_DESIGN, draw_samples, fit_proposal, log_proposal_density
 from .record import IterationRecord
 from .settings import FilterSettings
 from .sigma import solve_sigma
-from .space import ParameterSpace, initial_samples
+from .space import ParameterSpace, initial_samples, population_quantiles
 from .tempering import batch_error, iteration_log_evidence, log_evidence, solve_beta
 from .store import DirectoryStore, run_metadata
 from .weights import effective_sample_size, normalize_log_weights
@@ -49,9 +49,14 @@ def iteration_seeds(root_seed: int, iteration: int):
 
 
 def start(space: ParameterSpace, settings: FilterSettings, seed: int = 0) -> IterationRecord:
-    """Iteration 0: ``settings.n_samples`` scrambled quasi-random samples (uniform proposal)."""
+    """Iteration 0: ``settings.n_samples`` scrambled quasi-random samples (uniform proposal), or,
+    with a population and ``settings.first_design == "prior"``, their effects mapped onto the
+    population prior (:func:`~.space.population_quantiles`; proposal :data:`PRIOR_DESIGN`)."""
     rng, _ = iteration_seeds(seed, 0)
     theta = initial_samples(space, settings.n_samples, rng, settings.initial_design)
+    if settings.first_design == "prior" and space.population is not None:
+        theta = population_quantiles(space, theta)
+        return IterationRecord(0, theta, space.log_prior(theta), PRIOR_DESIGN, int(seed), -1)
     return IterationRecord(0, theta, np.zeros(len(theta)), None, int(seed), -1)
 
 

@@ -226,12 +226,29 @@ def _defensive(weights, means, covariances, fraction, scale) -> Mixture:
                    np.concatenate([covariances, scale * covariances]))
 
 
+class PriorDesign:
+    """The proposal of an iteration 0 drawn from the space's prior (a population's effects from
+    N(0, tau^2) given each row's spread): its density is the prior's."""
+
+    n_components = 0
+
+    def __repr__(self):
+        return "PRIOR_DESIGN"
+
+
+#: the one :class:`PriorDesign`
+PRIOR_DESIGN = PriorDesign()
+
+
 def log_proposal_density(space, mixture, theta) -> np.ndarray:
     """Log density in unit coordinates of ``theta[N, p]`` under a proposal.
 
-    ``mixture=None`` denotes the initial uniform design (density 1 on the unit cube).
+    ``mixture=None`` denotes the initial uniform design (density 1 on the unit cube),
+    :data:`PRIOR_DESIGN` an initial design drawn from the prior (its density).
     """
     theta = np.asarray(theta, dtype=float)
+    if mixture is PRIOR_DESIGN:
+        return space.log_prior(theta)
     if mixture is None:
         return np.zeros(theta.shape[0])
     u = space.to_unit(theta)

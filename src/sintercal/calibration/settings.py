@@ -8,6 +8,9 @@ from sintercal.errors import ConfigError
 
 from .likelihood import COV_SCALES
 from .proposal import COVARIANCE_TYPES
+
+#: designs of iteration 0 under a population prior
+FIRST_DESIGNS = ("uniform", "prior")
 from .sigma import check_ess_target
 
 #: likelihood models of :class:`FilterSettings`
@@ -56,6 +59,11 @@ class FilterSettings:
         ``BayesianGaussianMixture`` fit controls.
     initial_design : {"halton", "sobol"}
         Scrambled quasi-random design of iteration 0.
+    first_design : {"uniform", "prior"}
+        Iteration 0 of a space with a population: uniform on the box (default), or a draw of the
+        population prior (each row's effects through the quantile of N(0, tau^2) given its tau),
+        which bounds the pooled weights (docs/calibration.md, "Pairs that differ"). Without a
+        population both are the uniform design.
     pileup_edge, pileup_mass : float
         Bound pile-up warning thresholds (see :func:`.posterior.summarize`).
     """
@@ -81,6 +89,7 @@ class FilterSettings:
     tol: float = 1e-3
     init_params: str = "kmeans"
     initial_design: str = "halton"
+    first_design: str = "uniform"
     pileup_edge: float = 0.02
     pileup_mass: float = 0.25
 
@@ -107,6 +116,9 @@ class FilterSettings:
         if self.initial_design not in ("halton", "sobol"):
             raise ConfigError("must be 'halton' or 'sobol'", key="initial_design",
                               value=self.initial_design)
+        if self.first_design not in FIRST_DESIGNS:
+            raise ConfigError(f"must be one of {FIRST_DESIGNS}", key="first_design",
+                              value=self.first_design)
         positive = ["per_step_floor", "sigma_tol", "mean_tol", "covariance_floor", "tol"]
         if self.sigma_fixed is not None:
             positive.append("sigma_fixed")
@@ -127,8 +139,12 @@ class FilterSettings:
                               key="pileup_edge", value=(self.pileup_edge, self.pileup_mass))
 
     def to_dict(self) -> dict:
-        """Plain dict of every setting (YAML/JSON serialisable)."""
-        return asdict(self)
+        """Plain dict of every setting (YAML/JSON serialisable) but ``first_design``, which a run's
+        store records in its own metadata entry (:func:`.store.run_metadata`), so that the runs
+        of every other design keep their key."""
+        d = asdict(self)
+        d.pop("first_design")
+        return d
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "FilterSettings":

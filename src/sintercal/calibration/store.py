@@ -44,7 +44,7 @@ from ..atomic import write_atomically
 from ..errors import StoreError
 from .naming import cf_unit, series_unit, squared_unit
 from .posterior import PosteriorSummary
-from .proposal import Mixture
+from .proposal import PRIOR_DESIGN, Mixture
 from .record import IterationRecord
 
 SCHEMA_VERSION = 3  # 3: per-iteration checksum
@@ -66,10 +66,13 @@ def _version(name):
 
 def run_metadata(space, observations, settings, root_seed) -> dict:
     """Root attributes identifying a run (compared on resume)."""
-    return {"settings": json.dumps(settings.to_dict(), sort_keys=True),
+    meta = {"settings": json.dumps(settings.to_dict(), sort_keys=True),
             "space": json.dumps(space.to_dict(), sort_keys=True),
             "observations": json.dumps(observations.to_dict(), sort_keys=True),
             "root_seed": int(root_seed)}
+    if settings.first_design == "prior" and space.population is not None:
+        meta["first_design"] = "population_prior"  # iteration 0's weights assume that design
+    return meta
 
 
 def write_metadata(path, meta: dict):
@@ -155,6 +158,8 @@ def write_record(path, record: IterationRecord, space=None):
         pg.attrs["coordinates"] = "logit of unit coordinates"
         if record.proposal is None:
             pg.attrs["kind"] = "uniform"
+        elif record.proposal is PRIOR_DESIGN:
+            pg.attrs["kind"] = "prior"
         else:
             pg.attrs["kind"] = "gaussian_mixture"
             for k, v in record.proposal.to_dict().items():  # in logit coordinates
@@ -196,9 +201,12 @@ def _read_group(g) -> IterationRecord:
     a = g.attrs
     rec = IterationRecord(int(a["iteration"]), g["params"][()], g["log_proposal"][()],
                           root_seed=int(a["root_seed"]), random_state=int(a["random_state"]))
-    if g["proposal"].attrs["kind"] == "gaussian_mixture":
+    kind = g["proposal"].attrs["kind"]
+    if kind == "gaussian_mixture":
         p = g["proposal"]
         rec.proposal = Mixture(p["weights"][()], p["means"][()], p["covariances"][()])
+    elif kind == "prior" or (rec.iteration == 0 and np.any(rec.log_proposal != 0.0)):
+        rec.proposal = PRIOR_DESIGN  # (a uniform design's log density is 0 everywhere)
     if "simulations" in g:
         rec.simulations = {k: (v["times"][()], v["curves"][()])
                            for k, v in g["simulations"].items()}
