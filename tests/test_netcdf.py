@@ -112,9 +112,11 @@ def test_each_series_noise_sigma_is_a_posterior_variable(calibrated):
     assert 0.2 < float(np.median(learned.values)) < 2.0
 
 
-def test_a_grid_of_correlation_times_still_writes_the_file(tmp_path):
-    """A series whose likelihood averages over correlation times has no pointwise split: the file
-    has no log_likelihood group, and its replicated measurements use one of the grid's times."""
+def test_a_grid_of_correlation_times_splits_by_the_chain_rule_of_its_mixture(tmp_path):
+    """A series whose likelihood averages over correlation times is split point by point as the
+    mixture's chain rule (each point's conditional under the grid models, weighted by their
+    posterior given the earlier points): its terms add up to the likelihood the filter weighted,
+    az.loo sees one term per measured point, and the replicated measurements are finite."""
     from sintercal.io.netcdf import write_inference_data
 
     x = np.linspace(0, 1, 15)
@@ -134,6 +136,9 @@ def test_a_grid_of_correlation_times_still_writes_the_file(tmp_path):
 
     post = xr.open_dataset(path, group="posterior", engine="h5netcdf")
     assert "sigma_line.neck_ratio" in post and float(post["sigma_line.neck_ratio"].min()) > 0
-    with pytest.raises(OSError):
-        xr.open_dataset(path, group="log_likelihood", engine="h5netcdf")
+    ll = xr.open_dataset(path, group="log_likelihood", engine="h5netcdf")
+    terms = ll[next(iter(ll.data_vars))].values[0]           # [draw, observation]
+    assert terms.shape[1] == x.size
+    total = xr.open_dataset(path, group="sample_stats", engine="h5netcdf")["log_likelihood"].values[0]
+    np.testing.assert_allclose(terms.sum(axis=1), total, rtol=1e-10, atol=1e-8)
     assert np.isfinite(xr.open_dataset(path, group="posterior_predictive", engine="h5netcdf")["line.neck_ratio"]).all()

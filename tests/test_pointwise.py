@@ -74,3 +74,22 @@ def test_group_terms_sum_to_the_joint_likelihood_and_copies_get_none():
     assert list(terms) == ["e19.temperature_K"]  # the copy adds nothing to the likelihood
     np.testing.assert_allclose(terms["e19.temperature_K"].sum(axis=1),
                                compute_log_likelihood(one, sims, 3), rtol=0, atol=1e-10)
+
+
+def test_a_grid_groups_terms_sum_to_the_grid_average_of_the_joint_likelihood():
+    """A noise group with a grid of correlation times: the chain rule of the grid mixture over the
+    group's members in order adds up to the likelihood the filter weights (the grid average of
+    each time's joint likelihood), draw by draw, with one term per measured point."""
+    grid = dict(kind="estimated", scale=0.02, shape=1.0, group="necks", correlation="ar1",
+                correlation_time_s=[0.0, 0.05, 0.3])
+    t1, t2 = np.linspace(0, 1, 25), np.linspace(0.1, 0.9, 17)
+    obs = Observations([
+        Experiment("a.neck_ratio", t1, ("neck_ratio",), np.cos(t1), noise=NoiseModel(**grid)),
+        Experiment("b.neck_ratio", t2, ("neck_ratio",), np.sin(t2), noise=NoiseModel(**grid))])
+    smooth = {e.name: 0.03 * np.sin(5 * e.times + k) for k, e in enumerate(obs)}  # a shaped misfit
+    sims = {e.name: (e.times, e.values[None] + smooth[e.name][None, None] * RNG.uniform(0.5, 2, (5, 1, 1)))
+            for e in obs}
+    terms = observations_pointwise(obs, sims)
+    assert [terms[k].shape for k in terms] == [(5, 25), (5, 17)]
+    total = terms["a.neck_ratio"].sum(axis=1) + terms["b.neck_ratio"].sum(axis=1)
+    np.testing.assert_allclose(total, compute_log_likelihood(obs, sims, 5), rtol=0, atol=1e-9)

@@ -13,6 +13,11 @@ weighted:
   of its series (or of its noise group, whose members share sigma, in order),
   ``t_{2 a_i}(e_i; 0, b_i / a_i)`` with ``a_i = a + (i-1)/2`` and ``b_i = b + S_{<i}/2``.
 
+* a grid of correlation times (the likelihood a uniform average over the grid's AR(1) models
+  k): the term of point i is ``log sum_k w_k,i p_k(r_i | r_<i)``, each model's conditional
+  weighted by its posterior given the earlier points, ``w_k,i`` proportional to
+  ``p_k(r_1 .. r_{i-1})``; the terms then add up to the log of the average.
+
 The terms are conditionals given earlier points, not the leave-one-out conditionals
 ``log p(r_i | r_{-i})`` of a non-factorising model: with correlated residuals or a marginalised
 sigma, LOO on them approximates leaving one point out (exact for fixed sigma, no correlation).
@@ -21,8 +26,10 @@ A ``one_curve`` group's copies add nothing to the likelihood and get no terms.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
-from scipy.special import gammaln
+from scipy.special import gammaln, logsumexp
 
 from .likelihood import interpolate_curves, is_copy, noise_key
 from .noise import ar1_steps, decorrelate
@@ -91,12 +98,39 @@ def observations_pointwise(observations, simulations) -> dict:
             continue
         times, curves = simulations[exp.name]
         x = interpolate_curves(np.asarray(times, float), np.asarray(curves, float), exp.times)
-        e, log_det = innovations(exp.noise, x[:, 0, :] - exp.values[0][None], exp.times)
-        chains.setdefault(noise_key(exp), (exp.noise, []))[1].append((exp.name, e, log_det))
+        chains.setdefault(noise_key(exp), (exp.noise, []))[1].append(
+            (exp, x[:, 0, :] - exp.values[0][None]))
     out = {}
     for noise, members in chains.values():
-        terms = chained_terms(noise, np.concatenate([m[1] for m in members], axis=1),
-                              np.concatenate([m[2] for m in members]))
-        ends = np.cumsum([m[1].shape[1] for m in members])[:-1]
-        out.update({m[0]: t for m, t in zip(members, np.split(terms, ends, axis=1))})
+        if noise.correlation_grid:
+            terms = _grid_terms(noise, [(exp.times, r) for exp, r in members])
+        else:
+            terms = chained_terms(noise, *(np.concatenate(part, axis=-1) for part in zip(
+                *(innovations(exp.noise, r, exp.times) for exp, r in members))))
+        ends = np.cumsum([r.shape[1] for _, r in members])[:-1]
+        out.update({exp.name: t for (exp, _), t in zip(members, np.split(terms, ends, axis=1))})
     return {exp.name: out[exp.name] for exp in observations if exp.name in out}
+
+
+def grid_member(noise, tau):
+    """The single-time model of a grid of correlation times at ``tau`` [s] (0: independent)."""
+    if tau == 0.0:
+        return replace(noise, correlation="none", correlation_time_s=None, correlation_breaks_s=())
+    return replace(noise, correlation_time_s=float(tau))
+
+
+def _grid_terms(noise, members) -> np.ndarray:
+    """Chain-rule terms ``[N, n]`` of residuals that share one sigma and one grid of correlation
+    times (``members``: ``(times, residuals[N, n_j])`` in order): each point's conditional is the
+    mixture of the grid models' conditionals, weighted by their posterior given the earlier
+    points (a uniform prior over the grid)."""
+    per_model = []
+    for tau in noise.correlation_grid:
+        model = grid_member(noise, tau)
+        e, log_det = (np.concatenate(part, axis=-1) for part in zip(
+            *(innovations(model, r, times) for times, r in members)))
+        per_model.append(chained_terms(model, e, log_det))
+    t = np.stack(per_model)                                   # [K, N, n]
+    before = np.cumsum(t, axis=2) - t                         # log p_k(r_<i)
+    log_prior = -np.log(t.shape[0])
+    return logsumexp(log_prior + before + t, axis=0) - logsumexp(log_prior + before, axis=0)

@@ -13,8 +13,10 @@ weighted samples; SI values, a CF-style ``units`` attribute on every numeric var
     (:mod:`sintercal.calibration.pointwise`: innovation terms for AR(1) series, Student-t terms
     given earlier points where sigma is marginalised), with coordinates ``series`` and ``time_s``
     [s] along ``observation``. One variable, so that ``arviz.loo(idata)`` scores the whole case;
-    one series: ``ll.sel(observation=ll.series == "ps_e19.neck_ratio")``. Left out where a
-    series averages its likelihood over a grid of correlation times (no pointwise split).
+    one series: ``ll.sel(observation=ll.series == "ps_e19.neck_ratio")``. A series that
+    averages its likelihood over a grid of correlation times is split by the chain rule of that
+    mixture (each point's conditional under the grid's models, weighted by their posterior given
+    the earlier points).
 ``sample_stats``
     ``lp`` (log prior in the box's unit coordinates -- 0 inside for a box prior, the effects'
     normal density in a pooled case -- plus the log-likelihood),
@@ -161,8 +163,7 @@ def write_inference_data(path, space, observations, records, pool, seed=0, n_dra
 
     ll_total = pool["log_likelihood"][idx]
     pointwise = {}
-    if bayesian and not any(exp.noise.correlation_grid for exp in observations):
-        # (a likelihood averaged over a grid of correlation times has no pointwise split)
+    if bayesian:
         terms = observations_pointwise(observations, draw_sims)
         names = [series_name(k) for k, t in terms.items() for _ in range(t.shape[1])]
         times = np.concatenate([observations[k].times for k in terms])
