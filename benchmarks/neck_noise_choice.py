@@ -92,6 +92,7 @@ def _best_lag1(necks, records):
     the bound 2/sqrt(n) of that series (a grid model uses its likeliest correlation time)."""
     from sintercal.calibration.checks import lag1_autocorrelation
     from sintercal.calibration.likelihood import compute_log_likelihood, interpolate_curves
+    from sintercal.calibration.pointwise import grid_member
     from sintercal.calibration.summary import pooled
 
     pool = pooled(records)
@@ -103,8 +104,7 @@ def _best_lag1(necks, records):
         r = interpolate_curves(t, x[best:best + 1, :1, :], e.times)[0, 0] - e.values[0]
         noise = e.noise
         if noise.correlation_grid:
-            each = [dataclasses.replace(noise, correlation_time_s=tau) if tau > 0 else _independent(e)
-                    for tau in noise.correlation_grid]
+            each = [grid_member(noise, tau) for tau in noise.correlation_grid]
             noise = max(each, key=lambda m: float(m.log_likelihood(r[None], e.times)[0]))
         rho = lag1_autocorrelation(noise.innovations(r, e.times))
         if abs(rho) > abs(worst[0]):
