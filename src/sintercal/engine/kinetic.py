@@ -39,7 +39,8 @@ from numba import njit, prange
 
 from ..errors import InputError
 from . import layout as L
-from .stepping import grown_step, hermite_weights, pulse_segments, shrunk_step
+from .stepping import (clipped_step, finite_error, grown_step, hermite_point, pulse_segments, scaled_error, segment,
+                       segment_first_step, shrunk_step)
 from .contact import (PAPER_VISC_PREFACTOR, TWO_POW_ONE_THIRD, pokluda_neck, pokluda_theta_of_neck,
                       pokluda_theta_rate)
 from .heat import absorbed_fractions, lag_step, laser_power, neck_conductance, surface_losses
@@ -192,20 +193,17 @@ def _run_one(p, t_out, rtol, max_steps, tab_r0, tab_dr, tab_e1, tab_e2,
     rejected = 0
     h = 0.0
     for seg in range(nb - 1):
-        t_a = bounds[seg]
-        t_b = bounds[seg + 1]
+        t_a, t_b, laser_on = segment(bounds, seg, has_laser)
         if t_b <= t_a:
             continue
-        laser_on = has_laser and seg == 1
         t = t_a
         _rates(y, tn1, tn2, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2, k1)
-        h = 1e-4 * (t_b - t_a) if h == 0.0 else min(h, t_b - t_a)
+        h = segment_first_step(h, t_a, t_b, 1e-4)
         h_min = 1e-14 * max(t_b, 1.0)
         while t < t_b:
             if steps >= max_steps:
                 return L.STATUS_TOO_MANY_STEPS
-            if t + 1.01 * h >= t_b:
-                h = t_b - t
+            h = clipped_step(t, h, t_b)
             # stage 2 at t + h/2, stage 3 at t + 3h/4, with the lag advanced exactly to each
             g1, g2 = _neck_targets(y, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2)
             for i in range(N_Y):
@@ -227,11 +225,8 @@ def _run_one(p, t_out, rtol, max_steps, tab_r0, tab_dr, tab_e1, tab_e2,
             err = 0.0
             for i in range(3):
                 e_i = h * abs(_E1 * k1[i] + _E2 * k2[i] + _E3 * k3[i] + _E4 * k4[i])
-                ref = 0.0 if i == 0 else t_init
-                size = max(abs(y[i] - ref), abs(ynew[i] - ref))
-                err = max(err, e_i / (rtol * (scale[i] + size)))
-            if not math.isfinite(err):
-                err = 1e10
+                err = scaled_error(err, e_i, y[i], ynew[i], 0.0 if i == 0 else t_init, scale[i], rtol)
+            err = finite_error(err)
             steps += 1
             if err > 1.0:
                 rejected += 1
@@ -242,9 +237,7 @@ def _run_one(p, t_out, rtol, max_steps, tab_r0, tab_dr, tab_e1, tab_e2,
             t_new = t + h
             while j < n_out and t_out[j] <= t_new:
                 sig = (t_out[j] - t) / h
-                h00, h10, h01, h11 = hermite_weights(sig)
-                for i in range(N_Y):
-                    yt[i] = h00 * y[i] + h10 * h * k1[i] + h01 * ynew[i] + h11 * h * k4[i]
+                hermite_point(y, k1, ynew, k4, h, sig, yt)
                 s1, s2 = _neck_targets(yt, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2)
                 if not _write(j, yt, lag_step(tn1, g1, s1, sig * h, tau),
                               lag_step(tn2, g2, s2, sig * h, tau), p, neck, temp1, temp2, tneck,

@@ -38,7 +38,8 @@ import numpy as np
 from numba import njit, prange
 
 from . import layout as L
-from .stepping import grown_step, hermite_weights, pulse_segments, shrunk_step
+from .stepping import (clipped_step, finite_error, grown_step, hermite_point, pulse_segments, scaled_error, segment,
+                       segment_first_step, shrunk_step)
 from .contact import elastic_force, mercurydpm_sinter_gain, paper_sinter_rate, plastic_limits, sinter_constants
 from .heat import heat_constants, laser_powers, pair_heat_flows, thermal_state
 from .integrator import write_row
@@ -218,21 +219,18 @@ def _run_one_qs(p, law, t_out, t_start, y_start, rtol, max_steps, table, rows, s
     rejected = 0
     h = 0.0
     for seg in range(nb - 1):
-        t_a = bounds[seg]
-        t_b = bounds[seg + 1]
+        t_a, t_b, laser_on = segment(bounds, seg, has_laser)
         if t_b <= t_a:
             continue
-        laser_on = has_laser and seg == 1
         jac_age = JACOBIAN_REUSE
         t = t_a
         _state(y, p, law, sc, hc, laser_on, table, f0)
-        h = 1e-6 * (t_b - t_a) if h == 0.0 else min(h, t_b - t_a)
+        h = segment_first_step(h, t_a, t_b, 1e-6)
         h_min = 1e-15 * max(t_b, 1.0)
         while t < t_b:
             if steps >= max_steps:
                 return L.STATUS_TOO_MANY_STEPS
-            if t + 1.01 * h >= t_b:
-                h = t_b - t
+            h = clipped_step(t, h, t_b)
             # finite-difference Jacobian of the states that feed back: fresh after a rejection or
             # a new segment, otherwise reused for JACOBIAN_REUSE steps (the order-2 solution of
             # this W-formula needs no exact Jacobian; the error estimate keeps the steps honest)
@@ -273,10 +271,8 @@ def _run_one_qs(p, law, t_out, t_start, y_start, rtol, max_steps, table, rows, s
             err = 0.0
             for i in range(N_STIFF):
                 e_i = h / 6.0 * abs(k1v[i] - 2.0 * k2v[i] + k3v[i])
-                size = max(abs(y[i] - ref[i]), abs(ynew[i] - ref[i]))
-                err = max(err, e_i / (rtol * (scale[i] + size)))
-            if not math.isfinite(err):
-                err = 1e10
+                err = scaled_error(err, e_i, y[i], ynew[i], ref[i], scale[i], rtol)
+            err = finite_error(err)
             steps += 1
             if err > 1.0:
                 rejected += 1
@@ -289,9 +285,7 @@ def _run_one_qs(p, law, t_out, t_start, y_start, rtol, max_steps, table, rows, s
             t_new = t + h
             while j < n_out and t_out[j] <= t_new:
                 sig = (t_out[j] - t) / h
-                h00, h10, h01, h11 = hermite_weights(sig)
-                for i in range(N_STATE):
-                    yt[i] = h00 * y[i] + h10 * h * f0[i] + h01 * ynew[i] + h11 * h * f2[i]
+                hermite_point(y, f0, ynew, f2, h, sig, yt)
                 if not _write_row(rows[j], yt, p, law, sc, hc, t_init, table, fj):
                     return L.STATUS_NONFINITE
                 j += 1

@@ -1,10 +1,15 @@
-"""Pieces shared by the adaptive integrators (quasi-static pair, kinetic law): step-size control
-for an order-3 error estimate and cubic Hermite dense output (numba, scalar, pure).
+"""The adaptive step loop shared by the integrators of the quasi-static pair and the kinetic law
+(numba, scalar, pure): segments at the laser's switches, the first and the clipped step of a
+segment, the scaled error of an order-3 estimate, step-size control after a rejection or an
+acceptance, and cubic Hermite dense output.
 
-The two step loops themselves stay in their kernels: one driver for both would take the stage
-function as an argument, and numba does not load a function with a function argument from its
-on-disk cache (numba 0.68: no cache hit, every process recompiles it), which the warm-up relies on.
+Each kernel keeps only its stages (explicit Runge-Kutta for the kinetic law, a Rosenbrock
+W-method for the overdamped pair) between these calls. The loop is not one driver that takes the
+stage function as an argument: numba does not load a function with a function argument from its
+on-disk cache (every process recompiles it), which the warm-up relies on.
 """
+
+import math
 
 import numpy as np
 from numba import njit
@@ -53,3 +58,47 @@ def pulse_segments(t_start, t_end, pulse_start, pulse_duration, heated):
         bounds[2] = min(max(p_stop, t_start), t_end)
         return bounds, 4, True
     return bounds, 2, False
+
+
+@njit(cache=True, inline="always")
+def segment(bounds, seg, has_laser):
+    """Segment ``seg`` of :func:`pulse_segments`: ``(t_a, t_b, laser_on)`` [s]; empty when
+    ``t_b <= t_a``. The laser is on in segment 1 only."""
+    return bounds[seg], bounds[seg + 1], has_laser and seg == 1
+
+
+@njit(cache=True, inline="always")
+def segment_first_step(h, t_a, t_b, fraction):
+    """The first try in segment ``[t_a, t_b]`` [s]: ``fraction`` of the segment at the run's start
+    (``h`` = 0), otherwise the step the previous segment ended with, at most the whole segment."""
+    return fraction * (t_b - t_a) if h == 0.0 else min(h, t_b - t_a)
+
+
+@njit(cache=True, inline="always")
+def clipped_step(t, h, t_b):
+    """``h``, or the rest of the segment when a step of ``h`` from ``t`` would end within 1 % of a
+    step before ``t_b`` or beyond it (no sliver step at a switch of the forcing)."""
+    return t_b - t if t + 1.01 * h >= t_b else h
+
+
+@njit(cache=True, inline="always")
+def scaled_error(err, e_i, y_old, y_new, ref, scale, rtol):
+    """The running maximum ``err`` with component error ``e_i`` scaled by ``rtol`` times its
+    absolute floor ``scale`` plus its size (the larger of the old and new values above ``ref``)."""
+    size = max(abs(y_old - ref), abs(y_new - ref))
+    return max(err, e_i / (rtol * (scale + size)))
+
+
+@njit(cache=True, inline="always")
+def finite_error(err):
+    """A non-finite error estimate counts as a large one: the step is rejected and shrunk."""
+    return err if math.isfinite(err) else 1e10
+
+
+@njit(cache=True, inline="always")
+def hermite_point(y0, f0, y1, f1, h, sig, out):
+    """Cubic Hermite dense output at the fraction ``sig`` of a step of length ``h`` from state
+    ``y0`` (derivative ``f0``) to ``y1`` (derivative ``f1``), written into ``out``."""
+    h00, h10, h01, h11 = hermite_weights(sig)
+    for i in range(out.shape[0]):
+        out[i] = h00 * y0[i] + h10 * h * f0[i] + h01 * y1[i] + h11 * h * f1[i]
