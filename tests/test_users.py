@@ -359,6 +359,40 @@ def test_summary_shows_temperatures(figures, tmp_path):
     assert labels.count("temperature [°C]") == 2 and labels.count("neck ratio a/R [-]") == 2
 
 
+def test_summary_of_many_cases_shows_each_series_fit_as_a_bar(figures, tmp_path):
+    """Above SUMMARY_MAX_CURVES series the page draws one bar per series, not one panel per curve:
+    the bar is the posterior median's RMSE against the points, red where fewer points lie inside
+    the band than a 90 % band lets pass, and the page does not grow with the curves."""
+    from matplotlib.colors import to_rgb
+
+    from sintercal.report.plots import SUMMARY_MAX_CURVES, plot_summary
+
+    post = pd.DataFrame({"parameter": ["fluidity"], "lower": [1e-3], "upper": [200.0], "scale": ["log"],
+                         "q05": [0.01], "q50": [0.1], "q95": [1.0], "best": [0.1]})
+    n_cases = SUMMARY_MAX_CURVES  # two series each: twice the limit
+    predictives = {}
+    for k in range(n_cases):
+        table = _pulse_predictive()
+        data = (table["observable"] == "neck_ratio") & (table["grid"] == "data")
+        # the median misses the 11 neck points by k * 0.001 (RMSE exactly that); the band of a
+        # new measurement (+-0.0055) holds them up to k = 5
+        table.loc[data, "q50"] += 0.001 * k
+        table.loc[data, "q05_measured"] = table.loc[data, "q50"] - 0.0055
+        table.loc[data, "q95_measured"] = table.loc[data, "q50"] + 0.0055
+        predictives[f"case{k:02d}"] = table
+    plot_summary({c: post for c in predictives}, predictives, tmp_path / "s.png")
+    fig = figures[0]
+    neck = next(ax for ax in fig.axes if ax.get_xlabel().startswith("neck ratio a/R: RMSE"))
+    labels = [t.get_text() for t in neck.get_yticklabels()]
+    assert labels == [f"case{k:02d}: pa" for k in range(n_cases)][::-1]  # case: dataset, the first on top
+    bars = sorted(neck.patches, key=lambda b: b.get_y())[::-1]
+    np.testing.assert_allclose([b.get_width() for b in bars], 0.001 * np.arange(n_cases), atol=1e-12)
+    red = [b.get_facecolor()[:3] == to_rgb("C3") for b in bars]
+    assert red == [k > 5 for k in range(n_cases)]
+    assert not any(ax.get_ylabel() == "neck ratio a/R [-]" for ax in fig.axes)  # no curve panels
+    assert fig.get_figheight() < 0.5 * (2.9 * n_cases * 2 / 4)  # the curves' page would be twice as tall
+
+
 def _iterations(mean, std, q05, q50, q95):
     return pd.DataFrame({"iteration": [0, 1, 2], "sigma": [1.0, 0.3, 0.1],
                          "ess_per_iteration_n": [0.3, 0.3, 0.3], "ess_pooled": [9.0, 9.0, 9.0],

@@ -361,9 +361,63 @@ def plot_absorption(raytrace: pd.DataFrame, table: pd.DataFrame, path, title: st
     return _save(fig, path)
 
 
+#: above this many series, summary.png shows each series' fit as a bar, not its curves
+SUMMARY_MAX_CURVES = 16
+
+
+def fit_overview_rows(panels) -> list[tuple[str, str, float, float, int]]:
+    """Per series of ``panels`` (``(case, observable, dataset, predictive rows)``, as
+    :func:`plot_summary` groups them): ``(label, observable, rmse, inside, n)``, the posterior
+    median's RMSE against the measured points (the series' unit; K for temperatures) and the
+    share of those points inside the 5–95 % band of a new measurement (the posterior band where a
+    table has none)."""
+    rows = []
+    for case, obs, ds, g in panels:
+        data = g[g["grid"] == "data"] if "grid" in g else g
+        y, med = data["experiment"].to_numpy(float), data["q50"].to_numpy(float)
+        ok = np.isfinite(y) & np.isfinite(med)
+        lo, hi = ("q05_measured", "q95_measured") if ("q05_measured" in data
+                                                      and data["q05_measured"].notna().all()) else ("q05", "q95")
+        inside = (data[lo].to_numpy(float) <= y) & (y <= data[hi].to_numpy(float))
+        n = int(ok.sum())
+        rows.append((case if ds == case else f"{case}: {ds}", obs,
+                     float(np.sqrt(np.mean((med[ok] - y[ok]) ** 2))) if n else float("nan"),
+                     float(inside[ok].mean()) if n else float("nan"), n))
+    return rows
+
+
+def _fit_overview(fig, panels) -> None:
+    """One panel per observable: each series' RMSE as a bar, red where fewer of its points lie
+    inside the band of a new measurement than a 90 % band lets pass (the checks' binomial limit,
+    :func:`sintercal.calibration.checks.band_limit`), the share inside written beside it."""
+    from sintercal.calibration.checks import band_limit
+
+    rows = fit_overview_rows(panels)
+    observables = [o for o in _LABELS if any(r[1] == o for r in rows)]
+    axes = fig.subplots(1, len(observables), squeeze=False)[0]
+    for ax, obs in zip(axes, observables):
+        mine = [r for r in rows if r[1] == obs][::-1]  # the first series on top
+        rmse = [r[2] for r in mine]
+        low = [r[3] < band_limit(r[4]) for r in mine]
+        ax.barh(range(len(mine)), rmse, color=["C3" if f else "C0" for f in low], height=0.7)
+        for k, r in enumerate(mine):
+            ax.text(r[2], k, f" {100 * r[3]:.0f} %", va="center", fontsize=6)
+        ax.set_yticks(range(len(mine)), [r[0] for r in mine], fontsize=6)
+        ax.set_ylim(-0.6, len(mine) - 0.4)
+        ax.set_xlim(0, 1.25 * max([x for x in rmse if np.isfinite(x)] + [1e-12]))
+        unit = "K" if obs == "temperature" else "-"
+        ax.set_xlabel(f"{_LABELS[obs].split(' [')[0]}: RMSE of the posterior median [{unit}]",
+                      fontsize=7)
+        ax.tick_params(axis="x", labelsize=7)
+    fig.suptitle("fit per series (its curves: results/<case>/plots/predictive.png); beside each "
+                 "bar the share of points inside the 5–95 % band of a new measurement; red: fewer "
+                 "than a 90 % band lets pass", fontsize=8)
+
+
 def plot_summary(posteriors: dict, predictives: dict, path, units: dict | None = None) -> Path:
-    """One page across cases: neck-ratio and temperature predictives per case, and every posterior
-    in physical units.
+    """One page across cases: neck-ratio and temperature predictives per case (above
+    :data:`SUMMARY_MAX_CURVES` series, each series' RMSE and band coverage as a bar instead), and
+    every posterior in physical units.
 
     Parameters
     ----------
@@ -386,18 +440,27 @@ def plot_summary(posteriors: dict, predictives: dict, path, units: dict | None =
               for ds, gd in predictives[case][predictives[case]["observable"] == obs].groupby("dataset")]
     params = list(dict.fromkeys(p for t in posteriors.values() for p in t["parameter"]))
     ncol, pcol = 4, 6
-    nrow = max((len(panels) + ncol - 1) // ncol, 1)
+    curves = len(panels) <= SUMMARY_MAX_CURVES
+    if curves:
+        nrow = max((len(panels) + ncol - 1) // ncol, 1)
+        top_height = 2.9 * nrow + 0.5
+    else:  # one row per series: bars instead of curves (each case's predictive.png has those)
+        n_obs = max([sum(1 for _, o, _, _ in panels if o == obs) for obs in _LABELS] + [1])
+        top_height = 0.22 * n_obs + 1.4
     prow = max((len(params) + pcol - 1) // pcol, 1)
-    fig = plt.figure(figsize=(14, 2.9 * nrow + 2.4 * prow + 0.8), layout="constrained")
-    top, bottom = fig.subfigures(2, 1, height_ratios=[2.9 * nrow + 0.5, 2.4 * prow + 0.3])
-    gs = top.add_gridspec(nrow, ncol)
-    axes = []
-    for k, (case, obs, ds, gd) in enumerate(panels):
-        ax = top.add_subplot(gs[k // ncol, k % ncol])
-        _predictive_axes(ax, gd, obs, case if ds == case else f"{case}: {ds}")
-        ax.tick_params(labelsize=7)
-        axes.append(ax)
-    _figure_legend(top, axes, where="outside lower center", fontsize=7)
+    fig = plt.figure(figsize=(14, top_height + 2.4 * prow + 0.3), layout="constrained")
+    top, bottom = fig.subfigures(2, 1, height_ratios=[top_height, 2.4 * prow + 0.3])
+    if curves:
+        gs = top.add_gridspec(nrow, ncol)
+        axes = []
+        for k, (case, obs, ds, gd) in enumerate(panels):
+            ax = top.add_subplot(gs[k // ncol, k % ncol])
+            _predictive_axes(ax, gd, obs, case if ds == case else f"{case}: {ds}")
+            ax.tick_params(labelsize=7)
+            axes.append(ax)
+        _figure_legend(top, axes, where="outside lower center", fontsize=7)
+    else:
+        _fit_overview(top, panels)
     colours = {case: f"C{k % 10}" for k, case in enumerate(cases)}
     grid = bottom.subplots(prow, pcol, squeeze=False)
     for ax in grid.ravel()[len(params):]:
