@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .config import Case
+
 #: model_comparison.csv columns, in order
 COLUMNS = ("case", "model", "population", "n_parameters", "n_experiments", "log_evidence", "mc_error",
            "log_evidence_neck", "mc_error_neck", "at_posterior", "neck_rmse", "temperature_rmse_K",
@@ -55,9 +57,9 @@ def inside_90(predictive: pd.DataFrame, observable: str, band=("q05", "q95")) ->
     return float(np.mean((rows["experiment"] >= rows[band[0]]) & (rows["experiment"] <= rows[band[1]])))
 
 
-def extended_case(case: dict) -> str | None:
+def extended_case(case: Case) -> str | None:
     """The name of the case a case ``extends`` (its first base file's stem), or None."""
-    files = case.get("source_files") or []
+    files = list(case.source_files)
     return Path(files[1]).stem if len(files) > 1 else None
 
 
@@ -92,12 +94,12 @@ def model_comparison_table(cases: dict, evidence: dict, predictive: dict, holdou
         ev = evidence[name].iloc[0]
         held = pd.concat(predictions[name], ignore_index=True) if name in predictions else None
         rows.append({
-            "case": name, "model": case["contact"]["law"], "n_parameters": len(case["parameters"]),
-            "n_experiments": len(case["experiments"]), "log_evidence": float(ev["log_evidence"]),
+            "case": name, "model": case.contact.law, "n_parameters": len(case.parameters),
+            "n_experiments": len(case.experiments), "log_evidence": float(ev["log_evidence"]),
             "mc_error": float(ev["mc_error"]),
             "log_evidence_neck": float(ev.get("log_evidence_neck", np.nan)),
             "mc_error_neck": float(ev.get("mc_error_neck", np.nan)),
-            "population": (case.get("population") or {}).get("parameter", ""),
+            "population": case.population.parameter if case.population else "",
             "at_posterior": bool(ev["at_posterior"]),
             "neck_rmse": median_rmse(predictive[name], "neck_ratio"),
             "temperature_rmse_K": median_rmse(predictive[name], "temperature"),

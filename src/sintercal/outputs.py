@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .config import Case
+
 log = logging.getLogger("sintercal.outputs")
 
 #: the tables of :class:`CaseResults` (keys of ``tables``; the workflow's output names)
@@ -27,7 +29,7 @@ class CaseResults:
 
     Attributes
     ----------
-    case : dict
+    case : Case
         The loaded case.
     space, observations, settings
         Its parameter space, calibrated series and filter settings.
@@ -43,7 +45,7 @@ class CaseResults:
         (:func:`sintercal.io.absorption.constant_absorption`: its constants, or zeros).
     """
 
-    case: dict
+    case: Case
     space: object
     observations: object
     settings: object
@@ -123,7 +125,7 @@ def case_results(store, problem, *, model, root_seed: int, raytrace_path, absorp
         sigma = sigma_draws(obs, pool["curves"], draws, np.random.default_rng([root_seed, 3]))
         rmse = rmse.merge(series_checks(obs, predictive, sigma), on="series", how="left")
     t["rmse"] = rmse
-    t["evidence"] = evidence_table(case["name"], records, neck_evidence(space, obs, records, last))
+    t["evidence"] = evidence_table(case.name, records, neck_evidence(space, obs, records, last))
     return out
 
 
@@ -147,7 +149,7 @@ def neck_evidence(space, obs, records, last) -> tuple | None:
 def log_case_results(results: CaseResults) -> None:
     """The log lines of a case's outputs: each series' fit, the series that fail their
     posterior-predictive checks, and a run that stopped before converging."""
-    name, last, rmse = results.case["name"], results.last, results.tables["rmse"]
+    name, last, rmse = results.case.name, results.last, results.tables["rmse"]
     if "flags" in rmse:
         for row in rmse[rmse["flags"] != ""].itertuples():
             log.warning("%s %s fails its posterior-predictive checks: %s (lag-1 innovation "

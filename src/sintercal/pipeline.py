@@ -178,8 +178,9 @@ def physics_metadata(case, absorption, temperature_mode) -> dict:
 
     Parameters
     ----------
-    case : dict
-        A loaded case (:func:`sintercal.config.load_case`).
+    case : Case
+        A loaded case (:func:`sintercal.config.load_case`); its :meth:`~sintercal.config.Case.to_mapping`
+        is hashed.
     absorption : path or None
         The material's ``absorption_fit.h5``; only its table counts, and only for a case whose
         laser takes the traced absorption.
@@ -195,7 +196,7 @@ def physics_metadata(case, absorption, temperature_mode) -> dict:
         for part in table:
             h.update(np.ascontiguousarray(part, dtype=float).tobytes())
         digest = h.hexdigest()
-    return {"case": json.dumps(_canonical(case), sort_keys=True),
+    return {"case": json.dumps(_canonical(case.to_mapping()), sort_keys=True),
             "temperature_observable": str(temperature_mode), "absorption_table": digest}
 
 
@@ -294,16 +295,16 @@ def calibrate_case(case_path, absorption_path, filter_cfg, max_iterations, root_
                        physics_metadata(case, absorption_path, temperature_mode))
     model = build_model(case, absorption_path, temperature_mode)
     t_start = time.perf_counter()
-    console = ConsoleProgress(case["name"], settings, max_iterations)
+    console = ConsoleProgress(case.name, settings, max_iterations)
 
     def diagnostics(record, runs):
-        write_batch(store.path / f"dem_{record.iteration:03d}.h5", case=case["name"],
+        write_batch(store.path / f"dem_{record.iteration:03d}.h5", case=case.name,
                     iteration=record.iteration, batch=0, rows=slice(0, record.n_samples),
                     samples=record.samples, names=space.names, units=space.units, runs=runs,
                     temperature_mode=temperature_mode)
 
     def progress(record, wall_s):
-        log.info("%s iteration %d: %s; %.1f s", case["name"], record.iteration,
+        log.info("%s iteration %d: %s; %.1f s", case.name, record.iteration,
                  iteration_line(record), wall_s)
         console(record, wall_s)
         if model.last_runs is not None:  # the engine's per-sample diagnostics beside the store
@@ -316,8 +317,8 @@ def calibrate_case(case_path, absorption_path, filter_cfg, max_iterations, root_
         if record.analysed and not (store.path / f"dem_{record.iteration:03d}.h5").is_file():
             diagnostics(record, model.runs(record.samples))
             log.info("%s: engine diagnostics of iteration %d were missing; regenerated (same samples, "
-                     "same curves)", case["name"], record.iteration)
-    log.info("%s: filter finished in %.1f s", case["name"], time.perf_counter() - t_start)
+                     "same curves)", case.name, record.iteration)
+    log.info("%s: filter finished in %.1f s", case.name, time.perf_counter() - t_start)
     return case, space, obs, settings, store
 
 
@@ -333,7 +334,7 @@ def propose_step(case_path, filter_cfg, root_seed, analysed_paths, out_path):
     record = (propose(space, settings, analysed[-1], analysed[:-1], root_seed) if analysed
               else start(space, settings, root_seed))
     _atomic_record(out_path, record, space)
-    log.info("%s iteration %d: %d samples proposed", case["name"], record.iteration,
+    log.info("%s iteration %d: %d samples proposed", case.name, record.iteration,
              record.n_samples)
 
 
@@ -349,12 +350,12 @@ def simulate_step(case_path, samples_path, absorption_path, rows, batch, tempera
     start, stop = rows
     model = build_model(case, absorption_path, temperature_mode)
     runs = model.runs(samples[start:stop])
-    write_batch(out_path, case=case["name"], iteration=iteration, batch=int(batch),
+    write_batch(out_path, case=case.name, iteration=iteration, batch=int(batch),
                 rows=slice(start, stop), samples=samples[start:stop],
-                names=[p["name"] for p in case["parameters"]],
-                units=[p["unit"] for p in case["parameters"]], runs=runs,
+                names=[p.name for p in case.parameters],
+                units=[p.unit for p in case.parameters], runs=runs,
                 temperature_mode=temperature_mode)
-    log.info("%s iteration %d rows %d-%d simulated", case["name"], iteration, start, stop - 1)
+    log.info("%s iteration %d rows %d-%d simulated", case.name, iteration, start, stop - 1)
 
 
 def analyse_step(case_path, filter_cfg, samples_path, batch_paths, history_paths, out_path):
@@ -372,7 +373,7 @@ def analyse_step(case_path, filter_cfg, samples_path, batch_paths, history_paths
     history = read_records(list(history_paths)) if history_paths else []
     done = analyse(space, obs, settings, record, history=history)
     _atomic_record(out_path, done, space)
-    log.info("%s iteration %d: %s", case["name"], done.iteration, iteration_line(done))
+    log.info("%s iteration %d: %s", case.name, done.iteration, iteration_line(done))
 
 
 def is_final(analysed_path, likelihood: str, max_iterations: int) -> bool:
@@ -433,7 +434,7 @@ def posterior_samples(case_path, samples_csv) -> tuple:
 
     case = load_case(case_path)
     samples = read_csv(samples_csv)
-    theta = samples[[column_name(p["name"], p["unit"]) for p in case["parameters"]]].to_numpy(float)
+    theta = samples[[column_name(p.name, p.unit) for p in case.parameters]].to_numpy(float)
     return (case, theta, samples["weight"].to_numpy(float),
             samples["log_likelihood"].to_numpy(float))
 
@@ -457,7 +458,7 @@ def predict_holdout(case_path, samples_csv, absorption_path, out_csv, temperatur
         measured = inside_90(series, row.observable, ("q05_measured", "q95_measured"))
         log.info("%s: held-out %s %s predicted with RMSE %.4g %s (posterior median); of its %d "
                  "points %.0f %% inside the 90 %% band of a measurement, %.0f %% inside the "
-                 "parameters' band (%d distinct posterior draws)", case["name"], row.series,
+                 "parameters' band (%d distinct posterior draws)", case.name, row.series,
                  row.observable, row.rmse_q50, row.unit, row.n_points, 100 * measured,
                  100 * row.inside_90, table["n_draws"].iloc[0])
     return table
@@ -478,7 +479,7 @@ def predict_new_pairs(case_path, samples_csv, absorption_path, out_csv, temperat
     for (name, observable), g in table.groupby(["dataset", "observable"], sort=False):
         last = g.iloc[-1]
         log.info("%s: predicted %s %s at %.4g s: median %.4g %s, model band [%.4g, %.4g], a new "
-                 "measurement [%.4g, %.4g] (%d posterior draws)", case["name"], name, observable,
+                 "measurement [%.4g, %.4g] (%d posterior draws)", case.name, name, observable,
                  last.time_s, last.q50, last.unit, last.q05, last.q95, last.q05_measured,
                  last.q95_measured, last.n_draws)
     return table
@@ -490,7 +491,7 @@ def write_model_comparison(case_paths, evidence_paths, predictive_paths, holdout
     from sintercal.config import load_case
     from sintercal.io.tables import read_csv, write_csv
 
-    cases = {c["name"]: c for c in map(load_case, case_paths)}
+    cases = {c.name: c for c in map(load_case, case_paths)}
     by_case = lambda paths: {Path(p).parent.name: read_csv(p) for p in paths}  # noqa: E731
     table = model_comparison_table(cases, by_case(evidence_paths), by_case(predictive_paths),
                                    by_case(holdout_paths))

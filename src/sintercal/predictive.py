@@ -9,9 +9,13 @@ Units: SI inside; the tables report temperatures in degC like the data files
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
-from sintercal.config import experiment_laser_energy_J, experiment_radius_m
+from sintercal.config import Case, experiment_laser_energy_J, experiment_radius_m
+from sintercal.config.case import covariate_value
+from sintercal.config.case_types import FrozenMap
 from sintercal.problem import KELVIN, OBSERVABLES, BatchModel, observations_from_case, to_simulations
 
 #: reporting units of the likelihood's observables (the data files' units: temperatures in degC)
@@ -57,7 +61,7 @@ def posterior_runs(model: BatchModel, theta, weights, log_likelihood, n_draws: i
     draws = resample_equal_weights(w / w.sum(), n_draws, np.random.default_rng(seed))
     ll = np.where(np.isfinite(log_likelihood), log_likelihood, -np.inf)
     best = int(np.argmax(ll))
-    pop = model.case.get("population")
+    pop = model.case.population
     if pop is None:
         unique, counts = np.unique(draws, return_counts=True)
         rows = np.r_[best, unique]
@@ -68,9 +72,9 @@ def posterior_runs(model: BatchModel, theta, weights, log_likelihood, n_draws: i
     if new_pair is not None:
         from sintercal.calibration.population import PopulationPrior
 
-        names = [p["name"] for p in model.case["parameters"]]
-        prior = PopulationPrior(pop["spread_name"], tuple(pop["effects"].values()), pop["bound"])
-        tau = theta[:, names.index(pop["spread_name"])]
+        names = [p.name for p in model.case.parameters]
+        prior = PopulationPrior(pop.spread_name, tuple(pop.effects.values()), pop.bound)
+        tau = theta[:, names.index(pop.spread_name)]
         u = prior.draw_new(tau, np.random.default_rng([seed, 2]))
         u[0] = 0.0
         theta = np.c_[theta, u]
@@ -83,7 +87,7 @@ def regimes_of(runs) -> dict:
     return {name: (run["times_s"], run["regime"][0]) for name, run in runs.items()}
 
 
-def energy_table(case: dict, runs, weights):
+def energy_table(case: Case, runs, weights):
     """Absorbed laser energy over the irradiated E_in per experiment of a case (the energy factor
     the lumped heat balance needs: laser_gain x the absorbed fractions, averaged over the pulse).
 
@@ -95,16 +99,16 @@ def energy_table(case: dict, runs, weights):
     from sintercal.calibration.posterior import weighted_quantiles
 
     rows = []
-    for exp in case["experiments"]:
+    for exp in case.experiments:
         energy = experiment_laser_energy_J(case, exp)
-        value = np.asarray(runs[exp["name"]]["absorbed_over_irradiated"], dtype=float)
+        value = np.asarray(runs[exp.name]["absorbed_over_irradiated"], dtype=float)
         if not energy > 0:
             continue
         ok = np.isfinite(value) & (weights > 0)
         x, w = value[ok], weights[ok] / weights[ok].sum()
         mean = float(w @ x)
         q = weighted_quantiles(x, w, [0.05, 0.5, 0.95])
-        rows.append({"dataset": exp["name"], "energy_uJ": energy * 1e6, "mean": mean,
+        rows.append({"dataset": exp.name, "energy_uJ": energy * 1e6, "mean": mean,
                      "std": float(np.sqrt(w @ (x - mean) ** 2)), "q05": q[0], "q50": q[1],
                      "q95": q[2], "best": float(value[0]), "n_draws": int(ok.sum())})
     return pd.DataFrame(rows, columns=["dataset", "energy_uJ", "mean", "std", "q05", "q50", "q95",
@@ -163,26 +167,25 @@ def case_rmse_table(predictive):
 
 # ------------------------------------------------------------------------------------ hold-out
 
-def holdout_case(case: dict) -> dict | None:
+def holdout_case(case: Case) -> Case | None:
     """The case as it predicts its held-out experiment (that experiment alone), or None for a case
     without ``holdout``."""
-    exp = case.get("holdout_experiment")
+    exp = case.holdout_experiment
     if exp is None:
         return None
-    out = {**case, "experiments": [exp], "holdout": None, "holdout_experiment": None}
-    pop = case.get("population")
+    out = replace(case, experiments=(exp,), holdout=None, holdout_experiment=None)
+    pop = case.population
     if pop is not None:
         # a new pair: its effect is one more column, drawn from the population per draw
         # (posterior_runs(new_pair=...)); the calibrated pairs' effects do not apply to it
-        effect = f"{pop['parameter']}_effect_{exp['name']}"
-        template = next(p for p in case["parameters"] if p.get("role") == "effect")
-        out["parameters"] = [*case["parameters"], {**template, "name": effect, "experiments": [exp["name"]]}]
-        out["population"] = {**pop, "effects": {**pop["effects"], exp["name"]: effect}}
-        if pop.get("slope_name"):  # the trend at this pair's own covariate
-            from sintercal.config.case import covariate_value
-
-            out["population"]["covariate_values"] = {**pop["covariate_values"],
-                                                     exp["name"]: covariate_value(case, exp)}
+        effect = f"{pop.parameter}_effect_{exp.name}"
+        template = next(p for p in case.parameters if p.role == "effect")
+        resolved = replace(pop, effects=FrozenMap({**pop.effects, exp.name: effect}))
+        if pop.slope_name:  # the trend at this pair's own covariate
+            resolved = replace(resolved, covariate_values=FrozenMap(
+                {**pop.covariate_values, exp.name: covariate_value(case, exp)}))
+        out = replace(out, parameters=(*case.parameters, replace(template, name=effect, experiments=(exp.name,))),
+                      population=resolved)
     return out
 
 
@@ -268,13 +271,13 @@ def add_measurement_band(table, observations, simulations, draws, rng, learned=N
         table.loc[rows, "q95_measured"] = q95 + offset
 
 
-def holdout_table(case: dict, theta, weights, log_likelihood, absorption=None,
+def holdout_table(case: Case, theta, weights, log_likelihood, absorption=None,
                   temperature_mode: str = "mean", seed: int = 0, n_draws: int = HOLDOUT_DRAWS):
     """Posterior prediction of a case's held-out experiment.
 
     Parameters
     ----------
-    case : dict
+    case : Case
         A loaded case with ``holdout``.
     theta : ndarray[N, p]
         The pooled posterior samples (columns: the case's parameters, SI).
@@ -299,9 +302,9 @@ def holdout_table(case: dict, theta, weights, log_likelihood, absorption=None,
     """
     predict = holdout_case(case)
     if predict is None:
-        raise ValueError(f"case {case['name']!r} has no holdout")
+        raise ValueError(f"case {case.name!r} has no holdout")
     model = BatchModel(predict, absorption, temperature_mode)
-    new_pair = predict["experiments"][0]["name"] if predict.get("population") else None
+    new_pair = predict.experiments[0].name if predict.population else None
     runs, row_weights = posterior_runs(model, theta, weights, log_likelihood, n_draws, seed, new_pair)
     pool = {"weights": row_weights, "best_index": 0, "curves": to_simulations(predict, runs)}
     observations = observations_from_case(predict)
@@ -315,14 +318,14 @@ def holdout_table(case: dict, theta, weights, log_likelihood, absorption=None,
     draws = np.repeat(np.arange(len(row_weights)), row_weights.astype(int))  # the best has weight 0
     add_measurement_band(table, observations, pool["curves"], draws, np.random.default_rng([seed, 1]),
                          learned)
-    exp = predict["experiments"][0]
+    exp = predict.experiments[0]
     table.insert(1, "energy_uJ", experiment_laser_energy_J(case, exp) * 1e6)
-    table["holdout"] = exp["name"]
+    table["holdout"] = exp.name
     table["n_draws"] = len(row_weights) - 1
     return table
 
 
-def prediction_table(case: dict, theta, weights, log_likelihood, absorption=None,
+def prediction_table(case: Case, theta, weights, log_likelihood, absorption=None,
                      temperature_mode: str = "mean", seed: int = 0, n_draws: int = HOLDOUT_DRAWS):
     """Posterior prediction of a case's pairs never measured (``predict:``).
 
@@ -350,15 +353,15 @@ def prediction_table(case: dict, theta, weights, log_likelihood, absorption=None
                                    log_likelihood, n_draws, seed)
     sums = noise_sums(calibrated_obs, to_simulations(case, calibrated))
     rows = []
-    for entry in case.get("predict", []):
-        predict = holdout_case({**case, "holdout_experiment": entry})
-        new_pair = entry["name"] if predict.get("population") else None
+    for entry in case.predict:
+        predict = holdout_case(replace(case, holdout_experiment=entry))
+        new_pair = entry.name if predict.population else None
         runs, w = posterior_runs(BatchModel(predict, absorption, temperature_mode), theta, weights,
                                  log_likelihood, n_draws, seed, new_pair)
-        run = runs[entry["name"]]
+        run = runs[entry.name]
         radius = experiment_radius_m(case, entry)
         curves = {"neck_ratio": (run["neck_ratio"], 0.0)}
-        if case["scene"]["heat"]:
+        if case.scene.heat:
             curves["temperature"] = (run["pair_temperature_K"], -KELVIN)
         for observable, (x, offset) in curves.items():
             draws = np.repeat(np.arange(len(w)), w.astype(int))
@@ -376,7 +379,7 @@ def prediction_table(case: dict, theta, weights, log_likelihood, absorption=None
                 noisy = noisy + sigma[:, None] * rng.standard_normal(noisy.shape)
                 measured = np.quantile(noisy, [0.05, 0.95], axis=0).T
             rows.append(pd.DataFrame({
-                "dataset": entry["name"], "energy_uJ": experiment_laser_energy_J(case, entry) * 1e6, "radius_m": radius,
+                "dataset": entry.name, "energy_uJ": experiment_laser_energy_J(case, entry) * 1e6, "radius_m": radius,
                 "observable": observable, "time_s": run["times_s"], "best": x[0] + offset,
                 "q05": q[:, 0] + offset, "q50": q[:, 1] + offset, "q95": q[:, 2] + offset,
                 "q05_measured": measured[:, 0] + offset, "q95_measured": measured[:, 1] + offset,

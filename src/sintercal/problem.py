@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .config import Case
 from .scenes import build_model, dataset_name, observable_of, scene_kind, to_simulations as _to_simulations
 from .scenes.pair import (KELVIN, LASER_PAIR, TEMPERATURE_MODES, BatchModel, pair_temperature, scenes,
                           simulate_samples)
@@ -26,25 +27,25 @@ __all__ = ["KELVIN", "OBSERVABLES", "TEMPERATURE_MODES", "BatchModel", "build_mo
 OBSERVABLES = {key: (o.name, o.unit, o.offset) for key, o in LASER_PAIR.observables.items()}
 
 
-def to_simulations(case: dict, runs: dict) -> dict:
+def to_simulations(case: Case, runs: dict) -> dict:
     """Curves of a scene model's runs (or gathered batches) in the calibration's format:
     ``{dataset: (times_s[K], curves[N, 1, K])}`` (:func:`sintercal.scenes.to_simulations`)."""
     return _to_simulations(case, runs, scene_kind(case))
 
 
-def space_from_case(case: dict):
+def space_from_case(case: Case):
     """:class:`~sintercal.calibration.ParameterSpace` of a case's ``parameters`` list."""
     from sintercal.calibration import ParameterSpace
 
-    pop = case.get("population")
-    prior = None if not pop else {"spread": pop["spread_name"], "effects": list(pop["effects"].values()),
-                                  "bound": pop["bound"]}
-    return ParameterSpace([{"name": p["name"], "lower": p["lower"], "upper": p["upper"],
-                            "unit": p["unit"], "scale": p["scale"]} for p in case["parameters"]],
+    pop = case.population
+    prior = None if not pop else {"spread": pop.spread_name, "effects": list(pop.effects.values()),
+                                  "bound": pop.bound}
+    return ParameterSpace([{"name": p.name, "lower": p.lower, "upper": p.upper,
+                            "unit": p.unit, "scale": p.scale} for p in case.parameters],
                           population=prior)
 
 
-def noise_model(case: dict, index: int, observable: str):
+def noise_model(case: Case, index: int, observable: str):
     """The :class:`~sintercal.calibration.noise.NoiseModel` of one series of a case (its settings
     over the scene observable's default noise model, :func:`sintercal.config.noise.noise_spec`),
     or a :class:`ConfigError` naming the case file and key."""
@@ -57,11 +58,11 @@ def noise_model(case: dict, index: int, observable: str):
         return NoiseModel.from_dict(noise_spec(case, index, observable, default))
     except ConfigError as exc:
         setting = exc.key.split(".", 1)[1]  # "noise.sigma" -> "sigma"
-        raise ConfigError(exc.message, file=case.get("source_file"),
+        raise ConfigError(exc.message, file=case.source_file,
                           key=f"{noise_key(index, observable)}.{setting}", value=exc.value) from None
 
 
-def observations_from_case(case: dict):
+def observations_from_case(case: Case):
     """:class:`~sintercal.calibration.Observations`: one series per (experiment, observable).
 
     Each series carries its noise model (``experiments[].noise``, completed by the scene
@@ -75,11 +76,11 @@ def observations_from_case(case: dict):
     from sintercal.config.noise import counted_series, noise_key
     from sintercal.errors import ConfigError
 
-    bayesian = case.get("likelihood", "bayesian") == "bayesian"
+    bayesian = case.likelihood == "bayesian"
     series, groups = [], {}
     for i, observable, w in counted_series(case):
-        exp = case["experiments"][i]
-        times, values = exp["data"][observable]
+        exp = case.experiments[i]
+        times, values = exp.data[observable]
         obs = observable_of(case, i, observable)
         here = noise_key(i, observable)
         noise = noise_model(case, i, observable) if bayesian else None
@@ -91,7 +92,7 @@ def observations_from_case(case: dict):
                               f"time of {noise.correlation_time_s!r} s: a jump there would outweigh "
                               f"every other point of the series; add the time to "
                               f"correlation_breaks_s (a discontinuity) or drop one point",
-                              file=case.get("source_file"), key=f"{here}.correlation_breaks_s",
+                              file=case.source_file, key=f"{here}.correlation_breaks_s",
                               value=list(noise.correlation_breaks_s))
         if noise is not None and noise.group is not None:
             first = groups.setdefault(noise.group, (noise, here, np.asarray(times, float)))
@@ -99,34 +100,35 @@ def observations_from_case(case: dict):
             if conflict is not None:
                 setting, what = conflict
                 raise ConfigError(f"noise group {noise.group!r} shares one sigma: {what} at {first[1]}",
-                                  file=case.get("source_file"), key=f"{here}.{setting}",
+                                  file=case.source_file, key=f"{here}.{setting}",
                                   value=getattr(noise, setting))
             if noise.one_curve and not np.array_equal(first[2], np.asarray(times, float)):
                 raise ConfigError(f"noise group {noise.group!r} is one curve (one_curve), but this "
                                   f"series' {len(times)} times differ from the {first[2].size} of "
                                   f"{first[1]}: copies of one curve share its times",
-                                  file=case.get("source_file"), key=f"{here}.one_curve",
+                                  file=case.source_file, key=f"{here}.one_curve",
                                   value=noise.one_curve)
-        series.append(Experiment(dataset_name(exp["name"], obs), times, (obs.name,),
+        series.append(Experiment(dataset_name(exp.name, obs), times, (obs.name,),
                                  np.asarray(values, dtype=float) + obs.offset, weight=w, noise=noise))
     return Observations(series)
 
 
-def settings_from_config(filter_cfg: dict, case: dict | None = None):
+def settings_from_config(filter_cfg: dict, case: Case | None = None):
     """:class:`~sintercal.calibration.FilterSettings` from the workflow config's ``filter`` block,
     with the case's ``likelihood`` and the case's own ``filter`` block over it."""
     from sintercal.calibration import FilterSettings
+    from sintercal.config.case_types import thaw
     from sintercal.errors import ConfigError
 
     cfg = dict(filter_cfg)
     if case is None:
         return FilterSettings.from_dict(cfg)
-    own = case.get("filter") or {}
-    cfg.update(own, likelihood=case.get("likelihood", "bayesian"))
+    own = thaw(case.filter or {})
+    cfg.update(own, likelihood=case.likelihood)
     try:
         return FilterSettings.from_dict(cfg)
     except ConfigError as exc:
         if exc.key not in own:
             raise
-        raise ConfigError(exc.message, file=case.get("source_file"), key=f"filter.{exc.key}",
+        raise ConfigError(exc.message, file=case.source_file, key=f"filter.{exc.key}",
                           value=exc.value) from None

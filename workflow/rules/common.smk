@@ -122,7 +122,7 @@ def engine_warm(wildcards):
 
 def _trace_of(case):
     """(material, key, spec): the trace a case's DEM table comes from (shared by equal specs)."""
-    material = case["material"]["name"]
+    material = case.material["name"]
     spec = case_trace_spec(case, config["raytrace"], config["seed"])
     return material, trace_key(spec), spec
 
@@ -170,16 +170,16 @@ def trace_params(wildcards):
 
 def case_material(wildcards):
     """The material file of a case (its values are part of the case's physics)."""
-    return os.path.relpath(CASES[wildcards.case]["material"]["source_file"])
+    return os.path.relpath(CASES[wildcards.case].material["source_file"])
 
 
 def case_data(wildcards):
     """The measured series of a case, relative to the working directory (inputs, so that editing
     the data reruns the calibration; relative, so that a moved project is still complete)."""
     case = CASES[wildcards.case]
-    experiments = case["experiments"] + [e for e in [case["holdout_experiment"]] if e]
-    files = [os.path.relpath(e[obs]) for e in experiments for obs in e["data"]]
-    return sorted(files + [os.path.relpath(f) for f in case["source_files"][1:]])  # + extended cases
+    experiments = [*case.experiments, *[e for e in [case.holdout_experiment] if e]]
+    files = [os.path.relpath(getattr(e, obs)) for e in experiments for obs in e.data]
+    return sorted(files + [os.path.relpath(f) for f in case.source_files[1:]])  # + extended cases
 
 
 from snakemake.rules import Rule as _Rule  # noqa: E402
@@ -230,7 +230,7 @@ def analysed_chain(wildcards):
     (converged, or MAX_ITERATIONS): the data-dependent length of the DAG."""
     from sintercal.pipeline import is_final
 
-    likelihood = CASES[wildcards.case]["likelihood"]
+    likelihood = CASES[wildcards.case].likelihood
     files = []
     for i in range(MAX_ITERATIONS):
         path = checkpoints.analyse.get(case=wildcards.case, iteration=f"{i:03d}").output[0]
@@ -275,7 +275,7 @@ def case_outputs(case):
     return out
 
 
-HOLDOUT_CASES = [name for name, case in CASES.items() if case["holdout_experiment"]]
+HOLDOUT_CASES = [name for name, case in CASES.items() if case.holdout_experiment]
 
 
 def holdout_outputs(case):
@@ -285,7 +285,7 @@ def holdout_outputs(case):
     return out
 
 
-PREDICT_CASES = [name for name, case in CASES.items() if case.get("predict")]
+PREDICT_CASES = [name for name, case in CASES.items() if case.predict]
 
 
 def prediction_outputs(case):

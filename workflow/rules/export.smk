@@ -4,7 +4,7 @@ import sys
 
 
 #: cases whose contact law MercuryDPM can run (the kinetic law is refused by the export)
-EXPORT_CASES = [name for name, case in CASES.items() if case["contact"]["law"] in ("mercurydpm", "mercurydpm_stable")]
+EXPORT_CASES = [name for name, case in CASES.items() if case.contact.law in ("mercurydpm", "mercurydpm_stable")]
 
 
 rule export_mercurydpm:

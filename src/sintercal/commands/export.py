@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import Case
 from ..errors import InputError
 from .simulate import _read_calibrated, draw_indices
 
@@ -72,7 +73,7 @@ def _case_file(results: Path, given: str | None) -> tuple[Path, str | None]:
     return path, recorded
 
 
-def _absorption(case: dict, results: Path, given: str | None):
+def _absorption(case: Case, results: Path, given: str | None):
     from ..config import uses_traced_absorption
     from ..io.absorption import read_table
 
@@ -109,8 +110,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--out {args.out}: is a file; expected a directory (created if missing)")
     case_path, recorded = _case_file(results, args.case)
     case = load_case(case_path)
-    if recorded and recorded != case["name"]:
-        raise InputError(f"--case {case_path}: case {case['name']!r}, but {results}/calibration.h5 is of "
+    if recorded and recorded != case.name:
+        raise InputError(f"--case {case_path}: case {case.name!r}, but {results}/calibration.h5 is of "
                          f"case {recorded!r}")
     law = X.exportable_law(case)  # refused here, before anything is read or run
     values, _ = _read_calibrated(str(summary), case, "q50", 0)
@@ -129,14 +130,14 @@ def run(args: argparse.Namespace) -> int:
     labels = ["posterior median (q50 of posterior_summary.csv)"] + [
         f"posterior draw {i} of {n} (posterior.nc)" for i in picked]
     table = _absorption(case, results, args.absorption)
-    experiments = [e for e in case["experiments"]] or [None]
+    experiments = [e for e in case.experiments] or [None]
     scenes, checks, model = {}, {}, {}
     for exp in experiments:
-        name = exp["name"] if exp else case["name"]
-        scene = build_scene(case, experiment=exp["name"] if exp else None, absorption=table)
-        mv = model_values(case, values, exp["name"] if exp else None)
+        name = exp.name if exp else case.name
+        scene = build_scene(case, experiment=exp.name if exp else None, absorption=table)
+        mv = model_values(case, values, exp.name if exp else None)
         median = {k: float(np.asarray(v)[0]) for k, v in mv.items()}
-        times = X.measured_times(exp) if exp and exp.get("data") else {"neck_ratio": scene.times_s}
+        times = X.measured_times(exp) if exp and exp.data else {"neck_ratio": scene.times_s}
         check = X.check_time_step(scene, median, times, neck_tolerance=args.neck_tolerance,
                                   temperature_tolerance_K=args.temperature_tolerance, max_steps=args.max_steps)
         if check.checked:

@@ -16,6 +16,7 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 
+from ..config import Case
 from ..errors import InputError, SintercalError
 from . import check_output
 
@@ -94,26 +95,26 @@ def _parse_params(items: list[str]) -> dict:
     return values
 
 
-def _check_box(case: dict, values: dict, source: dict) -> None:
+def _check_box(case: Case, values: dict, source: dict) -> None:
     """Refuse values outside the case's box, naming the parameter, the box and the case file.
 
     ``source`` names where each value came from (``--param``, ``--params-csv FILE``).
     """
-    for i, par in enumerate(case["parameters"]):
-        if par["name"] not in values:
+    for i, par in enumerate(case.parameters):
+        if par.name not in values:
             continue
-        arr = np.atleast_1d(np.asarray(values[par["name"]], dtype=float))
-        outside = np.flatnonzero((arr < par["lower"]) | (arr > par["upper"]))
+        arr = np.atleast_1d(np.asarray(values[par.name], dtype=float))
+        outside = np.flatnonzero((arr < par.lower) | (arr > par.upper))
         if outside.size:
             k = int(outside[0])
             row = f" (data row {k + 1})" if arr.size > 1 else ""
-            raise InputError(f"{source[par['name']]}: {par['name']} = {float(arr[k])!r}{row} lies outside the case's box "
-                             f"[{par['lower']!r}, {par['upper']!r}] {par['unit']} ({case['source_file']}, key "
+            raise InputError(f"{source[par.name]}: {par.name} = {float(arr[k])!r}{row} lies outside the case's box "
+                             f"[{par.lower!r}, {par.upper!r}] {par.unit} ({case.source_file}, key "
                              f"'parameters.{i}'); the model is checked only there: pass --allow-outside-box "
                              "to simulate it anyway")
 
 
-def _read_params_csv(path: str, case: dict, given: dict) -> tuple[dict, int]:
+def _read_params_csv(path: str, case: Case, given: dict) -> tuple[dict, int]:
     """Columns of ``path`` for the case's parameters not in ``given`` (float arrays) and the row count."""
     try:
         frame = pd.read_csv(path)
@@ -125,31 +126,31 @@ def _read_params_csv(path: str, case: dict, given: dict) -> tuple[dict, int]:
     if len(frame) > MAX_BATCH_ROWS:
         raise InputError(f"--params-csv {path}: {len(frame)} rows, more than {MAX_BATCH_ROWS}; split the batch "
                          "into several files (each row is a full simulation in the output)")
-    params = case["parameters"]
-    names = [p["name"] for p in params]
+    params = case.parameters
+    names = [p.name for p in params]
     columns = {}
     for p in params:
-        if p["name"] in frame.columns:
-            columns[p["name"]] = p["name"]
+        if p.name in frame.columns:
+            columns[p.name] = p.name
     if len(columns) < len(params):
         # the pipeline's samples.csv names its columns with a unit suffix (only needed then)
         from ..calibration.summary import column_name
 
         for p in params:
-            suffixed = column_name(p["name"], p["unit"])
-            if p["name"] not in columns and suffixed in frame.columns:
-                columns[p["name"]] = suffixed
+            suffixed = column_name(p.name, p.unit)
+            if p.name not in columns and suffixed in frame.columns:
+                columns[p.name] = suffixed
     both = sorted(set(columns) & set(given))
     if both:
         raise InputError(f"--params-csv {path}: {both} given both as column(s) and as --param; give each "
                          f"parameter once")
     missing = [n for n in names if n not in columns and n not in given]
     if missing:
-        raise InputError(f"--params-csv {path}: missing column(s) {missing} for case {case['name']!r} "
+        raise InputError(f"--params-csv {path}: missing column(s) {missing} for case {case.name!r} "
                          f"(it calibrates {names}); add them, or set them for every row with --param NAME=VALUE")
     ignored = sorted(set(frame.columns) - set(columns.values()))
     if ignored:
-        log.info("--params-csv %s: ignoring column(s) %s (not parameters of case %s)", path, ignored, case["name"])
+        log.info("--params-csv %s: ignoring column(s) %s (not parameters of case %s)", path, ignored, case.name)
     values = {}
     for name, col in columns.items():
         try:
@@ -174,12 +175,12 @@ def draw_indices(n: int, k: int) -> np.ndarray:
     return np.rint(np.linspace(0, n - 1, k)).astype(np.int64) if k > 1 else np.array([n // 2] * k, dtype=np.int64)
 
 
-def _read_calibrated(path: str, case: dict, stat: str, draws: int) -> tuple[dict, int]:
+def _read_calibrated(path: str, case: Case, stat: str, draws: int) -> tuple[dict, int]:
     """Parameter values of a calibrated case: a ``posterior_summary.csv`` column or a
     ``calibration.h5``'s ``posterior/<stat>`` (one set), or ``draws`` equal-weight draws of a
     ``posterior.nc``'s posterior group, evenly spaced through it (:func:`draw_indices`; all of
     them where it holds no more)."""
-    names = [p["name"] for p in case["parameters"]]
+    names = [p.name for p in case.parameters]
     if path.endswith(".csv"):
         try:
             frame = pd.read_csv(path)
@@ -193,7 +194,7 @@ def _read_calibrated(path: str, case: dict, stat: str, draws: int) -> tuple[dict
         missing = [n for n in names if n not in by.index]
         if missing:
             raise InputError(f"--from {path}: no row for {missing}: the summary is of another case than "
-                             f"{case['name']!r}")
+                             f"{case.name!r}")
         return {n: float(by[n]) for n in names}, 1
     if path.endswith(".nc"):
         if draws < 1:
@@ -208,7 +209,7 @@ def _read_calibrated(path: str, case: dict, stat: str, draws: int) -> tuple[dict
             missing = [n for n in names if n not in post]
             if missing:
                 raise InputError(f"--from {path}: no posterior variable {missing}: the file is of another "
-                                 f"case than {case['name']!r}")
+                                 f"case than {case.name!r}")
             values = {n: np.asarray(post[n].values, dtype=float).ravel() for n in names}
         total = len(next(iter(values.values())))
         if draws < total:
@@ -226,7 +227,7 @@ def _read_calibrated(path: str, case: dict, stat: str, draws: int) -> tuple[dict
         missing = [n for n in names if n not in by]
         if missing:
             raise InputError(f"--from {path}: no posterior value for {missing}: the file is of another "
-                             f"case than {case['name']!r}")
+                             f"case than {case.name!r}")
         return {n: float(by[n]) for n in names}, 1
     raise InputError(f"--from {path}: expected a posterior_summary.csv, a calibration.h5 or a posterior.nc")
 
@@ -267,7 +268,7 @@ def run(args: argparse.Namespace) -> int:
         columns, n = _read_params_csv(args.params_csv, case, given)
         values.update(columns)
         source.update(dict.fromkeys(columns, f"--params-csv {args.params_csv}"))
-    experiments = [e["name"] for e in case["experiments"]] or [None]
+    experiments = [e.name for e in case.experiments] or [None]
     # the values are checked against each scene before the material's table is traced (a first
     # run of a material traces for several seconds): the check does not depend on the table
     traced = uses_traced_absorption(case)
@@ -285,7 +286,7 @@ def run(args: argparse.Namespace) -> int:
         res = simulate(scene, model_values(case, values, exp), n=n, law=args.law)
         steps = (f"up to {int(res.qs_steps.max())} adaptive steps" if res.fidelity == "quasistatic"
                  else f"{res.n_steps} steps of {res.dt:.3e} s")
-        log.info("case %s%s: %d sample(s), %s, law %s: %.2f s", case["name"],
+        log.info("case %s%s: %d sample(s), %s, law %s: %.2f s", case.name,
                  f" ({exp})" if exp and len(experiments) > 1 else "", n, steps, res.law,
                  time.perf_counter() - start)
         for i in range(n):
@@ -303,20 +304,20 @@ def run(args: argparse.Namespace) -> int:
             log.warning("%d sample(s) failed (first: sample %d, %s); their rows are NaN", bad.size, bad[0],
                         STATUS_TEXT.get(int(res.status[bad[0]]), f"status {int(res.status[bad[0]])}"))
     if failed == n * len(experiments):
-        raise SintercalError(f"case {case['name']!r}: every sample failed (their curves are NaN); "
+        raise SintercalError(f"case {case.name!r}: every sample failed (their curves are NaN); "
                              f"nothing written to {args.out}")
     pd.concat(frames, ignore_index=True).to_csv(args.out, index=False, float_format="%.17g")
     _write_parameters(args.out, case, values, n, batch)
     return 0
 
 
-def _write_parameters(out: str, case: dict, values: dict, n: int, batch: bool) -> None:
+def _write_parameters(out: str, case: Case, values: dict, n: int, batch: bool) -> None:
     """``<out stem>.parameters.csv`` beside the output: the values every sample ran with (the case's
     calibratable parameters; the others are the case's fixed values), one row per sample."""
     from ..calibration.summary import column_name
 
-    frame = pd.DataFrame({column_name(p["name"], p["unit"]): np.broadcast_to(
-        np.asarray(values[p["name"]], dtype=float), (n,)) for p in case["parameters"] if p["name"] in values})
+    frame = pd.DataFrame({column_name(p.name, p.unit): np.broadcast_to(
+        np.asarray(values[p.name], dtype=float), (n,)) for p in case.parameters if p.name in values})
     frame.insert(0, "sample", np.arange(n))
     path = out[:-4] + ".parameters.csv" if out.endswith(".csv") else out + ".parameters.csv"
     frame.to_csv(path, index=False, float_format="%.17g")

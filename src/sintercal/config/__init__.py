@@ -1,5 +1,7 @@
-"""Validated configuration: materials and cases as plain data, checked against JSON schemas."""
+"""Validated configuration: materials as plain data and cases as typed, immutable objects
+(:class:`Case`), checked against JSON schemas."""
 
+from .case_types import Case, Experiment, Parameter, Population
 from .case import (experiment_laser_energy_J, experiment_radius_m, has_laser, load_case,
                    restrict_case, uses_traced_absorption)
 from .loader import (
@@ -10,6 +12,6 @@ from .loader import (
     validate,
 )
 
-__all__ = ["MATERIALS_DIR", "experiment_laser_energy_J", "experiment_radius_m", "has_laser",
+__all__ = ["Case", "Experiment", "MATERIALS_DIR", "Parameter", "Population", "experiment_laser_energy_J", "experiment_radius_m", "has_laser",
            "load_case", "load_material", "material_path", "load_yaml", "restrict_case",
            "uses_traced_absorption", "validate"]

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 from ..errors import ConfigError
+from .case_types import Case, Experiment, FrozenMap, Parameter, thaw
 from .experiments import COLUMNS, check_plausible, read_series
 from .loader import is_path, load_material, load_yaml, validate
 from .parameters import MODEL_PARAMETERS
@@ -67,154 +69,153 @@ def _check_fixed(fixed: dict, file: str, prefix: str) -> None:
 EFFECT_BOUND_SPREADS = 4.0
 
 
-def _expand_population(case: dict, file: str) -> None:
-    """Add a population's spread and one effect per experiment to ``case["parameters"]``.
+def _expand_population(case: Case, file: str) -> Case:
+    """The case with a population's spread and one effect per experiment added to its parameters.
 
     ``population.parameter`` names a shared calibrated parameter; each experiment gets the
     parameter ``<parameter>_effect_<experiment>`` (``role: effect``: experiment i's value is the
     shared value times exp(u_i), or plus u_i on the linear scale) and the case one
     ``<parameter>_spread`` (``role: spread``: tau, uniform on (0, spread.upper)). The resolved
-    block is ``case["population"]`` with ``spread``, ``effects`` ({experiment: parameter name}) and
-    ``bound`` added. No population: ``case["population"]`` is None.
+    :class:`Population` has ``spread_name``, ``effects`` ({experiment: parameter name}),
+    ``bound`` and ``model`` set.
     """
-    pop = case.get("population")
+    pop = case.population
     if pop is None:
-        case["population"] = None
-        return
-    by_name = {p["name"]: (i, p) for i, p in enumerate(case["parameters"])}
-    name = pop["parameter"]
+        return case
+    by_name = {p.name: (i, p) for i, p in enumerate(case.parameters)}
+    name = pop.parameter
     if name not in by_name:
         raise ConfigError(f"not a calibrated parameter of the case; calibrated: {sorted(by_name)}",
                           file=file, key="population.parameter", value=name)
     i, par = by_name[name]
-    if par.get("experiments"):
+    if par.experiments:
         raise ConfigError("the pooled parameter must be shared by every experiment (no "
                           "parameters[].experiments): the effects are its per-experiment shifts",
-                          file=file, key=f"parameters.{i}.experiments", value=par["experiments"])
-    scale = pop.get("scale", "log")
-    if scale == "log" and par["lower"] <= 0:
+                          file=file, key=f"parameters.{i}.experiments", value=list(par.experiments))
+    scale = pop.scale
+    if scale == "log" and par.lower <= 0:
         raise ConfigError("a log-scale effect multiplies a positive parameter", file=file,
                           key="population.scale", value=scale)
-    experiments = [e["name"] for e in case["experiments"]]
+    experiments = [e.name for e in case.experiments]
     if len(experiments) < 2:
         raise ConfigError("a population needs at least two experiments to learn a spread from",
                           file=file, key="population", value=experiments)
-    upper = float(pop["spread"]["upper"])
-    bound = float(pop.get("effect_bound", EFFECT_BOUND_SPREADS * upper))
+    upper = float(pop.spread.upper)
+    bound = float(EFFECT_BOUND_SPREADS * upper if pop.effect_bound is None else pop.effect_bound)
     if not bound > 2.0 * upper:
         raise ConfigError(f"must exceed twice spread.upper ({2.0 * upper}): a truncation inside "
                           "two spreads changes the population itself", file=file,
                           key="population.effect_bound", value=bound)
-    unit = "-" if scale == "log" else par["unit"]
+    unit = "-" if scale == "log" else par.unit
     spread = f"{name}_spread"
     effects = {e: f"{name}_effect_{e}" for e in experiments}
     clash = sorted({spread, *effects.values()} & set(by_name))
     if clash:
         raise ConfigError("a parameter has the name of a population parameter", file=file,
                           key="parameters", value=clash)
-    case["parameters"].append({"name": spread, "model": None, "role": "spread", "unit": unit,
-                               "lower": 0.0, "upper": upper, "scale": "linear"})
-    for exp, effect in effects.items():
-        case["parameters"].append({"name": effect, "model": None, "role": "effect", "unit": unit,
-                                   "lower": -bound, "upper": bound, "scale": "linear",
-                                   "experiments": [exp]})
-    case["population"] = {**pop, "scale": scale, "spread_name": spread, "effects": effects,
-                          "bound": bound, "model": par["model"]}
-    if pop.get("covariate"):
-        _add_covariate(case, name, unit, file)
+    added = [Parameter(name=spread, model=None, role="spread", unit=unit, lower=0.0, upper=upper,
+                       scale="linear")]
+    added += [Parameter(name=effect, model=None, role="effect", unit=unit, lower=-bound, upper=bound,
+                        scale="linear", experiments=(exp,)) for exp, effect in effects.items()]
+    resolved = replace(pop, spread_name=spread, effects=FrozenMap(effects), bound=bound, model=par.model)
+    case = replace(case, parameters=(*case.parameters, *added), population=resolved)
+    return _add_covariate(case, name, unit, file) if pop.covariate else case
 
 
-def covariate_value(case: dict, experiment: dict) -> float:
+def covariate_value(case: Case, experiment: Experiment) -> float:
     """An experiment's relative covariate x = (c - c_ref)/c_ref in a case whose population has a
     trend (calibrated, held-out or predicted pairs alike)."""
-    pop = case["population"]
-    if experiment["name"] in pop["covariate_values"]:
-        return pop["covariate_values"][experiment["name"]]
-    reference = pop["covariate_reference"]
-    return (_covariate_of(case, experiment, pop["covariate"]["name"]) - reference) / reference
+    pop = case.population
+    if experiment.name in pop.covariate_values:
+        return pop.covariate_values[experiment.name]
+    reference = pop.covariate_reference
+    return (_covariate_of(case, experiment, pop.covariate.name) - reference) / reference
 
 
-def _covariate_of(case: dict, experiment: dict, name: str) -> float:
+def _covariate_of(case: Case, experiment: Experiment, name: str) -> float:
     """An experiment's laser energy [J] or particle radius [m] (its own scene, else the case's)."""
     if name == "laser_energy_J":
         return experiment_laser_energy_J(case, experiment)
     return experiment_radius_m(case, experiment)
 
 
-def experiment_laser_energy_J(case: dict, experiment: dict) -> float:
+def experiment_laser_energy_J(case: Case, experiment: Experiment | None) -> float:
     """The irradiated laser energy E_in [J] of one experiment of a case (calibrated, held out or
-    to predict): its own ``scene.laser_energy_J``, else the case's ``scene.laser.energy_J``; 0
-    without a laser."""
-    own = experiment.get("scene", {}).get("laser_energy_J")
+    to predict; None: the case's own scene): its own ``scene.laser_energy_J``, else the case's
+    ``scene.laser.energy_J``; 0 without a laser."""
+    own = experiment.scene.laser_energy_J if experiment is not None else None
     if own is not None:
         return float(own)
-    return float((case["scene"].get("laser") or {}).get("energy_J", 0.0))
+    laser = case.scene.laser
+    return float(laser.energy_J) if laser is not None else 0.0
 
 
-def experiment_radius_m(case: dict, experiment: dict) -> float:
-    """The particle radius [m] of one experiment of a case: its own ``scene.radius_m``, else the
-    case's ``scene.radius_m``, else the material's."""
-    scene = {**case["scene"], **experiment.get("scene", {})}
-    return float(scene.get("radius_m", case["material"]["radius_m"]))
+def experiment_radius_m(case: Case, experiment: Experiment | None) -> float:
+    """The particle radius [m] of one experiment of a case (None: the case's own scene): its own
+    ``scene.radius_m``, else the case's ``scene.radius_m``, else the material's."""
+    for radius in (experiment.scene.radius_m if experiment is not None else None, case.scene.radius_m):
+        if radius is not None:
+            return float(radius)
+    return float(case.material["radius_m"])
 
 
-def _add_covariate(case: dict, name: str, unit: str, file: str) -> None:
+def _add_covariate(case: Case, name: str, unit: str, file: str) -> Case:
     """A population's trend with an experiment property: the slope parameter
     ``<parameter>_slope`` and each pair's relative covariate x_i (calibrated, held-out and
     predicted pairs alike) in ``population.covariate_values``."""
-    pop = case["population"]
-    covariate = pop["covariate"]["name"]
-    calibrated = {e["name"]: _covariate_of(case, e, covariate) for e in case["experiments"]}
+    pop = case.population
+    covariate = pop.covariate.name
+    calibrated = {e.name: _covariate_of(case, e, covariate) for e in case.experiments}
     reference = sum(calibrated.values()) / len(calibrated)
     if reference <= 0 or max(calibrated.values()) == min(calibrated.values()):
         raise ConfigError(f"the experiments' {covariate} does not vary ({sorted(set(calibrated.values()))}): "
                           "a trend needs different values", file=file, key="population.covariate.name",
                           value=covariate)
-    others = [case["holdout_experiment"]] if case["holdout_experiment"] else []
-    values = {**calibrated, **{e["name"]: _covariate_of(case, e, covariate) for e in others}}
+    others = [case.holdout_experiment] if case.holdout_experiment else []
+    values = {**calibrated, **{e.name: _covariate_of(case, e, covariate) for e in others}}
     # the pairs to predict are left out: they change no calibration (nor its store key);
     # covariate_value gives theirs from the reference
-    pop["covariate_reference"] = reference
-    pop["covariate_values"] = {n: (v - reference) / reference for n, v in values.items()}
-    pop["slope_name"] = slope = f"{name}_slope"
-    bound = float(pop["covariate"]["slope_bound"])
-    case["parameters"].append({"name": slope, "model": None, "role": "slope", "unit": unit,
-                               "lower": -bound, "upper": bound, "scale": "linear"})
+    slope = f"{name}_slope"
+    bound = float(pop.covariate.slope_bound)
+    resolved = replace(pop, covariate_reference=reference, slope_name=slope,
+                       covariate_values=FrozenMap({n: (v - reference) / reference for n, v in values.items()}))
+    return replace(case, population=resolved, parameters=(
+        *case.parameters, Parameter(name=slope, model=None, role="slope", unit=unit, lower=-bound,
+                                    upper=bound, scale="linear")))
 
 
-def _check_scene_overrides(case: dict, file: str) -> None:
+def _check_scene_overrides(case: Case, file: str) -> None:
     """A per-experiment radius needs an absorption that does not depend on it; a predicted pair
     has a name of its own and valid fixed values."""
-    pairs = [(f"experiments.{i}", e) for i, e in enumerate(case["experiments"])]
-    if case["holdout_experiment"]:
-        pairs.append(("holdout", case["holdout_experiment"]))
-    pairs += [(f"predict.{i}", e) for i, e in enumerate(case.get("predict", []))]
+    pairs = [(f"experiments.{i}", e) for i, e in enumerate(case.experiments)]
+    if case.holdout_experiment:
+        pairs.append(("holdout", case.holdout_experiment))
+    pairs += [(f"predict.{i}", e) for i, e in enumerate(case.predict)]
     for key, exp in pairs:
-        if "radius_m" in exp.get("scene", {}) and uses_traced_absorption(case):
+        if exp.scene.radius_m is not None and uses_traced_absorption(case):
             raise ConfigError("the ray-traced absorption is tabulated for one radius (the case's); "
                               "give each radius its own case", file=file,
-                              key=f"{key}.scene.radius_m", value=exp["scene"]["radius_m"])
-    measured = {e["name"] for key, e in pairs if not key.startswith("predict")}
+                              key=f"{key}.scene.radius_m", value=exp.scene.radius_m)
+    measured = {e.name for key, e in pairs if not key.startswith("predict")}
     seen = set()
-    for i, entry in enumerate(case.get("predict", [])):
-        if entry["name"] in measured or entry["name"] in seen:
+    for i, entry in enumerate(case.predict):
+        if entry.name in measured or entry.name in seen:
             raise ConfigError("a predicted pair needs a name of its own (not an experiment's, not "
-                              "twice)", file=file, key=f"predict.{i}.name", value=entry["name"])
-        seen.add(entry["name"])
-        unknown = sorted(set(entry.get("fixed", {})) - set(MODEL_PARAMETERS))
+                              "twice)", file=file, key=f"predict.{i}.name", value=entry.name)
+        seen.add(entry.name)
+        unknown = sorted(set(entry.fixed) - set(MODEL_PARAMETERS))
         if unknown:
             raise ConfigError(f"unknown model parameter; known: {', '.join(sorted(MODEL_PARAMETERS))}",
                               file=file, key=f"predict.{i}.fixed.{unknown[0]}")
-        _check_fixed(entry.get("fixed", {}), file, f"predict.{i}.fixed")
-        entry["data"] = {}
-        for j, par in enumerate(case["parameters"]):
-            if par.get("experiments") and not par.get("role"):
+        _check_fixed(entry.fixed, file, f"predict.{i}.fixed")
+        for j, par in enumerate(case.parameters):
+            if par.experiments and not par.role:
                 raise ConfigError("a pair never measured can be predicted from shared parameters only; "
                                   "this one belongs to some experiments", file=file,
-                                  key=f"parameters.{j}.experiments", value=par["experiments"])
+                                  key=f"parameters.{j}.experiments", value=list(par.experiments))
 
 
-def traced_material(case: dict) -> dict:
+def traced_material(case: Case) -> dict:
     """The material as the ray tracer must see it: the case's scene overrides applied.
 
     ``scene.radius_m`` replaces the particle radius and ``scene.laser.spot_radius_m`` /
@@ -224,16 +225,17 @@ def traced_material(case: dict) -> dict:
     Returns
     -------
     dict
-        A copy of ``case["material"]`` (its ``laser`` block copied too).
+        A plain copy of ``case.material`` (its ``laser`` block copied too).
     """
-    material = dict(case["material"])
+    material = thaw(case.material)
     material["laser"] = dict(material.get("laser", {}))
-    scene = case["scene"]
-    if "radius_m" in scene:
-        material["radius_m"] = float(scene["radius_m"])
+    scene = case.scene
+    if scene.radius_m is not None:
+        material["radius_m"] = float(scene.radius_m)
     for key in ("spot_radius_m", "beam_angle_from_normal_deg"):
-        if key in (scene.get("laser") or {}):
-            material["laser"][key] = float(scene["laser"][key])
+        value = getattr(scene.laser, key) if scene.laser is not None else None
+        if value is not None:
+            material["laser"][key] = float(value)
     return material
 
 
@@ -293,18 +295,18 @@ def _split_holdout(case: dict, file: str) -> None:
     case["holdout_experiment"] = case["experiments"].pop(names.index(name))
 
 
-def load_case(path: str | Path) -> dict:
+def load_case(path: str | Path) -> Case:
     """Load, validate and resolve a case file.
 
     Returns
     -------
-    dict
-        The case with defaults filled in, ``material`` replaced by the loaded material dict,
-        experiment data loaded (``experiments[i].data[observable] = (times_s, values)``),
-        ``holdout_experiment`` (the experiment named by ``holdout``, not among ``experiments``;
-        None without one) and ``source_file`` / ``source_dir`` / ``source_files`` (this file and
-        the files it extends) set. A case that ``extends`` another is that case with this file's
-        top-level keys replacing its own.
+    Case
+        The case with defaults filled in, ``material`` the loaded material, experiment data
+        loaded (``experiments[i].data[observable] = (times_s, values)``), ``holdout_experiment``
+        (the experiment named by ``holdout``, not among ``experiments``; None without one), a
+        population expanded (:func:`_expand_population`) and ``source_file`` / ``source_dir`` /
+        ``source_files`` (this file and the files it extends) set. A case that ``extends``
+        another is that case with this file's top-level keys replacing its own.
     """
     path = Path(path)
     file = str(path)
@@ -331,25 +333,22 @@ def load_case(path: str | Path) -> dict:
                 exp["data"][observable] = (times, values)
     _split_holdout(case, file)
     _check_parameters(case, file)
-    _check_scene_overrides(case, file)
-    _expand_population(case, file)
     if case["name"] != path.stem:
         raise ConfigError("name must equal the file name without .yaml", file=file, key="name", value=case["name"])
-    case["source_file"] = file
-    case["source_files"] = files
-    case["source_dir"] = str(path.parent.resolve())
-    return case
+    case.update(source_file=file, source_files=files, source_dir=str(path.parent.resolve()))
+    typed = Case.from_mapping(case, file)
+    _check_scene_overrides(typed, file)
+    return _expand_population(typed, file)
 
 
-def has_laser(case: dict) -> bool:
+def has_laser(case: Case) -> bool:
     """Whether the case's scene has a laser pulse with non-zero energy (in any of its experiments)."""
-    if not case["scene"].get("laser"):
+    if case.scene.laser is None:
         return False
-    energies = [experiment_laser_energy_J(case, e) for e in [{}, *case.get("experiments", [])]]
-    return max(energies) > 0
+    return max(experiment_laser_energy_J(case, e) for e in (None, *case.experiments)) > 0
 
 
-def uses_traced_absorption(case: dict) -> bool:
+def uses_traced_absorption(case: Case) -> bool:
     """Whether the case's DEM takes its absorbed fractions from the ray-traced, fitted table.
 
     The one place this is decided: a laser pulse with energy > 0 and ``absorption.source:
@@ -357,23 +356,19 @@ def uses_traced_absorption(case: dict) -> bool:
     (:func:`sintercal.io.absorption.absorption_table`); every other case uses its constants or
     no absorption at all.
     """
-    return has_laser(case) and case.get("absorption", {}).get("source", "raytrace") == "raytrace"
+    return has_laser(case) and case.absorption.source == "raytrace"
 
 
-def restrict_case(case: dict, calibrated, fidelity: str | None = None) -> dict:
-    """A copy of a loaded case that calibrates only the parameters named in ``calibrated``; the
-    others are fixed at the centres of their boxes (geometric centre for log-scale ones), and
-    ``fidelity`` (if given) replaces ``integration.fidelity``. For reduced calibrations and
-    benchmarks on cheap variants of a case."""
-    import copy
-
-    out = copy.deepcopy(case)
+def restrict_case(case: Case, calibrated, fidelity: str | None = None) -> Case:
+    """The case calibrating only the parameters named in ``calibrated``; the others are fixed at
+    the centres of their boxes (geometric centre for log-scale ones), and ``fidelity`` (if given)
+    replaces ``integration.fidelity``. For reduced calibrations and benchmarks on cheap variants
+    of a case. A population's own parameters left out are dropped: at their centres (no shift)
+    they set no model parameter."""
+    centres = {p.model: (math.sqrt(p.lower * p.upper) if p.scale == "log" else 0.5 * (p.lower + p.upper))
+               for p in case.parameters if p.name not in calibrated and not p.role}
+    out = replace(case.with_fixed(**centres),
+                  parameters=tuple(p for p in case.parameters if p.name in calibrated))
     if fidelity is not None:
-        out["integration"]["fidelity"] = fidelity
-    for p in out["parameters"]:
-        if p["name"] not in calibrated:
-            lo, hi = p["lower"], p["upper"]
-            out["fixed"][p.get("model", p["name"])] = (math.sqrt(lo * hi) if p["scale"] == "log"
-                                                      else 0.5 * (lo + hi))
-    out["parameters"] = [p for p in out["parameters"] if p["name"] in calibrated]
+        out = replace(out, integration=replace(out.integration, fidelity=fidelity))
     return out

@@ -8,17 +8,18 @@ one sigma) is :class:`sintercal.calibration.noise.NoiseModel`, built from :func:
 from __future__ import annotations
 
 from ..errors import ConfigError
+from .case_types import Case, thaw
 
 def noise_key(index: int, observable: str) -> str:
     """The case-file key of one series' noise block, e.g. ``experiments.2.noise.temperature``."""
     return f"experiments.{index}.noise.{observable}"
 
 
-def noise_spec(case: dict, index: int, observable: str, default: dict) -> dict:
+def noise_spec(case: Case, index: int, observable: str, default: dict) -> dict:
     """The noise settings of one series of a case: its ``experiments[index].noise.<observable>``
     over ``default``, the noise model its scene declares for the observable (a ``fixed`` sigma
     takes no default scale)."""
-    given = dict(case["experiments"][index].get("noise", {}).get(observable, {}))
+    given = thaw(case.experiments[index].noise.get(observable, {}))
     spec = dict(default)
     if given.get("kind") == "fixed":
         spec.pop("scale")
@@ -26,7 +27,7 @@ def noise_spec(case: dict, index: int, observable: str, default: dict) -> dict:
     return spec
 
 
-def counted_series(case: dict):
+def counted_series(case: Case):
     """The (experiment index, observable, weight) of every measured series the case's likelihood
     counts, in file order.
 
@@ -34,16 +35,15 @@ def counted_series(case: dict):
     weight is refused with a :class:`ConfigError` naming the case file and key (the noise model
     says how much a series counts). ``grainlearning`` takes every series with its weight.
     """
-    bayesian = case.get("likelihood", "bayesian") == "bayesian"
+    bayesian = case.likelihood == "bayesian"
     out = []
-    for i, exp in enumerate(case["experiments"]):
-        weights = exp.get("weights", {})
-        for observable in exp["data"]:
-            w = float(weights.get(observable, 1.0))
+    for i, exp in enumerate(case.experiments):
+        for observable in exp.data:
+            w = float(exp.weights.get(observable, 1.0))
             if bayesian and w not in (0.0, 1.0):
                 raise ConfigError("the bayesian likelihood takes no series weights (0 drops a "
                                   "series); set the series' noise model instead, or use "
-                                  "likelihood: grainlearning", file=case.get("source_file"),
+                                  "likelihood: grainlearning", file=case.source_file,
                                   key=f"experiments.{i}.weights.{observable}", value=w)
             if not (bayesian and w == 0.0):
                 out.append((i, observable, w))

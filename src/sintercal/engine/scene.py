@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..config.case import experiment_laser_energy_J, experiment_radius_m, uses_traced_absorption
+from ..config.case_types import Case, Experiment, Parameter
 from ..config.parameters import MODEL_PARAMETERS
 from ..errors import InputError
 from . import layout as L
@@ -152,59 +153,59 @@ def step_count(end_time_s: float, dt: float) -> int:
     return n_steps
 
 
-def _max_over_box(case: dict, model_name: str, base_value: float) -> float:
-    uppers = [p["upper"] for p in case["parameters"] if p["model"] == model_name]
-    pop = case.get("population")
-    if pop and pop["model"] == model_name:  # an experiment's shift reaches beyond the shared box
-        reach = pop["bound"]
-        if pop.get("slope_name"):  # ... by its effect and by the trend's slope times its covariate
-            slope = next(p for p in case["parameters"] if p["name"] == pop["slope_name"])
-            x_max = max([abs(x) for x in pop.get("covariate_values", {}).values()], default=0.0)
-            reach += max(abs(slope["lower"]), abs(slope["upper"])) * x_max
-        uppers = [u * math.exp(reach) if pop["scale"] == "log" else u + reach for u in uppers]
+def _max_over_box(case: Case, model_name: str, base_value: float) -> float:
+    uppers = [p.upper for p in case.parameters if p.model == model_name]
+    pop = case.population
+    if pop and pop.model == model_name:  # an experiment's shift reaches beyond the shared box
+        reach = pop.bound
+        if pop.slope_name:  # ... by its effect and by the trend's slope times its covariate
+            slope = next(p for p in case.parameters if p.name == pop.slope_name)
+            x_max = max([abs(x) for x in (pop.covariate_values or {}).values()], default=0.0)
+            reach += max(abs(slope.lower), abs(slope.upper)) * x_max
+        uppers = [u * math.exp(reach) if pop.scale == "log" else u + reach for u in uppers]
     return max([base_value, *uppers])
 
 
-def _time_step(case: dict, mass: float, base: dict, pulse: float) -> float:
-    integ = case["integration"]
-    if "time_step_s" in integ:
-        return float(integ["time_step_s"])
+def _time_step(case: Case, mass: float, base: dict, pulse: float) -> float:
+    integ = case.integration
+    if integ.time_step_s is not None:
+        return float(integ.time_step_s)
     # the stiffest sample of the box sets Δt, so every sample of a case shares one time grid
     k1 = _max_over_box(case, "stiffness", base["stiffness"])
-    e_min = min([base["restitution"], *[p["lower"] for p in case["parameters"] if p["model"] == "restitution"]])
+    e_min = min([base["restitution"], *[p.lower for p in case.parameters if p.model == "restitution"]])
     t_c = collision_time(mass, k1, damping_from_restitution(mass, k1, e_min))
-    dt = t_c / integ["steps_per_collision"]
+    dt = t_c / integ.steps_per_collision
     if pulse > 0:
-        dt = min(dt, pulse / integ["steps_per_pulse"])
-    return float(min(dt, integ["max_time_step_s"]))
+        dt = min(dt, pulse / integ.steps_per_pulse)
+    return float(min(dt, integ.max_time_step_s))
 
 
-def _output_steps(case: dict, experiment: dict | None, dt: float, n_steps: int) -> np.ndarray:
-    out = case["integration"]["output"]
-    if out["mode"] == "mercurydpm_rows":
-        save = int(case["scene"]["end_time_s"] / dt / out["rows"])
+def _output_steps(case: Case, experiment: Experiment | None, dt: float, n_steps: int) -> np.ndarray:
+    out = case.integration.output
+    if out.mode == "mercurydpm_rows":
+        save = int(case.scene.end_time_s / dt / out.rows)
         steps = np.r_[np.arange(0, n_steps, save), n_steps]
-    elif out["mode"] == "uniform" or experiment is None or not experiment["data"]:
-        steps = np.rint(np.linspace(0.0, n_steps, out["n_times"]))
+    elif out.mode == "uniform" or experiment is None or not experiment.data:
+        steps = np.rint(np.linspace(0.0, n_steps, out.n_times))
     else:
         # the steps just below and above every measured time: linear interpolation onto the data's
         # own times is then O(dt^2) and never extrapolates (n_steps * dt >= end_time_s)
-        times = np.concatenate([t for t, _ in experiment["data"].values()]) / dt
+        times = np.concatenate([t for t, _ in experiment.data.values()]) / dt
         steps = np.r_[0, np.clip(np.floor(times), 0, n_steps), np.clip(np.ceil(times), 0, n_steps)]
         # and a grid log-spaced from the first step to the end, on which the model is drawn (between
         # sparse data times a straight line would hide the pulse); it adds no point between a
         # measured time's two neighbours, so the likelihood's interpolation is unchanged
-        if out["dense_times"] > 0 and n_steps > 1:
-            steps = np.r_[steps, np.rint(np.geomspace(1.0, n_steps, out["dense_times"]))]
+        if out.dense_times > 0 and n_steps > 1:
+            steps = np.r_[steps, np.rint(np.geomspace(1.0, n_steps, out.dense_times))]
     return np.unique(steps.astype(np.int64))
 
 
-def build_scene(case: dict, experiment: str | None = None, absorption: tuple | None = None) -> PairScene:
+def build_scene(case: Case, experiment: str | None = None, absorption: tuple | None = None) -> PairScene:
     """Build the scene of one experiment of a loaded case (see :func:`sintercal.config.load_case`).
 
     Parameters
     ----------
-    case : dict
+    case : Case
         A case from :func:`sintercal.config.load_case`.
     experiment : str, optional
         Experiment name (joint cases); default: the first (or none).
@@ -214,18 +215,18 @@ def build_scene(case: dict, experiment: str | None = None, absorption: tuple | N
         uses the traced table (:func:`sintercal.config.uses_traced_absorption`; nothing is traced
         here); otherwise the default is the case's ``absorption`` constants, or zero without laser.
     """
-    material = case["material"]
-    scene_cfg = case["scene"]
-    exps = case["experiments"]
+    material = case.material
+    scene_cfg = case.scene
+    exps = case.experiments
     exp = None
     if exps:
-        matches = [e for e in exps if experiment in (None, e["name"])]
+        matches = [e for e in exps if experiment in (None, e.name)]
         if not matches:
-            raise InputError(f"case {case['name']!r} has no experiment {experiment!r}; "
-                             f"known: {[e['name'] for e in exps]}")
+            raise InputError(f"case {case.name!r} has no experiment {experiment!r}; "
+                             f"known: {[e.name for e in exps]}")
         exp = matches[0]
-    radius = experiment_radius_m(case, exp or {})
-    density = float(scene_cfg.get("density_kg_m3", material["density_kg_m3"]))
+    radius = experiment_radius_m(case, exp)
+    density = float(material["density_kg_m3"] if scene_cfg.density_kg_m3 is None else scene_cfg.density_kg_m3)
     mass = 4.0 / 3.0 * math.pi * radius**3 * density
     base = {}
     for name, spec in MODEL_PARAMETERS.items():
@@ -234,50 +235,50 @@ def build_scene(case: dict, experiment: str | None = None, absorption: tuple | N
     base["separation_distance"] = 0.25 * radius
     base["compliance"] = (1.0 - material["poisson_ratio"] ** 2) / material["youngs_modulus_Pa"]
     base.update(material_viscosity(material))  # kinetic law: eta(T) of the material
-    base.update(case["fixed"])
+    base.update(case.fixed)
     if exp is not None:
-        base.update(exp.get("fixed", {}))
-    for par in case["parameters"]:
-        if par.get("role"):
+        base.update(exp.fixed)
+    for par in case.parameters:
+        if par.role:
             continue  # a population's spread and effects are no model parameters
-        if exp is None or not par.get("experiments") or exp["name"] in par["experiments"]:
-            base[par["model"]] = par.get("default", _box_centre(par))
-    laser = scene_cfg.get("laser")
-    energy = experiment_laser_energy_J(case, exp or {})
-    pulse = float(laser["pulse_duration_s"]) if laser else 0.0
+        if exp is None or not par.experiments or exp.name in par.experiments:
+            base[par.model] = _box_centre(par) if par.default is None else par.default
+    laser = scene_cfg.laser
+    energy = experiment_laser_energy_J(case, exp)
+    pulse = float(laser.pulse_duration_s) if laser else 0.0
     dt = _time_step(case, mass, base, pulse)
-    end = float(scene_cfg["end_time_s"])
+    end = float(scene_cfg.end_time_s)
     n_steps = step_count(end, dt)
     if absorption is None:
-        src = case["absorption"]
+        src = case.absorption
         if uses_traced_absorption(case):
-            raise InputError(f"{case['source_file']}: the case uses the ray-traced absorption (absorption.source: "
+            raise InputError(f"{case.source_file}: the case uses the ray-traced absorption (absorption.source: "
                              f"raytrace); pass its table as absorption= "
                              f"(sintercal.io.absorption.absorption_table traces it once and caches it)")
         if laser is None or energy == 0.0:
             absorption = (0.0, 1.0, np.zeros(2), np.zeros(2))
         else:
-            if "particle1" not in src or "particle2" not in src:
-                raise InputError(f"{case['source_file']}: absorption.source 'constant' needs particle1 and particle2")
-            absorption = (0.0, 1.0, np.full(2, float(src["particle1"])), np.full(2, float(src["particle2"])))
+            if src.particle1 is None or src.particle2 is None:
+                raise InputError(f"{case.source_file}: absorption.source 'constant' needs particle1 and particle2")
+            absorption = (0.0, 1.0, np.full(2, float(src.particle1)), np.full(2, float(src.particle2)))
     return PairScene(
-        case_name=case["name"], experiment=exp["name"] if exp else None, law=case["contact"]["law"],
-        heat=bool(scene_cfg["heat"]), softening=bool(case["contact"]["softening"]),
-        sinter_type=case["contact"]["sinter_type"], radius=radius, density=density, mass=mass,
-        material=material, chamber_temperature_K=float(scene_cfg["chamber_temperature_C"]) + KELVIN,
+        case_name=case.name, experiment=exp.name if exp else None, law=case.contact.law,
+        heat=bool(scene_cfg.heat), softening=bool(case.contact.softening),
+        sinter_type=case.contact.sinter_type, radius=radius, density=density, mass=mass,
+        material=material, chamber_temperature_K=float(scene_cfg.chamber_temperature_C) + KELVIN,
         laser_energy_J=energy, pulse_duration_s=pulse, end_time_s=end, base=base, dt=dt, n_steps=n_steps,
         out_steps=_output_steps(case, exp, dt, n_steps), absorption=absorption,
-        fidelity=case["integration"]["fidelity"], quasistatic=dict(case["integration"]["quasistatic"]),
-        initial_state=scene_cfg["initial_state"], neck_law=case["contact"].get("neck_law", "pokluda"),
+        fidelity=case.integration.fidelity, quasistatic=case.integration.quasistatic.to_mapping(),
+        initial_state=scene_cfg.initial_state, neck_law=case.contact.neck_law,
     )
 
 
-def _box_centre(par: dict) -> float:
-    lo, hi = par["lower"], par["upper"]
-    return math.sqrt(lo * hi) if par["scale"] == "log" else 0.5 * (lo + hi)
+def _box_centre(par: Parameter) -> float:
+    lo, hi = par.lower, par.upper
+    return math.sqrt(lo * hi) if par.scale == "log" else 0.5 * (lo + hi)
 
 
-def model_values(case: dict, values: dict, experiment: str | None = None) -> dict:
+def model_values(case: Case, values: dict, experiment: str | None = None) -> dict:
     """Map a case's calibratable-parameter values (by case name) to model-parameter values.
 
     Parameters applying only to other experiments of a joint case are dropped. In a case with a
@@ -289,29 +290,29 @@ def model_values(case: dict, values: dict, experiment: str | None = None) -> dic
     InputError
         For a name that is not one of the case's calibratable parameters.
     """
-    by_name = {p["name"]: p for p in case["parameters"]}
+    by_name = {p.name: p for p in case.parameters}
     unknown = sorted(set(values) - set(by_name))
     if unknown:
-        raise InputError(f"{case.get('source_file', case['name'])}: unknown parameter(s) {unknown}; "
+        raise InputError(f"{case.source_file or case.name}: unknown parameter(s) {unknown}; "
                          f"this case calibrates {sorted(by_name)}")
     out = {}
     for name, value in values.items():
         par = by_name[name]
-        if par.get("role"):
+        if par.role:
             continue  # a population's spread and effects are no model parameters (below)
-        if experiment is None or not par.get("experiments") or experiment in par["experiments"]:
-            out[par["model"]] = value
-    pop = case.get("population")
-    if pop and experiment and pop["model"] in out:
+        if experiment is None or not par.experiments or experiment in par.experiments:
+            out[par.model] = value
+    pop = case.population
+    if pop and experiment and pop.model in out:
         # the experiment's pair: the shared value times exp(shift) (log scale) or plus the shift,
         # shift = its effect u plus the population's trend slope x (where the case has one)
         shift = 0.0
-        effect, slope = pop["effects"].get(experiment), pop.get("slope_name")
+        effect, slope = pop.effects.get(experiment), pop.slope_name
         if effect in values:
             shift = shift + np.asarray(values[effect], dtype=float)
-        if slope in values and experiment in pop.get("covariate_values", {}):
-            shift = shift + np.asarray(values[slope], dtype=float) * pop["covariate_values"][experiment]
+        if slope in values and experiment in (pop.covariate_values or {}):
+            shift = shift + np.asarray(values[slope], dtype=float) * pop.covariate_values[experiment]
         if np.any(shift != 0.0):
-            shared = out[pop["model"]]
-            out[pop["model"]] = shared * np.exp(shift) if pop["scale"] == "log" else shared + shift
+            shared = out[pop.model]
+            out[pop.model] = shared * np.exp(shift) if pop.scale == "log" else shared + shift
     return out

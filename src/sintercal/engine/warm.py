@@ -9,15 +9,16 @@ compile of a run is the longest group, not the sum.
 
 from __future__ import annotations
 
+from sintercal.config import Case
 from sintercal.engine.laws import CONTACT_LAWS, contact_law, kernel_groups
 
 #: Kernel groups, in the order a run needs them least urgently last: the laws' (:mod:`.laws`), then the tracer's.
 GROUPS = tuple(dict.fromkeys(g for law in CONTACT_LAWS.values() for g in law.kernel_groups())) + ("optics",)
 
 
-def engine_groups(case: dict) -> tuple[str, ...]:
+def engine_groups(case: Case) -> tuple[str, ...]:
     """The engine kernels :func:`sintercal.engine.simulate` runs for a case's law and fidelity."""
-    return kernel_groups(case["contact"]["law"], case["integration"].get("fidelity", "dynamic"))
+    return kernel_groups(case.contact.law, case.integration.fidelity)
 
 
 def group_laws(group: str) -> list[str]:
@@ -78,16 +79,16 @@ def warm_kernels(case_paths=(), groups=None) -> list[str]:
         flat = (0.0, 1.0, np.full(2, 0.5), np.full(2, 0.5))
         for case in cases:
             for group in engine_groups(case):
-                key = (case["contact"]["law"], case["scene"].get("heat"), group)
+                key = (case.contact.law, case.scene.heat, group)
                 if group not in engine or key in seen:
                     continue
                 seen.add(key)
                 scene = build_scene(case, absorption=flat if uses_traced_absorption(case) else None)
                 contact_law(scene.law).warm(scene, scene.matrix(None, 1), group)
-                done.append(f"engine {key} via {case['name']}")
+                done.append(f"engine {key} via {case.name}")
     if "optics" in groups and cases:
         from sintercal.optics.tracer import DoubletOptics, trace_doublet
 
-        trace_doublet(0.1, DoubletOptics.from_material(cases[0]["material"]), n_rays=16, seed=0)
-        done.append(f"optics exact via {cases[0]['name']}")
+        trace_doublet(0.1, DoubletOptics.from_material(cases[0].material), n_rays=16, seed=0)
+        done.append(f"optics exact via {cases[0].name}")
     return done

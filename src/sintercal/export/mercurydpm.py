@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import Case, Experiment
 from ..engine import PairScene, simulate
 from ..engine import layout as L
 from ..engine.scene import step_count
@@ -80,10 +81,10 @@ class ExportRefused(SintercalError):
     """The case cannot be exported to MercuryDPM (the message says why)."""
 
 
-def exportable_law(case: dict) -> str:
+def exportable_law(case: Case) -> str:
     """The case's contact law if MercuryDPM can run it, else :class:`ExportRefused` naming it."""
-    law = case["contact"]["law"]
-    where = f"{case.get('source_file', case['name'])}: contact.law {law!r}"
+    law = case.contact.law
+    where = f"{case.source_file or case.name}: contact.law {law!r}"
     if law == "kinetic":
         raise ExportRefused(f"{where} is not a DEM contact law: it integrates the neck radius from a "
                             "viscosity eta(T) (docs/engine.md, kinetic pair model) with no force, stiffness "
@@ -97,9 +98,9 @@ def exportable_law(case: dict) -> str:
     return law
 
 
-def measured_times(experiment: dict) -> dict:
+def measured_times(experiment: Experiment) -> dict:
     """The measured times [s] of each observable of an experiment (``neck_ratio``, ``temperature``)."""
-    return {name: np.asarray(t, dtype=float) for name, (t, _) in experiment["data"].items()}
+    return {name: np.asarray(t, dtype=float) for name, (t, _) in experiment.data.items()}
 
 
 def all_times(times: dict) -> np.ndarray:
@@ -314,7 +315,7 @@ def read_parameter_file(path) -> dict:
     return {"scalars": scalars, "arrays": arrays, "columns": columns, "runs": np.array(runs)}
 
 
-def write_export(out_dir, *, case: dict, scenes: dict, values: dict, n_draws: int, labels: list[str],
+def write_export(out_dir, *, case: Case, scenes: dict, values: dict, n_draws: int, labels: list[str],
                  checks: dict, driver_sources: dict, readme: str) -> list[Path]:
     """Write the export directory: driver sources, CMake entry, one parameter file per experiment and
     the README. ``values`` maps experiment -> model values (arrays of 1 + n_draws runs)."""
@@ -327,7 +328,7 @@ def write_export(out_dir, *, case: dict, scenes: dict, values: dict, n_draws: in
     for exp, scene in scenes.items():
         shared, table = driver_runs(scene, values[exp], 1 + n_draws)
         stem = "parameters.txt" if len(scenes) == 1 else f"parameters_{exp}.txt"
-        written.append(write_parameter_file(out / stem, case_name=case["name"], experiment=exp, scene=scene,
+        written.append(write_parameter_file(out / stem, case_name=case.name, experiment=exp, scene=scene,
                                             shared=shared, table=table, labels=labels, check=checks[exp]))
     (out / "README.md").write_text(readme)
     written.append(out / "README.md")

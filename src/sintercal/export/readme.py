@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..config import Case
 from .mercurydpm import RUN_COLUMNS, SHARED_COLUMNS, TimeStepCheck
 
 
@@ -18,7 +19,7 @@ def _check_lines(name: str, check: TimeStepCheck, law: str) -> list[str]:
     return lines
 
 
-def readme_text(case: dict, law: str, scenes: dict, checks: dict, n_draws: int) -> str:
+def readme_text(case: Case, law: str, scenes: dict, checks: dict, n_draws: int) -> str:
     """README.md of an export of ``case`` (``scenes``/``checks`` by experiment name)."""
     files = list(scenes)
     pfile = "parameters.txt" if len(files) == 1 else f"parameters_{files[0]}.txt"
@@ -26,9 +27,9 @@ def readme_text(case: dict, law: str, scenes: dict, checks: dict, n_draws: int) 
     runs = "\n".join(f"| `{n}` | {u} | {m} |" for n, u, _, m in RUN_COLUMNS)
     checks_md = "\n".join(line for name in files for line in _check_lines(name, checks[name], law))
     plural = "one parameter file per experiment" if len(files) > 1 else "the parameter file"
-    return f"""# MercuryDPM export of case `{case['name']}`
+    return f"""# MercuryDPM export of case `{case.name}`
 
-Written by `sintercal export mercurydpm`. {case.get('description', '')}
+Written by `sintercal export mercurydpm`. {case.description or ''}
 
 | file | what |
 |---|---|

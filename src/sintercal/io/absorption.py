@@ -25,6 +25,7 @@ import h5py
 import numpy as np
 import pandas as pd
 
+from ..config import Case
 from ..atomic import write_atomically
 from ..config.case import has_laser, traced_material, uses_traced_absorption
 from ..errors import InputError
@@ -45,11 +46,11 @@ RAYTRACE_DEFAULTS = {"n_rays": None, "method": None, "sampling": "sobol", "check
 DEFAULT_ROOT_SEED = 0
 
 
-def trace_settings(case: dict, raytrace_cfg: dict) -> dict:
+def trace_settings(case: Case, raytrace_cfg: dict) -> dict:
     """Rays and method: the workflow config's values, else the case's ``absorption`` block."""
-    src = case.get("absorption", {})
-    return {"n_rays": int(raytrace_cfg.get("n_rays") or src.get("rays", 20000)),
-            "method": raytrace_cfg.get("method") or src.get("method", "exact"),
+    src = case.absorption
+    return {"n_rays": int(raytrace_cfg.get("n_rays") or src.rays),
+            "method": raytrace_cfg.get("method") or src.method,
             "sampling": raytrace_cfg.get("sampling", "sobol"),
             "check_convergence": bool(raytrace_cfg.get("check_convergence", True))}
 
@@ -59,12 +60,12 @@ OPTICS_KEYS = {"radius_m": None, "optics": ("refractive_index", "attenuation_coe
                "laser": ("spot_radius_m", "beam_angle_from_normal_deg")}
 
 
-def trace_spec(case: dict, raytrace_cfg: dict, seed: int, table_points: int) -> dict:
+def trace_spec(case: Case, raytrace_cfg: dict, seed: int, table_points: int) -> dict:
     """Everything the trace and its fit depend on (plain JSON types; nothing case-specific).
 
     Parameters
     ----------
-    case : dict
+    case : Case
         A loaded case (its ``material`` and ``absorption`` blocks are read, and the
         ``scene.radius_m`` and ``scene.laser`` beam settings that override the material's).
     raytrace_cfg : dict
@@ -96,12 +97,12 @@ def trace_key(spec: dict) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:12]
 
 
-def case_trace_spec(case: dict, raytrace_cfg: dict | None = None, root_seed: int = DEFAULT_ROOT_SEED) -> dict:
+def case_trace_spec(case: Case, raytrace_cfg: dict | None = None, root_seed: int = DEFAULT_ROOT_SEED) -> dict:
     """The :func:`trace_spec` of a case's table, as the pipeline derives it from its config.
 
     Parameters
     ----------
-    case : dict
+    case : Case
         A loaded case.
     raytrace_cfg : dict, optional
         The workflow config's ``raytrace`` block; missing keys take :data:`RAYTRACE_DEFAULTS`.
@@ -110,7 +111,7 @@ def case_trace_spec(case: dict, raytrace_cfg: dict | None = None, root_seed: int
         material (:func:`sintercal.io.seeds.job_seed`).
     """
     cfg = {**RAYTRACE_DEFAULTS, **(raytrace_cfg or {})}
-    material = case["material"]["name"]
+    material = case.material["name"]
     return trace_spec(case, cfg, job_seed(root_seed, material, "raytrace"), cfg["table_points"])
 
 
@@ -214,13 +215,13 @@ def read_raytrace(path) -> pd.DataFrame:
     return table
 
 
-def constant_absorption(case: dict, r_min: float, n_points: int):
+def constant_absorption(case: Case, r_min: float, n_points: int):
     """The absorption table of a case whose engine does not take the traced curve
     (:func:`sintercal.config.uses_traced_absorption` false), for the record of what it used.
 
     Parameters
     ----------
-    case : dict
+    case : Case
         A loaded case.
     r_min : float
         The smallest traced overlap ratio r = delta/(2R) [-] (the table spans [r_min, 1]).
@@ -235,8 +236,8 @@ def constant_absorption(case: dict, r_min: float, n_points: int):
     """
     r = np.linspace(float(r_min), 1.0, int(n_points))
     if has_laser(case):
-        src = case.get("absorption", {})
-        return ((r, np.full_like(r, float(src["particle1"])), np.full_like(r, float(src["particle2"]))),
+        src = case.absorption
+        return ((r, np.full_like(r, float(src.particle1)), np.full_like(r, float(src.particle2))),
                 "case absorption block (constant)")
     return (r, np.zeros_like(r), np.zeros_like(r)), "no laser"
 
@@ -311,7 +312,7 @@ def _engine_table(r, e1, e2, where):
     return float(r[0]), float(dr[0]), np.ascontiguousarray(e1, dtype=float), np.ascontiguousarray(e2, dtype=float)
 
 
-def engine_absorption(case: dict, path):
+def engine_absorption(case: Case, path):
     """``(r0, dr, e1, e2)`` from ``path`` for :func:`sintercal.engine.build_scene`, or ``None``
     for a case that does not use the traced table (the engine takes its constants or zeros)."""
     return read_table(path) if uses_traced_absorption(case) else None
@@ -332,12 +333,12 @@ def cache_path(spec: dict) -> Path:
     return cache_dir() / "absorption" / str(spec["material"]["name"]) / trace_key(spec) / "absorption_fit.h5"
 
 
-def absorption_table(case: dict, raytrace_cfg: dict | None = None, root_seed: int = DEFAULT_ROOT_SEED):
+def absorption_table(case: Case, raytrace_cfg: dict | None = None, root_seed: int = DEFAULT_ROOT_SEED):
     """The case's engine table ``(r0, dr, e1, e2)``, traced and fitted once per spec and then cached.
 
     Parameters
     ----------
-    case : dict
+    case : Case
         A loaded case.
     raytrace_cfg, root_seed
         As for :func:`case_trace_spec` (default: the default pipeline's settings, so that the
@@ -374,7 +375,7 @@ def absorption_table(case: dict, raytrace_cfg: dict | None = None, root_seed: in
         except (OSError, InputError) as exc:
             log.warning("%s: unreadable cached table (%s); tracing again", path, exc)
     log.info("%s: no cached absorption table of %s for this tracer setting; fitting one (cached in %s)",
-             case["name"], spec["material"]["name"], path)
+             case.name, spec["material"]["name"], path)
     sweep = traced_sweep(spec)
     fit, table, source = fit_sweep(sweep, spec["table_points"])
     written = _write_cache_entry(path, lambda tmp: _write_absorption_h5(tmp, fit, table, source),

@@ -32,6 +32,8 @@ import numpy as np
 import pandas as pd
 import yaml
 
+from ..config import Case
+
 
 SCHEMA_VERSION = 2
 
@@ -54,7 +56,7 @@ def _copy_file(dst_group, src_path):
             src.copy(src[k], dst_group, name=k)
 
 
-def write_calibration(path, *, case: dict, workflow_config: dict, seed: int, root_seed: int,
+def write_calibration(path, *, case: Case, workflow_config: dict, seed: int, root_seed: int,
                       space, observations, settings, records, pool, raytrace_path,
                       absorption) -> Path:
     """Write ``results/{case}/calibration.h5`` (a fresh file; one writer).
@@ -87,11 +89,11 @@ def write_calibration(path, *, case: dict, workflow_config: dict, seed: int, roo
 
     with h5py.File(path, "a") as f:
         f.attrs.update(schema_version=SCHEMA_VERSION, sintercal_version=version,
-                       git_commit=git_commit(Path(case["source_dir"])), unit_system="SI",
-                       seed=int(seed), root_seed=int(root_seed), case=case["name"],
+                       git_commit=git_commit(Path(case.source_dir)), unit_system="SI",
+                       seed=int(seed), root_seed=int(root_seed), case=case.name,
                        likelihood=settings.likelihood,
                        workflow_config=yaml.safe_dump(workflow_config, sort_keys=True),
-                       case_file=Path(case["source_file"]).read_text())
+                       case_file=Path(case.source_file).read_text())
         for g in f["iterations"].values():  # the simulations under the series' output names
             for old in [k for k in g.get("simulations", {}) if series_name(k) != k]:
                 g["simulations"].move(old, series_name(old))

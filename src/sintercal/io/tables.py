@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..config import experiment_laser_energy_J, has_laser
+from ..config import Case, experiment_laser_energy_J, experiment_radius_m, has_laser
 
 #: 12 significant digits: beyond the precision of any measured, simulated or sampled value, and
 #: free of the last-bit noise of unit conversions (19 * 1e-6 * 1e6 uJ is 18.999999999999996, written 19).
@@ -35,16 +35,16 @@ def read_csv(path) -> pd.DataFrame:
     return pd.read_csv(path)
 
 
-def _experiment_energies_uJ(case: dict) -> dict:
-    return ({e["name"]: experiment_laser_energy_J(case, e) * 1e6 for e in case["experiments"]}
-            or {None: experiment_laser_energy_J(case, {}) * 1e6})
+def _experiment_energies_uJ(case: Case) -> dict:
+    return ({e.name: experiment_laser_energy_J(case, e) * 1e6 for e in case.experiments}
+            or {None: experiment_laser_energy_J(case, None) * 1e6})
 
 
 #: the derived quantity Table 5 reports beside the parameters (``energy.csv`` of each case)
 ABSORBED_ROW = "absorbed_over_irradiated"
 
 
-def table5_rows(case: dict, posterior: pd.DataFrame, absorbed: pd.DataFrame | None = None,
+def table5_rows(case: Case, posterior: pd.DataFrame, absorbed: pd.DataFrame | None = None,
                 rmse: pd.DataFrame | None = None) -> pd.DataFrame:
     """Table-5 rows of one case from its ``posterior_summary.csv`` frame.
 
@@ -57,7 +57,7 @@ def table5_rows(case: dict, posterior: pd.DataFrame, absorbed: pd.DataFrame | No
     ``series: flag,flag`` separated by ``; `` (empty: every series passed).
     """
     energies = _experiment_energies_uJ(case)
-    applies = {p["name"]: p.get("experiments") or list(energies) for p in case["parameters"]}
+    applies = {p.name: p.experiments or list(energies) for p in case.parameters}
 
     def energy(name):
         values = {energies[e] for e in applies.get(name, list(energies)) if e in energies}
@@ -65,14 +65,14 @@ def table5_rows(case: dict, posterior: pd.DataFrame, absorbed: pd.DataFrame | No
 
     out = posterior[[c for c in TABLE5_COLUMNS if c in posterior.columns]].copy()
     out.insert(0, "energy_uJ", [energy(n) for n in out["parameter"]])
-    out.insert(0, "material", case["material"]["name"])
-    out.insert(0, "case", case["name"])
+    out.insert(0, "material", case.material["name"])
+    out.insert(0, "case", case.name)
     if absorbed is not None and len(absorbed):
         derived = absorbed[["energy_uJ", "mean", "std", "q05", "q50", "q95", "best"]].copy()
         derived.insert(0, "unit", "-")
         derived.insert(0, "parameter", ABSORBED_ROW)
-        derived.insert(0, "material", case["material"]["name"])
-        derived.insert(0, "case", case["name"])
+        derived.insert(0, "material", case.material["name"])
+        derived.insert(0, "case", case.name)
         derived["at_bound"] = False
         if "at_posterior" in out:
             derived["at_posterior"] = out["at_posterior"].iloc[0]
@@ -85,15 +85,15 @@ def table5_rows(case: dict, posterior: pd.DataFrame, absorbed: pd.DataFrame | No
     return out[[c for c in TABLE5_COLUMNS if c in out.columns]]
 
 
-def _flags(case: dict, rows: pd.DataFrame) -> list:
+def _flags(case: Case, rows: pd.DataFrame) -> list:
     """Each row's flags, ``;``-separated: ``at_bound`` and the physical-plausibility flags of
     :func:`sintercal.plausibility.parameter_flags` (radius and chamber temperature of the case)."""
     from sintercal.plausibility import parameter_flags
 
-    model = {p["name"]: p.get("model") for p in case["parameters"]}
+    model = {p.name: p.model for p in case.parameters}
     model[ABSORBED_ROW] = ABSORBED_ROW
-    radius = float(case["scene"].get("radius_m", case["material"]["radius_m"]))
-    temperature = float(case["scene"]["chamber_temperature_C"]) + 273.15
+    radius = experiment_radius_m(case, None)
+    temperature = float(case.scene.chamber_temperature_C) + 273.15
     out = []
     for row in rows.itertuples():
         flags = ["at_bound"] if bool(getattr(row, "at_bound", False)) else []
@@ -126,9 +126,9 @@ def parameters_vs_energy(table5: pd.DataFrame, cases: dict | None = None) -> pd.
     rows = []
     for case, g in table5.groupby("case", sort=False):
         loaded = (cases or {}).get(case)
-        if loaded is not None and (loaded.get("holdout_experiment") or not has_laser(loaded)):
+        if loaded is not None and (loaded.holdout_experiment or not has_laser(loaded)):
             continue
-        model = {p["name"]: p.get("model") or p["name"] for p in loaded["parameters"]} if loaded else {}
+        model = {p.name: p.model or p.name for p in loaded.parameters} if loaded else {}
         names = set(g["parameter"])
         spreads = {n[:-len("_spread")] for n in names if n.endswith("_spread")}
         for row in g.itertuples():
@@ -142,7 +142,7 @@ def parameters_vs_energy(table5: pd.DataFrame, cases: dict | None = None) -> pd.
                          "q05": row.q05, "q50": row.q50, "q95": row.q95})
             if name in spreads:
                 tau = float(g.loc[g["parameter"] == f"{name}_spread", "q50"].iloc[0])
-                log = loaded is None or loaded["population"].get("scale", "log") == "log"
+                log = loaded is None or loaded.population.scale == "log"
                 low, high = ((row.q50 * np.exp(-Z90 * tau), row.q50 * np.exp(Z90 * tau)) if log
                              else (row.q50 - Z90 * tau, row.q50 + Z90 * tau))
                 rows.append({**rows[-1], "kind": "population", "q05": low, "q95": high})

@@ -37,20 +37,20 @@ def case_figures(case_path, predictive_csv, samples_csv, iterations_csv, calibra
     from sintercal.io.results import read_absorption_used
 
     case = load_case(case_path)
-    params = case["parameters"]
-    names = [p["name"] for p in params]
-    log_scale = [p["name"] for p in params if p["scale"] == "log"]
-    units = {p["name"]: p["unit"] for p in params}  # a population's spread: "-"
-    plot_predictive(_read_csv(predictive_csv), out["predictive"], title=case["name"])
+    params = case.parameters
+    names = [p.name for p in params]
+    log_scale = [p.name for p in params if p.scale == "log"]
+    units = {p.name: p.unit for p in params}  # a population's spread: "-"
+    plot_predictive(_read_csv(predictive_csv), out["predictive"], title=case.name)
     # samples.csv names parameters with unit suffixes; the plots label them by name and unit
-    columns = {column_name(p["name"], p["unit"]): p["name"] for p in params}
+    columns = {column_name(p.name, p.unit): p.name for p in params}
     plot_corner(_read_csv(samples_csv).rename(columns=columns), names, out["corner"],
                 weight_column="weight", log_scale=log_scale,
-                bounds={p["name"]: (p["lower"], p["upper"]) for p in params}, units=units)
+                bounds={p.name: (p.lower, p.upper) for p in params}, units=units)
     plot_iterations(_read_csv(iterations_csv), names, out["iterations"], log_scale=log_scale,
                     units=units)
     plot_absorption(_read_csv(raytrace_csv), read_absorption_used(calibration_h5),
-                    out["absorption"], title=case["name"])
+                    out["absorption"], title=case.name)
 
 
 def holdout_figure(case: str, holdout_csv, path) -> Path:

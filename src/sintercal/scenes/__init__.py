@@ -10,6 +10,7 @@ change (docs/calibration.md, "Adding a scene").
 
 from __future__ import annotations
 
+from ..config import Case
 from ..errors import ConfigError
 from .base import Observable, SceneKind, SceneModel, dataset_name, to_simulations
 from .pair import ISOTHERMAL_PAIR, LASER_PAIR, pair_kind
@@ -29,34 +30,34 @@ def register_scene(kind: SceneKind) -> SceneKind:
     return kind
 
 
-def scene_kind(case: dict) -> SceneKind:
+def scene_kind(case: Case) -> SceneKind:
     """The :class:`SceneKind` of a loaded case (``scene.kind``, or its pair scene)."""
-    name = case["scene"].get("kind")
+    name = case.scene.kind
     if name is None:
         return pair_kind(case)
     if name not in SCENE_KINDS:
         raise ConfigError(f"unknown scene kind; known: {', '.join(sorted(SCENE_KINDS))}",
-                          file=case.get("source_file"), key="scene.kind", value=name)
+                          file=case.source_file, key="scene.kind", value=name)
     return SCENE_KINDS[name]
 
 
-def observable_of(case: dict, index: int, observable: str) -> Observable:
+def observable_of(case: Case, index: int, observable: str) -> Observable:
     """The scene's :class:`Observable` of series ``observable`` of experiment ``index``, or a
     :class:`ConfigError` naming the case file and key."""
     kind = scene_kind(case)
     if observable not in kind.observables:
         raise ConfigError(f"the {kind.name} scene observes {', '.join(kind.observables)} only",
-                          file=case.get("source_file"), key=f"experiments.{index}.{observable}",
+                          file=case.source_file, key=f"experiments.{index}.{observable}",
                           value=observable)
     return kind.observables[observable]
 
 
-def build_model(case: dict, absorption=None, temperature_mode: str = "mean") -> SceneModel:
+def build_model(case: Case, absorption=None, temperature_mode: str = "mean") -> SceneModel:
     """The batch model ``theta[N, p] -> {series: (times, curves[N, 1, T])}`` the filter calibrates.
 
     Parameters
     ----------
-    case : dict
+    case : Case
         A loaded case.
     absorption : path, tuple or None
         The pair scenes' absorption table (:class:`sintercal.scenes.pair.BatchModel`); other kinds
@@ -65,7 +66,7 @@ def build_model(case: dict, absorption=None, temperature_mode: str = "mean") -> 
         How a pair's two particle temperatures become the measured one.
     """
     kind = scene_kind(case)
-    for i, exp in enumerate(case["experiments"]):
-        for observable in exp["data"]:
+    for i, exp in enumerate(case.experiments):
+        for observable in exp.data:
             observable_of(case, i, observable)
     return kind.build(case, absorption, temperature_mode)

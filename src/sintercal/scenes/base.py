@@ -15,6 +15,8 @@ from typing import Callable
 
 import numpy as np
 
+from ..config import Case
+
 
 @dataclass(frozen=True)
 class Observable:
@@ -79,7 +81,7 @@ class SceneModel:
     latest call for the caller to store.
     """
 
-    def __init__(self, case: dict, kind: SceneKind):
+    def __init__(self, case: Case, kind: SceneKind):
         self.case = case
         self.kind = kind
         self.last_runs = None
@@ -93,17 +95,17 @@ class SceneModel:
         return to_simulations(self.case, self.last_runs, self.kind)
 
 
-def to_simulations(case: dict, runs: dict, kind: SceneKind) -> dict:
+def to_simulations(case: Case, runs: dict, kind: SceneKind) -> dict:
     """Curves of a scene model's runs (or gathered batches) in the calibration's format.
 
     Returns ``{dataset: (times_s[K], curves[N, 1, K])}`` for every measured (experiment,
     observable): each observable's ``run_key`` array on the run's output grid.
     """
     sims = {}
-    for exp in case["experiments"]:
-        run = runs[exp["name"]]
-        for observable in exp["data"]:
+    for exp in case.experiments:
+        run = runs[exp.name]
+        for observable in exp.data:
             obs = kind.observables[observable]
-            sims[dataset_name(exp["name"], obs)] = (np.asarray(run["times_s"], dtype=float),
+            sims[dataset_name(exp.name, obs)] = (np.asarray(run["times_s"], dtype=float),
                                                     np.asarray(run[obs.run_key])[:, None, :])
     return sims

@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 
+from ..config import Case
 from .base import Observable, SceneKind, SceneModel
 
 KELVIN = 273.15
@@ -25,12 +26,12 @@ TEMPERATURE = Observable("temperature_K", "K", KELVIN, "pair_temperature_K",
                          {"kind": "estimated", "scale": 1.5, "shape": 1.0}, ("temperature", "degC", -KELVIN))
 
 
-def pair_kind(case: dict) -> SceneKind:
+def pair_kind(case: Case) -> SceneKind:
     """The pair scene of a case: ``laser_pair`` with a laser, otherwise ``isothermal_pair``."""
-    return LASER_PAIR if case["scene"].get("laser") else ISOTHERMAL_PAIR
+    return LASER_PAIR if case.scene.laser else ISOTHERMAL_PAIR
 
 
-def scenes(case: dict, absorption=None) -> dict:
+def scenes(case: Case, absorption=None) -> dict:
     """``{experiment_name: PairScene}`` for every experiment of a case.
 
     ``absorption`` is the ``(r0, dr, e1, e2)`` table; ``None`` lets the engine use the case's own
@@ -38,8 +39,8 @@ def scenes(case: dict, absorption=None) -> dict:
     """
     from sintercal.engine import build_scene
 
-    return {e["name"]: build_scene(case, experiment=e["name"], absorption=absorption)
-            for e in case["experiments"]}
+    return {e.name: build_scene(case, experiment=e.name, absorption=absorption)
+            for e in case.experiments}
 
 
 def pair_temperature(temperature_K: np.ndarray, mode: str = "mean") -> np.ndarray:
@@ -53,7 +54,7 @@ def pair_temperature(temperature_K: np.ndarray, mode: str = "mean") -> np.ndarra
     raise ValueError(f"temperature mode {mode!r}; known: {TEMPERATURE_MODES}")
 
 
-def simulate_samples(case: dict, samples: np.ndarray, scene_by_experiment: dict,
+def simulate_samples(case: Case, samples: np.ndarray, scene_by_experiment: dict,
                      temperature_mode: str = "mean") -> dict:
     """Run the engine for samples ``theta[N, p]`` (columns = the case's parameter names).
 
@@ -71,9 +72,9 @@ def simulate_samples(case: dict, samples: np.ndarray, scene_by_experiment: dict,
     from sintercal.engine.scene import model_values
 
     samples = np.atleast_2d(np.asarray(samples, dtype=float))
-    names = [p["name"] for p in case["parameters"]]
+    names = [p.name for p in case.parameters]
     if samples.shape[1] != len(names):
-        raise ValueError(f"samples have {samples.shape[1]} columns, case {case['name']!r} "
+        raise ValueError(f"samples have {samples.shape[1]} columns, case {case.name!r} "
                          f"calibrates {len(names)}: {names}")
     out = {}
     for exp_name, scene in scene_by_experiment.items():
@@ -102,7 +103,7 @@ class BatchModel(SceneModel):
 
     Parameters
     ----------
-    case : dict
+    case : Case
         A loaded case.
     absorption : path, tuple or None
         The material's absorption table: its file (``absorption_fit.h5``) or the table
@@ -115,7 +116,7 @@ class BatchModel(SceneModel):
     wall time) for the caller to store.
     """
 
-    def __init__(self, case: dict, absorption=None, temperature_mode: str = "mean", kind: SceneKind | None = None):
+    def __init__(self, case: Case, absorption=None, temperature_mode: str = "mean", kind: SceneKind | None = None):
         from sintercal.io.absorption import engine_absorption
 
         super().__init__(case, kind or pair_kind(case))
@@ -128,7 +129,7 @@ class BatchModel(SceneModel):
         return simulate_samples(self.case, theta, self.scenes, self.temperature_mode)
 
 
-def _build(case: dict, absorption=None, temperature_mode: str = "mean") -> BatchModel:
+def _build(case: Case, absorption=None, temperature_mode: str = "mean") -> BatchModel:
     return BatchModel(case, absorption, temperature_mode)
 
 
