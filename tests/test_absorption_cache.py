@@ -109,7 +109,7 @@ def test_no_table_for_cases_without_trace(repo_root, cache):
 
 
 def test_constant_source_needs_no_table(ps_e23):
-    case = dict(ps_e23, absorption={"source": "constant", "particle1": 0.3, "particle2": 0.25})
+    case = ps_e23.with_changes({"absorption": {"source": "constant", "particle1": 0.3, "particle2": 0.25}})
     assert not uses_traced_absorption(case)
     scene = build_scene(case)
     assert scene.absorption[2][0] == 0.3 and scene.absorption[3][0] == 0.25

@@ -187,21 +187,25 @@ def test_experiments_calibrated_jointly_add():
                                m1.log_likelihood(0.01) + m2.log_likelihood(0.01), rtol=1e-12)
 
 
-def test_a_case_filter_block_overrides_the_workflow_filter_and_names_its_key():
+def test_a_case_filter_block_overrides_the_workflow_filter_and_names_its_key(repo_root):
     """A case's own ``filter:`` replaces the workflow's settings for that case only; a bad key or
     value in it is blamed on the case file and ``filter.<key>``."""
+    from dataclasses import replace
+
+    from sintercal.config import load_case
     from sintercal.problem import settings_from_config
 
-    case = {"source_file": "cases/x.yaml", "likelihood": "bayesian",
-            "filter": {"n_samples": 400, "max_num_components": 4}}
+    plain = replace(load_case(repo_root / "config/cases/ps_e19.yaml"), source_file="cases/x.yaml")
+    assert plain.likelihood == "bayesian" and plain.filter is None
+    case = replace(plain, filter={"n_samples": 400, "max_num_components": 4})
     s = settings_from_config({"n_samples": 80, "ess_target": 0.3}, case)
     assert (s.n_samples, s.max_num_components, s.ess_target) == (400, 4, 0.3)
-    assert settings_from_config({"n_samples": 80}, {"likelihood": "bayesian"}).n_samples == 80
+    assert settings_from_config({"n_samples": 80}, plain).n_samples == 80
     with pytest.raises(ConfigError, match=r"cases/x.yaml, key 'filter.n_sample'"):
-        settings_from_config({"n_samples": 80}, {**case, "filter": {"n_sample": 400}})
+        settings_from_config({"n_samples": 80}, replace(case, filter={"n_sample": 400}))
     with pytest.raises(ConfigError, match=r"cases/x.yaml, key 'filter.n_samples', value 1"):
-        settings_from_config({"n_samples": 80}, {**case, "filter": {"n_samples": 1}})
+        settings_from_config({"n_samples": 80}, replace(case, filter={"n_samples": 1}))
     # a bad workflow value is not blamed on the case
     with pytest.raises(ConfigError) as err:
-        settings_from_config({"n_samples": 1}, {"likelihood": "bayesian"})
+        settings_from_config({"n_samples": 1}, plain)
     assert "cases/x.yaml" not in str(err.value)

@@ -108,8 +108,8 @@ def test_table5_flags_what_breaks_physics():
     from sintercal.io.tables import table5_rows
 
     case = load_case(Path(__file__).resolve().parents[1] / "config" / "cases" / "ps_e23.yaml")
-    names = [p["name"] for p in case["parameters"]]
-    post = pd.DataFrame({"parameter": names, "unit": [p["unit"] for p in case["parameters"]],
+    names = [p.name for p in case.parameters]
+    post = pd.DataFrame({"parameter": names, "unit": [p.unit for p in case.parameters],
                          "mean": 1.0, "std": 0.1, "q05": 0.9, "q50": 1.0, "q95": 1.1, "best": 1.0,
                          "at_bound": [n == "emissivity" for n in names], "at_posterior": True})
     post.loc[post["parameter"] == "convection", ["q50"]] = 139.0

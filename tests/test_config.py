@@ -19,9 +19,9 @@ CASES = ["pa12_isothermal", "pa12_e192", "ps_e19", "ps_e21", "ps_e23", "ps_e25",
 @pytest.mark.parametrize("name", CASES)
 def test_shipped_cases_validate(repo_root, name):
     case = load_case(repo_root / f"config/cases/{name}.yaml")
-    assert case["name"] == name
-    for exp in case["experiments"]:
-        assert "neck_ratio" in exp["data"]
+    assert case.name == name
+    for exp in case.experiments:
+        assert "neck_ratio" in exp.data
 
 
 def test_materials_are_si(repo_root):
@@ -39,8 +39,8 @@ def test_schema_enum_matches_registry(repo_root):
 def test_initial_neck_follows_the_experiment(repo_root):
     for name in CASES[1:]:
         case = load_case(repo_root / f"config/cases/{name}.yaml")
-        first = case["experiments"][0]["data"]["neck_ratio"][1][0]
-        assert case["fixed"]["initial_neck_ratio"] == pytest.approx(first, abs=1e-9)
+        first = case.experiments[0].data["neck_ratio"][1][0]
+        assert case.fixed["initial_neck_ratio"] == pytest.approx(first, abs=1e-9)
 
 
 @pytest.fixture
@@ -109,12 +109,12 @@ def test_joint_ps_case_gives_each_experiment_its_energy_neck_and_c1(repo_root):
 
     case = load_case(repo_root / "config/cases/ps_joint.yaml")
     table = (0.0, 1.0, [0.4, 0.4], [0.4, 0.4])
-    values = {p["name"]: float(i + 1) for i, p in enumerate(case["parameters"])}
-    for energy, exp in zip((19, 21, 23, 25, 27), case["experiments"]):
-        scene = build_scene(case, experiment=exp["name"], absorption=table)
+    values = {p.name: float(i + 1) for i, p in enumerate(case.parameters)}
+    for energy, exp in zip((19, 21, 23, 25, 27), case.experiments):
+        scene = build_scene(case, experiment=exp.name, absorption=table)
         assert scene.laser_energy_J == pytest.approx(energy * 1e-6)
-        first = exp["data"]["neck_ratio"][1][0]
+        first = exp.data["neck_ratio"][1][0]
         assert scene.base["initial_neck_ratio"] == pytest.approx(first)
-        mapped = model_values(case, values, exp["name"])
+        mapped = model_values(case, values, exp.name)
         assert mapped["fluidity"] == values[f"fluidity_e{energy}"]  # its own C1 only
         assert mapped["surface_tension"] == values["surface_tension"]  # shared

@@ -1,7 +1,7 @@
 """The kinetic pair model (docs/engine.md, "Kinetic pair model"): analytic limits and bookkeeping."""
 
-import copy
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -29,16 +29,11 @@ def ps_joint(repo_root):
 
 def _isothermal(case, x0, end_time_s, time_step_s, rtol=1e-9):
     """The case without heat or laser, at its chamber temperature, starting from neck ratio x0."""
-    c = copy.deepcopy(case)
-    c["scene"]["heat"] = False
-    c["scene"].pop("laser", None)
-    c["scene"]["end_time_s"] = end_time_s
-    c["integration"]["time_step_s"] = time_step_s
-    c["integration"]["output"] = {"mode": "uniform", "n_times": 201}
-    c["integration"]["quasistatic"] = {"rtol": rtol, "max_steps": 200000, "max_lag": 3e-4}
-    c["fixed"]["initial_neck_ratio"] = x0
-    c["experiments"] = []
-    return build_scene(c)
+    return build_scene(case.with_changes({
+        "scene.heat": False, "scene.laser": None, "scene.end_time_s": end_time_s,
+        "integration.time_step_s": time_step_s, "integration.output": {"mode": "uniform", "n_times": 201},
+        "integration.quasistatic": {"rtol": rtol, "max_steps": 200000, "max_lag": 3e-4},
+        "fixed.initial_neck_ratio": x0, "experiments": []}))
 
 
 def test_frenkel_limit_theta_squared_is_gamma_t_over_eta_r(pa12):
@@ -74,9 +69,7 @@ def test_staged_law_grows_x7_linearly_then_switches_to_pokluda(pa12):
     """neck_law staged, isothermal: x^7 - x0^7 = (63 pi^3/64) (delta_c/R0)^2 gamma t / (eta R0) (the
     paper's stage 2 with C1 = 1/(8 eta)) below x_v = (63 pi^3/64)^(1/5) (delta_c/R0)^(2/5), where the
     law hands over to the viscous stage."""
-    c = copy.deepcopy(pa12)
-    c["contact"]["neck_law"] = "staged"
-    scene = _isothermal(c, 0.05, 4.0, 1e-3)
+    scene = _isothermal(pa12.with_changes({"contact.neck_law": "staged"}), 0.05, 4.0, 1e-3)
     eta, gamma, r0 = 2.5e3, scene.material["surface_tension_N_m"], scene.radius
     delta_c = 1e-3 * r0
     x_v = (63 * math.pi**3 / 64) ** 0.2 * 1e-3 ** 0.4
@@ -162,13 +155,11 @@ def test_lag_step_is_exact_for_a_linear_drive():
 
 def _step_scene(case, lag_length, n_times=101):
     """Laser heating without losses: a linear temperature ramp over the 1 ms pulse, then constant."""
-    c = copy.deepcopy(case)
-    c["scene"]["end_time_s"] = 0.5
-    c["integration"]["quasistatic"] = {"rtol": 1e-8, "max_steps": 200000, "max_lag": 3e-4}
-    c["integration"]["output"] = {"mode": "uniform", "n_times": n_times}
-    c["fixed"].update({"emissivity": 0.0, "neck_lag_length": lag_length})
-    c["parameters"] = [p for p in c["parameters"] if p["name"] != "neck_lag_length"]
-    c["experiments"] = []
+    c = case.with_changes({
+        "scene.end_time_s": 0.5, "integration.quasistatic": {"rtol": 1e-8, "max_steps": 200000, "max_lag": 3e-4},
+        "integration.output": {"mode": "uniform", "n_times": n_times},
+        "fixed.emissivity": 0.0, "fixed.neck_lag_length": lag_length, "experiments": []})
+    c = replace(c, parameters=tuple(p for p in c.parameters if p.name != "neck_lag_length"))
     return build_scene(c, absorption=CONSTANT_ABSORPTION)
 
 
@@ -212,15 +203,13 @@ def test_energy_ledger_closes_and_absorbed_over_irradiated(pa12):
 
 
 def test_joint_case_shares_parameters_in_one_column(ps_joint):
-    ps_joint = copy.deepcopy(ps_joint)
     # no radiation, no expansion, one output grid: the heat balance is then linear in E_in
-    ps_joint["fixed"]["emissivity"] = 0.0
-    ps_joint["material"]["thermal_expansion_1_K"] = 0.0
-    ps_joint["integration"]["output"] = {"mode": "uniform", "n_times": 251}
-    ps_joint["integration"]["quasistatic"]["rtol"] = 1e-9
+    ps_joint = ps_joint.with_changes({"fixed.emissivity": 0.0, "material.thermal_expansion_1_K": 0.0,
+                                      "integration.output": {"mode": "uniform", "n_times": 251},
+                                      "integration.quasistatic.rtol": 1e-9})
     names = space_from_case(ps_joint).names
     assert len(names) == len(set(names)) <= 6
-    assert all(not p.get("experiments") for p in ps_joint["parameters"])
+    assert all(not p.experiments for p in ps_joint.parameters)
     samples = np.array([[3e8, 60.0, 478.0, 0.0, 1e6], [3e8, 80.0, 478.0, 5e-6, 1e7]])
     assert samples.shape[1] == len(names)
     sc = scenes(ps_joint, absorption=CONSTANT_ABSORPTION)
@@ -241,23 +230,22 @@ KINETIC_CASES = ("pa12_e192_kinetic", "ps_joint_kinetic", "ps_e19_kinetic", "ps_
 @pytest.mark.parametrize("name", KINETIC_CASES)
 def test_kinetic_cases_load_and_run(repo_root, name):
     case = load_case(repo_root / f"config/cases/{name}.yaml")
-    assert case["contact"]["law"] == "kinetic"
-    assert len(case["parameters"]) <= 6 and all(not p.get("experiments") for p in case["parameters"])
-    floor = {"pa12": 285.0, "ps": 478.0}[case["material"]["name"]]  # h >= Nu = 2 gas conduction
-    assert [p["lower"] for p in case["parameters"] if p["name"] == "convection"] == [floor]
-    assert case["fixed"]["emissivity"] == 0.9
+    assert case.contact.law == "kinetic"
+    assert len(case.parameters) <= 6 and all(not p.experiments for p in case.parameters)
+    floor = {"pa12": 285.0, "ps": 478.0}[case.material["name"]]  # h >= Nu = 2 gas conduction
+    assert [p.lower for p in case.parameters if p.name == "convection"] == [floor]
+    assert case.fixed["emissivity"] == 0.9
     for exp_scene in scenes(case, absorption=CONSTANT_ABSORPTION).values():
         res = simulate(exp_scene, n=2)
         assert res.law == "kinetic" and np.all(res.status == 0)
-        expected = (REGIME_VISCOELASTIC,) if case["contact"]["neck_law"] == "staged" else (REGIME_VISCOUS, REGIME_CAP)
+        expected = (REGIME_VISCOELASTIC,) if case.contact.neck_law == "staged" else (REGIME_VISCOUS, REGIME_CAP)
         assert np.all(np.isin(res.regime, expected))
 
 
 def test_kinetic_law_refuses_bad_input(pa12):
     from sintercal.errors import InputError
 
-    c = copy.deepcopy(pa12)
-    c["material"] = {k: v for k, v in c["material"].items() if k != "viscosity"}
+    c = pa12.with_changes({"material.viscosity": None})
     with pytest.raises(InputError, match="needs a 'viscosity' block in material file"):
         simulate(build_scene(c, absorption=CONSTANT_ABSORPTION))
     scene = build_scene(pa12, absorption=CONSTANT_ABSORPTION)

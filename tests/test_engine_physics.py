@@ -1,6 +1,5 @@
 """Engine physics: the paper law's analytic limits, heat transfer, energy ledger, convergence, stability."""
 
-import copy
 import math
 
 import numpy as np
@@ -24,15 +23,8 @@ def cases(repo_root):
 
 
 def variant(case, **changes):
-    """A deep copy of a loaded case with dotted-path changes, e.g. ``**{"scene.end_time_s": 1.0}``."""
-    out = copy.deepcopy(case)
-    for path, value in changes.items():
-        node = out
-        *head, last = path.split(".")
-        for key in head:
-            node = node[key]
-        node[last] = value
-    return out
+    """A loaded case with dotted-path changes, e.g. ``**{"scene.end_time_s": 1.0}``."""
+    return case.with_changes(changes)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -84,8 +76,8 @@ def test_paper_law_viscoelastic_stage_follows_eq12(cases, fidelity):
     case = variant(cases["pa12_isothermal"], **{"contact.law": "paper", "scene.end_time_s": 20.0,
                                                  "integration.output.mode": "uniform",
                                                  "fixed.initial_neck_ratio": 0.05,
-                                                 "fixed.sinter_adhesion_ratio": 1e-6})
-    case["scene"]["initial_state"] = "equilibrium"
+                                                 "fixed.sinter_adhesion_ratio": 1e-6,
+                                                 "scene.initial_state": "equilibrium"})
     res = simulate(build_scene(case), {"fluidity": c1, "separation_distance": delta_c}, fidelity=fidelity)
     t, x = res.times_s, res.neck_ratio[0]
     window = (t >= 2.0) & (t <= 20.0)  # a decade of time
@@ -106,8 +98,7 @@ def _isolated(cases, h, eps, end=0.5, fidelity="dynamic"):
     """Two separated PA12 particles (no contact) heated by the pulse, then cooling freely."""
     case = variant(cases["pa12_e192"], **{"fixed.initial_neck_ratio": 0.0, "fixed.sinter_adhesion_ratio": 1e-3,
                                           "scene.end_time_s": end, "integration.output.mode": "uniform",
-                                          "contact.softening": False})
-    case["material"] = dict(case["material"], thermal_expansion_1_K=0.0)
+                                          "contact.softening": False, "material.thermal_expansion_1_K": 0.0})
     scene = build_scene(case, absorption=CONSTANT_ABSORPTION)
     res = simulate(scene, {"convection": h, "emissivity": eps, "laser_gain": 5.0, "pulse_start": 0.0},
                    fidelity=fidelity)
@@ -152,7 +143,7 @@ def test_radiation_uses_kelvin(cases):
 def test_energy_ledger_closes(cases, name, fidelity):
     scene = build_scene(cases[name], absorption=CONSTANT_ABSORPTION)
     rng = np.random.default_rng(0)
-    box = {p["model"]: (p["lower"], p["upper"]) for p in cases[name]["parameters"]}
+    box = {p.model: (p.lower, p.upper) for p in cases[name].parameters}
     values = {k: rng.uniform(lo, hi, 6) for k, (lo, hi) in box.items()}
     res = simulate(scene, values, fidelity=fidelity)
     assert np.all(res.status == 0)
@@ -168,18 +159,18 @@ def test_energy_ledger_closes(cases, name, fidelity):
 
 def _corners(case, n=10, seed=1):
     """Parameter sets spanning the case's box: its extreme corners of C1 and k1 plus random points."""
-    pars = case["parameters"]
+    pars = case.parameters
     rng = np.random.default_rng(seed)
     unit = rng.uniform(size=(n, len(pars)))
-    names = [p["model"] for p in pars]
+    names = [p.model for p in pars]
     for row, (c1, k1) in enumerate([(1, 1), (1, 0), (0, 1), (0, 0)]):
         unit[row, names.index("fluidity")] = c1
         unit[row, names.index("stiffness")] = k1
     values = {}
     for j, p in enumerate(pars):
-        lo, hi = p["lower"], p["upper"]
+        lo, hi = p.lower, p.upper
         u = np.clip(unit[:, j], 1e-9, 1 - 1e-9)
-        values[p["model"]] = np.exp(np.log(lo) + u * np.log(hi / lo)) if p["scale"] == "log" else lo + u * (hi - lo)
+        values[p.model] = np.exp(np.log(lo) + u * np.log(hi / lo)) if p.scale == "log" else lo + u * (hi - lo)
     return values
 
 
@@ -193,7 +184,7 @@ def test_halving_dt_changes_neck_by_less_than_1e3(cases, name):
     assert np.all(coarse.status == 0) and np.all(fine.status == 0)
     # at the experiment's own points, where the fit is measured (past E27's last neck point a fully
     # coalesced pair rings after the plastic cap; that part of the curve is never compared with data)
-    data = cases[name]["experiments"][0]["data"]
+    data = cases[name].experiments[0].data
 
     def at(res, observable):
         times = data[observable][0]
@@ -241,7 +232,7 @@ def test_unphysical_inputs_are_refused(cases, values, match):
 def test_output_steps_bracket_every_measured_time(cases, name):
     scene = build_scene(cases[name], absorption=CONSTANT_ABSORPTION)
     t = scene.times_s
-    for times, _ in cases[name]["experiments"][0]["data"].values():
+    for times, _ in cases[name].experiments[0].data.values():
         k = np.searchsorted(t, times)  # first output at or after each measured time
         assert np.all(k < len(t)), "a measured time lies beyond the last output"
         assert np.all(t[k] - times < scene.dt * (1 + 1e-12))

@@ -5,7 +5,6 @@ dt moves a/R by < 1e-3, tests/test_engine_physics.py). The acceptance bound is |
 and |delta T| <= 1 K over the whole curve wherever the validity criterion allows the model.
 """
 
-import copy
 import logging
 import math
 
@@ -28,10 +27,10 @@ def _box_samples(case, n, seed):
     """Log-uniform C1 and k1 over the case's box, every other parameter uniform in its box."""
     rng = np.random.default_rng(seed)
     out = {}
-    for p in case["parameters"]:
-        lo, hi = p["lower"], p["upper"]
+    for p in case.parameters:
+        lo, hi = p.lower, p.upper
         u = rng.uniform(size=n)
-        out[p["model"]] = lo * (hi / lo) ** u if p["scale"] == "log" else lo + u * (hi - lo)
+        out[p.model] = lo * (hi / lo) ** u if p.scale == "log" else lo + u * (hi - lo)
     return out
 
 
@@ -117,13 +116,11 @@ def test_quasistatic_is_cheap_and_stiff_capable(cases):
 
 def test_quasistatic_newton_cooling_matches_exponential(cases):
     """No contact, no radiation: T - T_f decays as exp(-t/tau) after the pulse (rtol of the solver)."""
-    case = copy.deepcopy(cases["pa12_e192"])
-    case["fixed"].update(initial_neck_ratio=0.0)
-    case["scene"]["end_time_s"] = 0.5
-    case["integration"]["output"] = {"mode": "uniform", "n_times": 101, "rows": 120}
-    case["integration"]["quasistatic"]["rtol"] = 1e-9
-    case["contact"]["softening"] = False
-    case["material"] = dict(case["material"], thermal_expansion_1_K=0.0)
+    case = cases["pa12_e192"].with_changes({
+        "fixed.initial_neck_ratio": 0.0, "scene.end_time_s": 0.5,
+        "integration.output": {"mode": "uniform", "n_times": 101, "rows": 120},
+        "integration.quasistatic.rtol": 1e-9, "contact.softening": False,
+        "material.thermal_expansion_1_K": 0.0})
     scene = build_scene(case, absorption=CONSTANT_ABSORPTION)
     h = 500.0
     res = simulate(scene, {"convection": h, "emissivity": 0.0, "laser_gain": 5.0, "pulse_start": 0.0},
@@ -141,9 +138,7 @@ def test_quasistatic_newton_cooling_matches_exponential(cases):
 
 def test_quasistatic_rest_start_relaxes_onto_the_balance(cases):
     """A 'rest' start away from the balance: the overdamped pair moves onto it (no NaN, no rebound)."""
-    case = copy.deepcopy(cases["pa12_isothermal"])
-    case["contact"]["law"] = "mercurydpm_stable"
-    case["scene"]["end_time_s"] = 2.0
+    case = cases["pa12_isothermal"].with_changes({"contact.law": "mercurydpm_stable", "scene.end_time_s": 2.0})
     scene = build_scene(case)
     res = simulate(scene, {"fluidity": 1e-3}, fidelity="quasistatic")
     assert res.status[0] == 0
@@ -160,8 +155,7 @@ def test_hybrid_tail_does_not_drift(cases):
     up to 16x its lag (2.1e-3 in a/R at C1 = 119, k1 = 3.7e-5 N/m, found by benchmarks/engine_fidelity.py):
     the neglected inertial force also biases the sinter force. With the drift term in the criterion
     the hybrid stays within its max_lag of the converged dynamic run."""
-    case = copy.deepcopy(cases["ps_e23"])
-    case["integration"]["output"] = {"mode": "uniform", "n_times": 401, "rows": 120}
+    case = cases["ps_e23"].with_changes({"integration.output": {"mode": "uniform", "n_times": 401, "rows": 120}})
     scene = build_scene(case, absorption=CONSTANT_ABSORPTION)
     values = {"fluidity": [119.0, 5.0, 0.5], "stiffness": [3.7e-5, 1e-4, 1e-5]}
     ref = simulate(scene, values, fidelity="dynamic", dt=scene.dt / 8)

@@ -9,7 +9,7 @@ from sintercal.engine.warm import warm_groups, warm_kernels
 def test_warm_up_of_an_auto_case_does_not_warn_about_the_forced_model(repo_root, caplog):
     path = repo_root / "config/cases/ps_e23.yaml"
     case = load_case(path)
-    assert case["integration"]["fidelity"] == "auto"
+    assert case.integration.fidelity == "auto"
     assert warm_groups([case]) == ["quasistatic", "dynamic", "optics"]
     with caplog.at_level(logging.INFO):
         done = warm_kernels([path], groups=["quasistatic", "dynamic"])
@@ -41,4 +41,4 @@ def test_warm_up_depends_on_the_laws_of_its_group_not_on_cases(repo_root):
     for name in ("ps_e19", "ps_e19_kinetic", "pa12_isothermal"):
         case = load_case(repo_root / f"config/cases/{name}.yaml")
         for group in engine_groups(case):
-            assert group in GROUPS and (case["contact"]["law"] in group_laws(group))
+            assert group in GROUPS and (case.contact.law in group_laws(group))

@@ -6,6 +6,7 @@ step is checked by re-running our explicit law. benchmarks/mercurydpm_export.py 
 """
 
 import math
+from dataclasses import replace
 
 import h5py
 import numpy as np
@@ -27,18 +28,18 @@ PA12_MEDIAN = {"fluidity": 37.2805570412, "surface_tension": 0.0436734308364, "s
 def _median(case: dict) -> dict:
     """A median of every calibrated parameter with many digits: inside the box, off its centre."""
     out = {}
-    for i, p in enumerate(case["parameters"]):
-        lo, hi = p["lower"], p["upper"]
+    for i, p in enumerate(case.parameters):
+        lo, hi = p.lower, p.upper
         w = 0.3 + 0.0123456789 * i
-        out[p["name"]] = (lo ** (1 - w) * hi ** w if p["scale"] == "log" and lo > 0 else lo + w * (hi - lo))
+        out[p.name] = (lo ** (1 - w) * hi ** w if p.scale == "log" and lo > 0 else lo + w * (hi - lo))
     return out
 
 
 def _results(tmp_path, case: dict, median: dict, n_draws: int = 3):
     """A results directory as the pipeline writes it: posterior_summary.csv and posterior.nc."""
-    d = tmp_path / "results" / case["name"]
+    d = tmp_path / "results" / case.name
     d.mkdir(parents=True)
-    names = [p["name"] for p in case["parameters"]]
+    names = [p.name for p in case.parameters]
     pd.DataFrame({"parameter": names, "q50": [median[n] for n in names]}).to_csv(
         d / "posterior_summary.csv", index=False, float_format="%.12g")
     rng = np.random.default_rng(1)
@@ -67,9 +68,9 @@ def _export_files(tmp_path, case, median, check):
     """Parameter files written through the export's own path with a given time-step check."""
     absorption = (-0.12, 0.0056, np.full(201, 0.45), np.full(201, 0.40))
     scenes, values = {}, {}
-    for exp in case["experiments"]:
-        scenes[exp["name"]] = build_scene(case, experiment=exp["name"], absorption=absorption)
-        values[exp["name"]] = model_values(case, {k: np.array([v, v]) for k, v in median.items()}, exp["name"])
+    for exp in case.experiments:
+        scenes[exp.name] = build_scene(case, experiment=exp.name, absorption=absorption)
+        values[exp.name] = model_values(case, {k: np.array([v, v]) for k, v in median.items()}, exp.name)
     checks = {name: check(scene) for name, scene in scenes.items()}
     X.write_export(tmp_path / "out", case=case, scenes=scenes, values=values, n_draws=1,
                    labels=["median", "draw 0"], checks=checks, driver_sources={}, readme="")
@@ -87,21 +88,21 @@ def test_parameter_file_round_trips_and_converts_units(repo_root, tmp_path, name
     case = load_case(repo_root / "config" / "cases" / f"{name}.yaml")
     median = _median(case)
     files = _export_files(tmp_path, case, median, _unchecked)
-    mat = case["material"]
-    pop = case.get("population")
-    for exp in case["experiments"]:
-        fixed = {**case["fixed"], **exp.get("fixed", {})}
-        f = files[exp["name"]]
+    mat = case.material
+    pop = case.population
+    for exp in case.experiments:
+        fixed = {**case.fixed, **exp.fixed}
+        f = files[exp.name]
         run = dict(zip(f["columns"], f["runs"][0]))
         s = f["scalars"]
-        radius = exp.get("scene", {}).get("radius_m", case["scene"].get("radius_m", mat["radius_m"]))
-        density = case["scene"].get("density_kg_m3", mat["density_kg_m3"])
+        radius = next(r for r in (exp.scene.radius_m, case.scene.radius_m, mat["radius_m"]) if r is not None)
+        density = mat["density_kg_m3"] if case.scene.density_kg_m3 is None else case.scene.density_kg_m3
         mass = 4.0 / 3.0 * math.pi * radius ** 3 * density
         k1 = median["stiffness"] if "stiffness" in median else fixed["stiffness"]
         # the calibrated values themselves: the summary's, unchanged
-        fluidity = median.get(f"fluidity_{exp['name'].split('_')[-1]}", median.get("fluidity"))
+        fluidity = median.get(f"fluidity_{exp.name.split('_')[-1]}", median.get("fluidity"))
         if pop:  # the experiment's pair: the shared value times exp(its effect)
-            fluidity = median["fluidity"] * math.exp(median[pop["effects"][exp["name"]]])
+            fluidity = median["fluidity"] * math.exp(median[pop.effects[exp.name]])
         hand = {
             "loadingStiffness": k1, "fluidity": fluidity,
             "unloadingStiffnessMax": fixed["k2max_ratio"] * k1, "cohesionStiffness": fixed["kc_ratio"] * k1,
@@ -117,9 +118,9 @@ def test_parameter_file_round_trips_and_converts_units(repo_root, tmp_path, name
             if key in median:
                 hand[{"laser_gain": "laserGain", "pulse_start": "pulseStart"}.get(key, key)] = median[key]
         for key, value in hand.items():
-            assert run[key] == pytest.approx(value, rel=1e-12, abs=0.0), (name, exp["name"], key)
+            assert run[key] == pytest.approx(value, rel=1e-12, abs=0.0), (name, exp.name, key)
         assert s["radius"] == radius and s["mass"] == pytest.approx(mass, rel=1e-14)
-        assert s["chamberTemperature"] == case["scene"]["chamber_temperature_C"] + 273.15  # kelvin
+        assert s["chamberTemperature"] == case.scene.chamber_temperature_C + 273.15  # kelvin
         assert s["meltingTemperature"] == mat["melting_temperature_C"] + 273.15
         assert s["sinterType"] == "VISCOELASTIC_CONTACT"
         # the draw is written too, with its own stiffness-derived values
@@ -176,9 +177,9 @@ def test_kinetic_case_is_refused_naming_the_law(repo_root, tmp_path, monkeypatch
 def _short_pa12(repo_root, end=0.08):
     """pa12_e192 up to ``end`` [s] (its data cut there), with a smooth absorption table."""
     case = load_case(repo_root / "config" / "cases" / "pa12_e192.yaml")
-    case["scene"]["end_time_s"] = end
-    exp = case["experiments"][0]
-    exp["data"] = {k: (t[t <= end], v[t <= end]) for k, (t, v) in exp["data"].items()}
+    exp = case.experiments[0]
+    exp = replace(exp, data={k: (t[t <= end], v[t <= end]) for k, (t, v) in exp.data.items()})
+    case = replace(case, scene=replace(case.scene, end_time_s=end), experiments=(exp,))
     r = np.linspace(-0.12, 1.0, 201)
     scene = build_scene(case, absorption=(float(r[0]), float(r[1] - r[0]), 0.45 + 0.01 * r, 0.40 - 0.01 * r))
     return case, scene, model_values(case, PA12_MEDIAN), X.measured_times(exp)

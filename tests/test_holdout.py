@@ -2,6 +2,8 @@
 prediction, the absorbed-energy table, and the model comparison across cases."""
 
 import shutil
+from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -31,17 +33,15 @@ def project(repo_root, tmp_path):
 def test_shipped_holdouts_calibrate_on_the_other_four_energies(repo_root, energy):
     case = load_case(repo_root / f"config/cases/ps_joint_kinetic_without_e{energy}.yaml")
     base = load_case(repo_root / "config/cases/ps_joint_kinetic.yaml")
-    assert [e["name"] for e in case["experiments"]] == [f"ps_e{e}" for e in ENERGIES if e != energy]
-    held = case["holdout_experiment"]
-    assert held["name"] == f"ps_e{energy}" and held["scene"]["laser_energy_J"] == pytest.approx(energy * 1e-6)
+    assert [e.name for e in case.experiments] == [f"ps_e{e}" for e in ENERGIES if e != energy]
+    held = case.holdout_experiment
+    assert held.name == f"ps_e{energy}" and held.scene.laser_energy_J == pytest.approx(energy * 1e-6)
     # everything but the experiments is the base case's (the file replaces name, description, holdout)
     for key in ("parameters", "scene", "contact", "fixed", "integration", "material"):
-        assert case[key] == base[key], key
-    np.testing.assert_array_equal(held["data"]["neck_ratio"][1],
-                                  next(e for e in base["experiments"]
-                                       if e["name"] == held["name"])["data"]["neck_ratio"][1])
-    assert case["source_files"][1].endswith("ps_joint_kinetic.yaml")
-    assert holdout_case(case)["experiments"] == [held]
+        assert getattr(case, key) == getattr(base, key), key
+    np.testing.assert_array_equal(held.data["neck_ratio"][1], base.experiment(held.name).data["neck_ratio"][1])
+    assert case.source_files[1].endswith("ps_joint_kinetic.yaml")
+    assert holdout_case(case).experiments == (held,)
 
 
 def _write(path, doc):
@@ -95,16 +95,16 @@ def test_an_extended_case_in_another_folder_keeps_its_data_paths(project, tmp_pa
     path = _write(elsewhere / "far.yaml", {"extends": "../../config/cases/ps_joint_kinetic.yaml",
                                            "name": "far", "holdout": "ps_e19"})
     case = load_case(path)
-    assert case["holdout_experiment"]["neck_ratio"] == str(project.parents[1] / "data/experimental/ps_e19_neck.csv")
+    assert case.holdout_experiment.neck_ratio == str(project.parents[1] / "data/experimental/ps_e19_neck.csv")
 
 
 def _ungrouped(case):
     """The case with every series' noise its own (no ``group``): a new series' sigma is then known
     only from its noise model before data."""
-    for exp in case["experiments"] + [case["holdout_experiment"]]:
-        for spec in exp.get("noise", {}).values():
-            spec.pop("group", None)
-            spec.pop("one_curve", None)
+    for exp in (*case.experiments, case.holdout_experiment):
+        noise = {k: {s: v for s, v in spec.items() if s not in ("group", "one_curve")}
+                 for k, spec in exp.noise.items()}
+        case = case.with_experiment(replace(exp, noise=noise))
     return case
 
 
@@ -115,9 +115,9 @@ def test_holdout_prediction_of_a_twin_is_the_truth(repo_root):
     truth = np.array([[1e13, 10.0, 700.0, 2e-5, 1e7]])  # eta_g, gain, h, l, H: sinters 0.146 -> 0.48
     held = holdout_case(case)
     run = simulate_samples(held, truth, scenes(held, CONSTANT_ABSORPTION))["ps_e23"]
-    times = case["holdout_experiment"]["data"]["neck_ratio"][0]
+    times = case.holdout_experiment.data["neck_ratio"][0]
     twin = np.interp(times, run["times_s"], run["neck_ratio"][0])
-    case["holdout_experiment"]["data"]["neck_ratio"] = (times, twin)
+    case = case.with_experiment(case.holdout_experiment.with_series("neck_ratio", times, twin))
     theta = np.repeat(truth, 5, axis=0)
     table = holdout_table(case, theta, np.full(5, 0.2), np.zeros(5), CONSTANT_ABSORPTION, seed=3)
     neck = table[(table["observable"] == "neck_ratio") & (table["grid"] == "data")]
@@ -146,18 +146,19 @@ def test_holdout_band_takes_sigma_learned_from_its_noise_group(repo_root):
 
     case = load_case(repo_root / "config/cases/ps_joint_kinetic_without_e23.yaml")
     truth = np.array([[1e13, 10.0, 700.0, 2e-5, 1e7]])
-    twin_case = {**case, "experiments": case["experiments"] + [case["holdout_experiment"]]}
+    twin_case = replace(case, experiments=(*case.experiments, case.holdout_experiment))
     runs = simulate_samples(twin_case, truth, scenes(twin_case, CONSTANT_ABSORPTION))
     s_neck = n_neck = 0.0
-    for exp in case["experiments"]:
-        run = runs[exp["name"]]
-        t, _ = exp["data"]["neck_ratio"]
+    for exp in case.experiments:
+        run = runs[exp.name]
+        t, _ = exp.data["neck_ratio"]
         offset = 0.02 * np.where(np.arange(t.size) % 2, 1.0, -1.0)  # independent series: S = sum offset^2
-        exp["data"]["neck_ratio"] = (t, np.interp(t, run["times_s"], run["neck_ratio"][0]) + offset)
+        exp = exp.with_series("neck_ratio", t, np.interp(t, run["times_s"], run["neck_ratio"][0]) + offset)
         s_neck += float(np.sum(offset ** 2))
         n_neck += t.size
-        tt, _ = exp["data"]["temperature"]
-        exp["data"]["temperature"] = (tt, np.interp(tt, run["times_s"], run["pair_temperature_K"][0]) - 273.15)
+        tt, _ = exp.data["temperature"]
+        exp = exp.with_series("temperature", tt, np.interp(tt, run["times_s"], run["pair_temperature_K"][0]) - 273.15)
+        case = case.with_experiment(exp)
     theta = np.repeat(truth, 5, axis=0)
     table = holdout_table(case, theta, np.full(5, 0.2), np.zeros(5), CONSTANT_ABSORPTION, seed=3)
     neck = table[(table["observable"] == "neck_ratio") & (table["grid"] == "data")]
@@ -170,7 +171,7 @@ def test_holdout_band_takes_sigma_learned_from_its_noise_group(repo_root):
     # points of the one temperature curve the group counts (one_curve: its first calibrated
     # member), 0.3 K instead of the prior's own t_2 band 2.92 x 1.5 K
     temp = table[(table["observable"] == "temperature") & (table["grid"] == "data")]
-    n_temp = case["experiments"][0]["data"]["temperature"][0].size
+    n_temp = case.experiments[0].data["temperature"][0].size
     assert n_temp == 141
     want_t = stats.t.ppf(0.95, 2 * a + n_temp) * np.sqrt(1.5 ** 2 / (a + 0.5 * n_temp))
     np.testing.assert_allclose(0.5 * (temp["q95_measured"] - temp["q05_measured"]), want_t, rtol=0.03)
@@ -225,12 +226,13 @@ def _predictive(dataset, observable, q50, experiment, q05=None, q95=None, holdou
 
 
 def test_model_comparison_pools_each_cases_points_and_its_holdouts():
-    cases = {"joint": {"contact": {"law": "kinetic"}, "parameters": [1] * 5, "experiments": [1] * 5,
-                       "source_files": ["joint.yaml"]},
-             "joint_without_a": {"contact": {"law": "kinetic"}, "parameters": [1] * 5, "experiments": [1] * 4,
-                                 "source_files": ["joint_without_a.yaml", "cases/joint.yaml"]},
-             "paper": {"contact": {"law": "paper"}, "parameters": [1] * 30, "experiments": [1] * 5,
-                       "source_files": ["paper.yaml"]}}
+    def case(law, n_parameters, n_experiments, *files):  # what the table reads of a Case
+        return SimpleNamespace(contact=SimpleNamespace(law=law), parameters=(1,) * n_parameters,
+                               experiments=(1,) * n_experiments, source_files=files, population=None)
+
+    cases = {"joint": case("kinetic", 5, 5, "joint.yaml"),
+             "joint_without_a": case("kinetic", 5, 4, "joint_without_a.yaml", "cases/joint.yaml"),
+             "paper": case("paper", 30, 5, "paper.yaml")}
     evidence = {n: pd.DataFrame([{"log_evidence": z, "mc_error": 0.1, "at_posterior": True}])
                 for n, z in (("joint", 10.0), ("joint_without_a", 8.0), ("paper", 12.5))}
     # neck errors 0.03 and -0.04 on two points: RMSE sqrt((0.0009 + 0.0016) / 2) = 0.035355

@@ -66,7 +66,7 @@ def test_key_ignores_where_the_project_lies_and_its_comments(repo_root, tmp_path
     moved = _project(repo_root, tmp_path / "elsewhere/b")
     _edit(moved, "description: PS particle pair", "description: A PS particle pair")
     _edit(moved, "# PS pair, E_in = 19 uJ", "# edited comment, PS pair, E_in = 19 uJ")
-    assert load_case(first)["source_dir"] != load_case(moved)["source_dir"]
+    assert load_case(first).source_dir != load_case(moved).source_dir
     assert _key(first) == _key(moved)
 
 

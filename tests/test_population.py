@@ -3,8 +3,8 @@ and the pooled cases' wiring into the engine (an effect is the shared parameter 
 
 from __future__ import annotations
 
-import copy
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +14,8 @@ from scipy.stats import norm
 
 from sintercal.calibration import IterativeFilter, ParameterSpace
 from sintercal.calibration.population import PopulationPrior
-from sintercal.config import load_case
+from sintercal.config import Parameter, Population, load_case
+from sintercal.config.case_types import Spread
 from sintercal.errors import ConfigError
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "data" / "calibration"))
@@ -143,16 +144,16 @@ def test_pooled_filter_recovers_the_exact_hierarchical_posterior():
 
 def test_pooled_case_adds_a_spread_and_one_effect_per_experiment():
     case = load_case(POOLED)
-    pop = case["population"]
-    names = [p["name"] for p in case["parameters"]]
+    pop = case.population
+    names = [p.name for p in case.parameters]
     assert names[:2] == ["fluidity", "separation_distance"]
-    assert pop["spread_name"] == "fluidity_spread" and names[2] == "fluidity_spread"
-    assert list(pop["effects"]) == [e["name"] for e in case["experiments"]]
-    assert names[3:] == list(pop["effects"].values())
-    assert pop["bound"] == 4.0 * pop["spread"]["upper"]
+    assert pop.spread_name == "fluidity_spread" and names[2] == "fluidity_spread"
+    assert list(pop.effects) == [e.name for e in case.experiments]
+    assert names[3:] == list(pop.effects.values())
+    assert pop.bound == 4.0 * pop.spread.upper
     from sintercal.problem import space_from_case
     space = space_from_case(case)
-    assert space.population.spread == "fluidity_spread" and space.population.bound == pop["bound"]
+    assert space.population.spread == "fluidity_spread" and space.population.bound == pop.bound
 
 
 def test_an_effect_scales_the_shared_parameter_of_its_own_pair_only():
@@ -160,12 +161,10 @@ def test_an_effect_scales_the_shared_parameter_of_its_own_pair_only():
     shared model (the limit tau -> 0 of the population) to the last bit."""
     from sintercal import problem
 
-    case = load_case(POOLED)
-    case["scene"]["end_time_s"] = 2.0  # the first measured points are enough to tell
-    shared = copy.deepcopy(case)
-    shared["parameters"] = [p for p in shared["parameters"] if not p.get("role")]
-    shared["population"] = None
-    k = len(case["parameters"])
+    loaded = load_case(POOLED)
+    case = replace(loaded, scene=replace(loaded.scene, end_time_s=2.0))  # the first measured points tell
+    shared = replace(case, parameters=tuple(p for p in case.parameters if not p.role), population=None)
+    k = len(case.parameters)
     theta = np.zeros((2, k))
     theta[:, 0] = [1.5, 1.5]
     theta[:, 1] = [2e-7, 2e-7]
@@ -173,7 +172,7 @@ def test_an_effect_scales_the_shared_parameter_of_its_own_pair_only():
     theta[1, 3] = np.log(2.0)  # the first pair's effect in row 1
     pooled = problem.BatchModel(case).runs(theta)
     base = problem.BatchModel(shared).runs(np.array([[1.5, 2e-7], [3.0, 2e-7]]))
-    first, second = (e["name"] for e in case["experiments"][:2])
+    first, second = (e.name for e in case.experiments[:2])
     assert np.array_equal(pooled[second]["neck_ratio"][0], base[second]["neck_ratio"][0])
     assert np.array_equal(pooled[first]["neck_ratio"][0], base[first]["neck_ratio"][0])
     assert np.array_equal(pooled[second]["neck_ratio"][1], base[second]["neck_ratio"][0])
@@ -185,8 +184,8 @@ def test_each_pair_takes_its_own_radius():
     from sintercal.engine import build_scene
 
     case = load_case(POOLED)
-    radii = [build_scene(case, experiment=e["name"]).radius for e in case["experiments"]]
-    assert radii == [e["scene"]["radius_m"] for e in case["experiments"]]
+    radii = [build_scene(case, experiment=e.name).radius for e in case.experiments]
+    assert radii == [e.scene.radius_m for e in case.experiments]
     assert len(set(radii)) == len(radii)
 
 
@@ -235,11 +234,11 @@ def test_a_held_out_pair_is_a_new_draw_from_the_population():
     from sintercal.predictive import holdout_case, posterior_runs
 
     case = load_case(REPO / "config" / "cases" / "pa12_isothermal_pooled_without_r30p4.yaml")
-    assert case["holdout_experiment"]["name"] == "pa12_r30p4"
-    assert "pa12_r30p4" not in case["population"]["effects"]
+    assert case.holdout_experiment.name == "pa12_r30p4"
+    assert "pa12_r30p4" not in case.population.effects
     predict = holdout_case(case)
-    assert predict["population"]["effects"]["pa12_r30p4"] == "fluidity_effect_pa12_r30p4"
-    assert predict["parameters"][-1]["experiments"] == ["pa12_r30p4"]
+    assert predict.population.effects["pa12_r30p4"] == "fluidity_effect_pa12_r30p4"
+    assert predict.parameters[-1].experiments == ("pa12_r30p4",)
 
     class Recorder:  # stands in for the engine: returns the rows it was asked to run
         def __init__(self, case):
@@ -248,7 +247,7 @@ def test_a_held_out_pair_is_a_new_draw_from_the_population():
         def runs(self, theta):
             return theta
 
-    k = len(case["parameters"])
+    k = len(case.parameters)
     n = 4000
     theta = np.zeros((n, k))
     theta[:, 0] = 1.5
@@ -286,12 +285,12 @@ def test_a_pair_never_measured_carries_the_spread_between_pairs():
     from sintercal.predictive import prediction_table
 
     case = load_case(POOLED)
-    case["scene"]["end_time_s"] = 1.5
-    for e in case["experiments"]:  # the calibrated series the sigma is learned on, cut to the scene
-        times, values = e["data"]["neck_ratio"]
-        e["data"]["neck_ratio"] = (times[times <= 1.5], values[times <= 1.5])
-    assert [p["name"] for p in case["predict"]] == ["pa12_r40p0"]
-    k = len(case["parameters"])
+    case = replace(case, scene=replace(case.scene, end_time_s=1.5))
+    for e in case.experiments:  # the calibrated series the sigma is learned on, cut to the scene
+        times, values = e.data["neck_ratio"]
+        case = case.with_experiment(e.with_series("neck_ratio", times[times <= 1.5], values[times <= 1.5]))
+    assert [p.name for p in case.predict] == ["pa12_r40p0"]
+    k = len(case.parameters)
     widths = []
     for tau in (0.0, 0.3):
         theta = np.tile(np.r_[1.7, 2.0e-7, tau, np.zeros(k - 3)], (6, 1))
@@ -323,9 +322,9 @@ def test_a_trend_with_the_energy_shifts_each_pair_by_slope_times_its_relative_en
     from sintercal.engine import model_values
 
     case = load_case(REPO / "config" / "cases" / "ps_joint_kinetic_pooled_without_e23.yaml")
-    pop = case["population"]
-    assert pop["slope_name"] == "viscosity_slope" and case["parameters"][-1]["name"] == "viscosity_slope"
-    x = pop["covariate_values"]
+    pop = case.population
+    assert pop.slope_name == "viscosity_slope" and case.parameters[-1].name == "viscosity_slope"
+    x = pop.covariate_values
     reference = np.mean([19.0, 21.0, 25.0, 27.0])  # uJ: the calibrated energies
     assert x["ps_e19"] == pytest.approx(19.0 / reference - 1.0, rel=1e-12)
     assert x["ps_e23"] == pytest.approx(23.0 / reference - 1.0, abs=1e-12)  # held out: 0
@@ -333,12 +332,12 @@ def test_a_trend_with_the_energy_shifts_each_pair_by_slope_times_its_relative_en
     from sintercal.config.case import covariate_value
     from sintercal.predictive import holdout_case
 
-    e26 = next(p for p in full["predict"] if p["name"] == "ps_e26")
-    assert "ps_e26" not in full["population"]["covariate_values"]  # predicted pairs: no part of the key
+    e26 = next(p for p in full.predict if p.name == "ps_e26")
+    assert "ps_e26" not in full.population.covariate_values  # predicted pairs: no part of the key
     assert covariate_value(full, e26) == pytest.approx(26.0 / 23.0 - 1.0, rel=1e-12)
-    predicted = holdout_case({**full, "holdout_experiment": e26})
-    assert predicted["population"]["covariate_values"]["ps_e26"] == pytest.approx(26.0 / 23.0 - 1.0, rel=1e-12)
-    values = {p["name"]: 0.0 for p in case["parameters"] if p.get("role")}
+    predicted = holdout_case(replace(full, holdout_experiment=e26))
+    assert predicted.population.covariate_values["ps_e26"] == pytest.approx(26.0 / 23.0 - 1.0, rel=1e-12)
+    values = {p.name: 0.0 for p in case.parameters if p.role}
     values["viscosity"] = 1.0e13
     assert model_values(case, values, "ps_e19")["viscosity"] == 1.0e13
     values.update(viscosity_slope=-9.0, viscosity_effect_ps_e19=0.5)
@@ -368,22 +367,24 @@ def test_the_time_step_bound_covers_a_pooled_stiffness_with_a_trend():
     from sintercal.engine import model_values
     from sintercal.engine.scene import _max_over_box
 
-    case = {"name": "t", "parameters": [
-        {"name": "stiffness", "model": "stiffness", "lower": 1e-5, "upper": 1e-3, "scale": "log"},
-        {"name": "stiffness_spread", "model": None, "role": "spread", "lower": 0.0, "upper": 0.5},
-        {"name": "stiffness_effect_a", "model": None, "role": "effect", "lower": -2.0, "upper": 2.0,
-         "experiments": ["a"]},
-        {"name": "stiffness_effect_b", "model": None, "role": "effect", "lower": -2.0, "upper": 2.0,
-         "experiments": ["b"]},
-        {"name": "stiffness_slope", "model": None, "role": "slope", "lower": -5.0, "upper": 5.0}],
-        "population": {"model": "stiffness", "bound": 2.0, "scale": "log",
-                       "effects": {"a": "stiffness_effect_a", "b": "stiffness_effect_b"},
-                       "slope_name": "stiffness_slope", "covariate_values": {"a": -0.1, "b": 0.2}}}
+    def par(name, model, lower, upper, role=None, experiments=None):
+        return Parameter(name=name, model=model, unit="N/m" if model else "-", lower=lower, upper=upper,
+                         scale="log" if model else "linear", role=role, experiments=experiments)
+
+    case = replace(load_case(POOLED), name="t", parameters=(
+        par("stiffness", "stiffness", 1e-5, 1e-3),
+        par("stiffness_spread", None, 0.0, 0.5, "spread"),
+        par("stiffness_effect_a", None, -2.0, 2.0, "effect", ("a",)),
+        par("stiffness_effect_b", None, -2.0, 2.0, "effect", ("b",)),
+        par("stiffness_slope", None, -5.0, 5.0, "slope")),
+        population=Population(parameter="stiffness", scale="log", spread=Spread(upper=0.5), model="stiffness",
+                              bound=2.0, effects={"a": "stiffness_effect_a", "b": "stiffness_effect_b"},
+                              slope_name="stiffness_slope", covariate_values={"a": -0.1, "b": 0.2}))
     bound = _max_over_box(case, "stiffness", 1e-4)
     assert bound == pytest.approx(1e-3 * np.exp(2.0 + 5.0 * 0.2), rel=1e-12)
     reached = max(model_values(case, {"stiffness": 1e-3, f"stiffness_effect_{e}": u, "stiffness_slope": m},
                                e)["stiffness"]
                   for e in ("a", "b") for u in (-2.0, 2.0) for m in (-5.0, 5.0))
     assert reached == pytest.approx(bound, rel=1e-12)
-    no_trend = {**case, "population": {**case["population"], "slope_name": None}}
+    no_trend = replace(case, population=replace(case.population, slope_name=None))
     assert _max_over_box(no_trend, "stiffness", 1e-4) == pytest.approx(1e-3 * np.exp(2.0), rel=1e-12)

@@ -2,13 +2,13 @@
 registered from outside -- three particles in a row (tests/scenes/three_in_a_row.py) -- runs
 through the problem construction, the filter and its tables without any change to either."""
 
-import copy
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from sintercal.calibration import IterativeFilter, summary
-from sintercal.config import load_case
+from sintercal.config import Case, load_case
 from sintercal.errors import ConfigError
 from sintercal.problem import observations_from_case, settings_from_config, space_from_case
 from sintercal.scenes import SCENE_KINDS, build_model, scene_kind
@@ -30,13 +30,13 @@ def test_pair_scenes_declare_their_observables(repo_root):
     temp = scene_kind(laser).observables["temperature"]
     assert (temp.name, temp.unit, temp.offset, temp.run_key) == ("temperature_K", "K", 273.15, "pair_temperature_K")
     # a series the scene does not observe is refused, naming the case file and key
-    bad = copy.deepcopy(iso)
-    bad["experiments"][0]["data"]["temperature"] = (np.array([1.0, 2.0]), np.array([160.0, 161.0]))
+    first = iso.experiments[0]
+    bad = replace(iso, experiments=(replace(first, data={**first.data, "temperature": (
+        np.array([1.0, 2.0]), np.array([160.0, 161.0]))}), *iso.experiments[1:]))
     with pytest.raises(ConfigError, match="isothermal_pair scene observes neck_ratio only") as err:
         observations_from_case(bad)
     assert err.value.key == "experiments.0.temperature"
-    unknown = copy.deepcopy(iso)
-    unknown["scene"]["kind"] = "four_in_a_square"
+    unknown = replace(iso, scene=replace(iso.scene, kind="four_in_a_square"))
     with pytest.raises(ConfigError, match="unknown scene kind") as err:
         build_model(unknown)
     assert err.value.key == "scene.kind"
@@ -62,8 +62,8 @@ def test_small_necks_follow_the_engine_kinetic_law(repo_root):
     gamma t / (eta R) is the engine's kinetic pair (Pokluda) at constant viscosity, to O(x^2)."""
     from sintercal.engine import build_scene, simulate
 
-    case = copy.deepcopy(load_case(repo_root / "config/cases/pa12_isothermal.yaml"))
-    case["contact"]["law"] = "kinetic"
+    loaded = load_case(repo_root / "config/cases/pa12_isothermal.yaml")
+    case = replace(loaded, contact=replace(loaded.contact, law="kinetic"))
     scene = build_scene(case)
     gamma, radius = scene.base["surface_tension"], scene.radius  # the case fixes its own gamma
     t_end = scene.times_s[-1]
@@ -75,21 +75,24 @@ def test_small_necks_follow_the_engine_kinetic_law(repo_root):
     assert np.all(np.abs(res.neck_ratio[0] / x - 1.0) <= x ** 2)
 
 
-def _twin_case(repo_root) -> dict:
+def _twin_case(repo_root) -> Case:
     """A loaded case turned into a twin experiment of the three-particle row: one calibrated
-    viscosity, data simulated at ETA_TRUE with Gaussian noise (fixed seed)."""
-    case = copy.deepcopy(load_case(repo_root / "config/cases/pa12_isothermal.yaml"))
-    case.update(name="three_in_a_row_twin", population=None, parameters=[
-        {"name": "viscosity", "model": "viscosity", "unit": "Pa s", "lower": 1e3, "upper": 1e6, "scale": "log"}])
-    case["scene"] = {**case["scene"], "kind": THREE_IN_A_ROW.name, "radii_m": list(RADII)}
-    case["fixed"] = {"initial_neck_ratio": X0}
+    viscosity, data simulated at ETA_TRUE with Gaussian noise (fixed seed), built in memory from
+    the loaded case's mapping (the scene's radii are a setting of its own kind)."""
+    mapping = load_case(repo_root / "config/cases/pa12_isothermal.yaml").to_mapping()
     t = np.linspace(0.1, 2.0, 20)
-    truth = chain(t, [ETA_TRUE], case["material"]["surface_tension_N_m"], X0, RADII)
+    truth = chain(t, [ETA_TRUE], mapping["material"]["surface_tension_N_m"], X0, RADII)
     rng = np.random.default_rng(3)
     exact = {"neck_ratio": truth["neck"][0, 0], "far_neck_ratio": truth["neck"][0, 1],
              "shrinkage": truth["shrinkage"][0]}
-    case["experiments"] = [{"name": "row", "data": {k: (t, v + NOISE[k] * rng.standard_normal(t.size))
-                                                    for k, v in exact.items()}}]
+    mapping.update(
+        name="three_in_a_row_twin", population=None, fixed={"initial_neck_ratio": X0},
+        parameters=[{"name": "viscosity", "unit": "Pa s", "lower": 1e3, "upper": 1e6, "scale": "log"}],
+        scene={**mapping["scene"], "kind": THREE_IN_A_ROW.name, "radii_m": list(RADII)},
+        experiments=[{"name": "row", "data": {k: (t, v + NOISE[k] * rng.standard_normal(t.size))
+                                              for k, v in exact.items()}}])
+    case = Case.from_mapping(mapping)
+    assert case.scene.extra["radii_m"] == RADII and case.parameters[0].model == "viscosity"
     return case
 
 
@@ -134,7 +137,7 @@ def test_three_in_a_row_calibrates_through_problem_filter_and_tables(repo_root, 
 
     theta = last.samples[:4]
     runs = model.runs(theta)
-    write_batch(tmp_path / "b.h5", case=case["name"], iteration=0, batch=0, rows=slice(0, 4), samples=theta,
+    write_batch(tmp_path / "b.h5", case=case.name, iteration=0, batch=0, rows=slice(0, 4), samples=theta,
                 names=["viscosity"], units=["Pa s"], runs=runs)
     back_theta, back = read_batches([tmp_path / "b.h5"])
     np.testing.assert_array_equal(back_theta, theta)

@@ -35,8 +35,8 @@ def test_material_edit_in_a_copied_project_is_used(project):
 
     _set_yaml(project / "config/materials/ps.yaml", "radius_m", "60.0e-6", "30.0e-6")
     case = load_case(project / "config/cases/ps_e23.yaml")
-    assert case["material"]["radius_m"] == 30.0e-6
-    assert Path(case["material"]["source_file"]).resolve() == (project / "config/materials/ps.yaml").resolve()
+    assert case.material["radius_m"] == 30.0e-6
+    assert Path(case.material["source_file"]).resolve() == (project / "config/materials/ps.yaml").resolve()
     scene = build_scene(case, absorption=(0.0, 1.0, np.zeros(2), np.zeros(2)))
     assert scene.radius == 30.0e-6
     # mass follows the edited radius: m = 4/3 pi R^3 rho
@@ -48,7 +48,7 @@ def test_material_by_relative_path_from_the_case(project):
     _set_yaml(project / "config/cases/ps_small.yaml", "radius_m", "60.0e-6", "45.0e-6")
     case_file = project / "config/cases/ps_e19.yaml"
     _set_yaml(case_file, "material", "ps", "ps_small.yaml")
-    assert load_case(case_file)["material"]["radius_m"] == 45.0e-6
+    assert load_case(case_file).material["radius_m"] == 45.0e-6
 
 
 @pytest.mark.parametrize("key, old, new", [
@@ -100,7 +100,7 @@ def test_temperature_far_from_the_chamber_is_refused(project):
     message = str(err.value)
     assert "ps_e23_temperature.csv" in message and "-67.00 K" in message and "kelvin" not in message
     _set_yaml(case_file, "chamber_temperature_C", "120.0", "60.0")  # 7 K off: within the tolerance
-    assert load_case(case_file)["scene"]["chamber_temperature_C"] == 60.0
+    assert load_case(case_file).scene.chamber_temperature_C == 60.0
 
 
 @pytest.mark.parametrize("value", [-0.01, 1.4, 14.7])  # 1.4: the bound itself (digitised pairs reach 1.305)
@@ -117,7 +117,7 @@ def test_neck_ratio_outside_its_range_is_refused(project, value):
 
 def test_full_coalescence_and_point_contact_neck_ratios_are_accepted(repo_root):
     # the isothermal series runs from a point contact (0) to near full coalescence (1.274 < 2^(1/3))
-    values = load_case(repo_root / "config/cases/pa12_isothermal.yaml")["experiments"][0]["data"]["neck_ratio"][1]
+    values = load_case(repo_root / "config/cases/pa12_isothermal.yaml").experiments[0].data["neck_ratio"][1]
     assert values.min() == 0.0 and values.max() == pytest.approx(1.274)
 
 
@@ -155,9 +155,9 @@ def test_table5_writes_energy_19_uj_and_hdf5_keeps_full_precision(repo_root, tmp
     from sintercal.io.tables import read_csv, table5_rows, write_csv
 
     case = load_case(repo_root / "config/cases/ps_e19.yaml")
-    names = [p["name"] for p in case["parameters"]]
+    names = [p.name for p in case.parameters]
     third = 1.0 / 3.0
-    post = pd.DataFrame({"parameter": names, "unit": [p["unit"] for p in case["parameters"]],
+    post = pd.DataFrame({"parameter": names, "unit": [p.unit for p in case.parameters],
                          **{c: third for c in ("mean", "std", "q05", "q50", "q95", "best")}})
     rows = table5_rows(case, post)
     assert rows["energy_uJ"].iloc[0] == 19.0  # J -> uJ once: 19.0e-6 * 1e6 is 19 exactly
@@ -195,8 +195,8 @@ def test_output_grid_resolves_the_pulse_between_sparse_data_times(repo_root):
     # rounding to whole steps moves them by < 1 %)
     late = t[t >= 100 * scene.dt]
     assert np.max(late[1:] / late[:-1]) < 1.075
-    case["integration"]["output"]["dense_times"] = 0
-    sparse = build_scene(case, absorption=CONSTANT_ABSORPTION).times_s
+    sparse = build_scene(case.with_changes({"integration.output.dense_times": 0}),
+                         absorption=CONSTANT_ABSORPTION).times_s
     assert len(t) >= len(sparse) + 150 and set(np.round(sparse / scene.dt)) <= set(np.round(t / scene.dt))
 
 
@@ -207,10 +207,10 @@ def test_dense_grid_leaves_the_curves_at_the_data_times_unchanged(repo_root):
     case = load_case(repo_root / "config/cases/ps_e19.yaml")
     values = {"fluidity": np.array([0.05, 5.0]), "stiffness": np.array([1e-4, 1e-3])}
     dense = simulate(build_scene(case, absorption=CONSTANT_ABSORPTION), values, fidelity="dynamic")
-    case["integration"]["output"]["dense_times"] = 0
-    sparse = simulate(build_scene(case, absorption=CONSTANT_ABSORPTION), values, fidelity="dynamic")
+    sparse = simulate(build_scene(case.with_changes({"integration.output.dense_times": 0}),
+                                  absorption=CONSTANT_ABSORPTION), values, fidelity="dynamic")
     assert len(dense.times_s) > len(sparse.times_s) + 150
-    for times, _ in case["experiments"][0]["data"].values():
+    for times, _ in case.experiments[0].data.values():
         for curve in ("neck_ratio", "temperature_K"):
             a, b = (np.asarray(getattr(r, curve), float).reshape(2, -1, len(r.times_s)) for r in (dense, sparse))
             np.testing.assert_array_equal(interpolate_curves(dense.times_s, a, times),

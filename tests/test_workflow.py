@@ -414,7 +414,7 @@ def test_holdout_case_predicts_its_left_out_energy_and_lands_in_the_comparison(t
     assert set(held["dataset"]) == {"ps_e23"} and np.allclose(held["energy_uJ"], 23.0, rtol=1e-12)
     neck = held[(held["observable"] == "neck_ratio") & (held["grid"] == "data")]
     case = load_case(root / "config/cases/ps_joint_kinetic.yaml")
-    times, values = next(e for e in case["experiments"] if e["name"] == "ps_e23")["data"]["neck_ratio"]
+    times, values = case.experiment("ps_e23").data["neck_ratio"]
     np.testing.assert_allclose(neck["time_s"], times, rtol=1e-11)
     np.testing.assert_allclose(neck["experiment"], values, rtol=1e-11)
     # the calibration never saw ps_e23: its predictive table holds the other four energies only
@@ -566,7 +566,7 @@ def test_table5_energy_of_joint_case_parameters():
     from sintercal.io.tables import table5_rows
 
     case = load_case(REPO / "config/cases/ps_joint.yaml")
-    names = [p["name"] for p in case["parameters"]]
+    names = [p.name for p in case.parameters]
     post = pd.DataFrame({"parameter": names, "unit": "-", "mean": 1.0, "std": 0.1, "q05": 0.9,
                          "q50": 1.0, "q95": 1.1, "best": 1.0})
     rows = table5_rows(case, post).set_index("parameter")["energy_uJ"]

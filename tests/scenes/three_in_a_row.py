@@ -15,7 +15,7 @@ the chain's shrinkage is the summed approach over the initial length L0 = 2 (R1 
 
 Observables: ``neck_ratio`` (contact 1-2), ``far_neck_ratio`` (contact 2-3), ``shrinkage``; the
 viscosity eta is the model parameter ``viscosity`` [Pa s], gamma the case's fixed
-``surface_tension`` (default: the material's), x_0 the case's fixed ``initial_neck_ratio``. The radii are ``scene.radii_m``.
+``surface_tension`` (default: the material's), x_0 the case's fixed ``initial_neck_ratio``. The radii are ``scene.radii_m`` (:attr:`sintercal.config.case_types.Scene.extra`).
 """
 
 from __future__ import annotations
@@ -51,22 +51,22 @@ class ChainModel(SceneModel):
 
     def runs(self, theta) -> dict:
         theta = np.atleast_2d(np.asarray(theta, dtype=float))
-        names = [p["name"] for p in self.case["parameters"]]
-        scene = self.case["scene"]
-        gamma = float(self.case["fixed"].get("surface_tension", self.case["material"]["surface_tension_N_m"]))
-        x0 = float(self.case["fixed"]["initial_neck_ratio"])
+        names = [p.name for p in self.case.parameters]
+        scene = self.case.scene
+        gamma = float(self.case.fixed.get("surface_tension", self.case.material["surface_tension_N_m"]))
+        x0 = float(self.case.fixed["initial_neck_ratio"])
         out = {}
-        for exp in self.case["experiments"]:
-            values = model_values(self.case, {n: theta[:, j] for j, n in enumerate(names)}, exp["name"])
-            times = np.unique(np.r_[0.0, np.concatenate([t for t, _ in exp["data"].values()])])
-            c = chain(times, values["viscosity"], gamma, x0, scene["radii_m"])
-            out[exp["name"]] = {"times_s": times, "neck_ratio": c["neck"][:, 0], "far_neck_ratio": c["neck"][:, 1],
+        for exp in self.case.experiments:
+            values = model_values(self.case, {n: theta[:, j] for j, n in enumerate(names)}, exp.name)
+            times = np.unique(np.r_[0.0, np.concatenate([t for t, _ in exp.data.values()])])
+            c = chain(times, values["viscosity"], gamma, x0, scene.extra["radii_m"])
+            out[exp.name] = {"times_s": times, "neck_ratio": c["neck"][:, 0], "far_neck_ratio": c["neck"][:, 1],
                                 "shrinkage": c["shrinkage"], "units": dict(UNITS), "dt_s": float("nan"),
                                 "wall_time_s": 0.0, "fidelity": "analytic"}
         return out
 
 
-def _build(case: dict, absorption=None, temperature_mode: str = "mean") -> ChainModel:
+def _build(case, absorption=None, temperature_mode: str = "mean") -> ChainModel:
     return ChainModel(case, THREE_IN_A_ROW)
 
 

@@ -13,10 +13,10 @@ from .loader import is_path, load_material, load_yaml, validate
 from .parameters import MODEL_PARAMETERS
 
 
-def _check_parameters(case: dict, file: str) -> None:
+def _check_parameters(doc: dict, file: str) -> None:
     seen = set()
-    experiment_names = {e["name"] for e in case["experiments"]}
-    for i, par in enumerate(case["parameters"]):
+    experiment_names = {e["name"] for e in doc["experiments"]}
+    for i, par in enumerate(doc["parameters"]):
         key = f"parameters.{i}"
         name = par["name"]
         model = par.setdefault("model", name)
@@ -26,7 +26,7 @@ def _check_parameters(case: dict, file: str) -> None:
         if name in seen:
             raise ConfigError("parameter listed twice", file=file, key=f"{key}.name", value=name)
         seen.add(name)
-        if model in case["fixed"]:
+        if model in doc["fixed"]:
             raise ConfigError("parameter is both fixed and calibrated", file=file, key=f"fixed.{model}")
         unit = MODEL_PARAMETERS[model].unit
         if par["unit"] != unit:
@@ -274,25 +274,25 @@ def read_case_mapping(path: Path, _chain: tuple = ()) -> tuple[dict, list]:
     return {**base, **{k: v for k, v in raw.items() if k != "extends"}}, [str(path), *files]
 
 
-def _split_holdout(case: dict, file: str) -> None:
+def _split_holdout(doc: dict, file: str) -> None:
     """Move the experiment named by ``holdout`` out of ``experiments`` into
     ``holdout_experiment``: calibrated on the others, predicted from their posterior."""
-    name = case.get("holdout")
+    name = doc.get("holdout")
     if name is None:
-        case["holdout_experiment"] = None
+        doc["holdout_experiment"] = None
         return
-    names = [e["name"] for e in case["experiments"]]
+    names = [e["name"] for e in doc["experiments"]]
     if name not in names:
         raise ConfigError(f"unknown experiment; known: {names}", file=file, key="holdout", value=name)
     if len(names) < 2:
         raise ConfigError("a hold-out needs at least one other experiment to calibrate on", file=file,
                           key="holdout", value=name)
-    for i, par in enumerate(case["parameters"]):
+    for i, par in enumerate(doc["parameters"]):
         if name in par.get("experiments", []):
             raise ConfigError("the held-out experiment has a parameter of its own, which no other "
                               "experiment can calibrate; a hold-out predicts from shared parameters only",
                               file=file, key=f"parameters.{i}.experiments", value=name)
-    case["holdout_experiment"] = case["experiments"].pop(names.index(name))
+    doc["holdout_experiment"] = doc["experiments"].pop(names.index(name))
 
 
 def load_case(path: str | Path) -> Case:
@@ -311,17 +311,17 @@ def load_case(path: str | Path) -> Case:
     path = Path(path)
     file = str(path)
     mapping, files = read_case_mapping(path)
-    case = validate(mapping, "case", file=file)
-    name = case["material"]
+    doc = validate(mapping, "case", file=file)  # the validated mapping; the Case is built below
+    name = doc["material"]
     try:
         # next to the case, never in the installed package: `ps` is <case dir>/../materials/ps.yaml,
         # a path is relative to the case file
-        case["material"] = load_material(path.parent / name if is_path(name) else name,
-                                         materials_dir=path.parent.parent / "materials")
+        doc["material"] = load_material(path.parent / name if is_path(name) else name,
+                                        materials_dir=path.parent.parent / "materials")
     except ConfigError as exc:
         raise ConfigError(str(exc), file=file, key="material", value=name) from None
-    _check_fixed(case["fixed"], file, "fixed")
-    for i, exp in enumerate(case["experiments"]):
+    _check_fixed(doc["fixed"], file, "fixed")
+    for i, exp in enumerate(doc["experiments"]):
         _check_fixed(exp.get("fixed", {}), file, f"experiments.{i}.fixed")
         exp["data"] = {}
         for observable in COLUMNS:
@@ -329,14 +329,14 @@ def load_case(path: str | Path) -> Case:
                 data_path = (path.parent / exp[observable]).resolve()
                 exp[observable] = str(data_path)
                 times, values = read_series(data_path, observable)
-                check_plausible(data_path, observable, times, values, case["scene"]["chamber_temperature_C"])
+                check_plausible(data_path, observable, times, values, doc["scene"]["chamber_temperature_C"])
                 exp["data"][observable] = (times, values)
-    _split_holdout(case, file)
-    _check_parameters(case, file)
-    if case["name"] != path.stem:
-        raise ConfigError("name must equal the file name without .yaml", file=file, key="name", value=case["name"])
-    case.update(source_file=file, source_files=files, source_dir=str(path.parent.resolve()))
-    typed = Case.from_mapping(case, file)
+    _split_holdout(doc, file)
+    _check_parameters(doc, file)
+    if doc["name"] != path.stem:
+        raise ConfigError("name must equal the file name without .yaml", file=file, key="name", value=doc["name"])
+    doc.update(source_file=file, source_files=files, source_dir=str(path.parent.resolve()))
+    typed = Case.from_mapping(doc, file)
     _check_scene_overrides(typed, file)
     return _expand_population(typed, file)
 

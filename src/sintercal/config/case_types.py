@@ -157,8 +157,20 @@ def _emit(section, always=()) -> dict:
 
 # ----------------------------------------------------------------------------------- sections
 
+class _Frozen:
+    """Fields frozen on construction (``dataclasses.replace`` included): a mapping or list given
+    becomes read-only (:func:`freeze`)."""
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            frozen = freeze(value)
+            if frozen is not value:
+                object.__setattr__(self, f.name, frozen)
+
+
 @dataclass(frozen=True)
-class Laser:
+class Laser(_Frozen):
     """The laser pulse of a scene (``scene.laser``)."""
 
     energy_J: float  #: irradiated energy E_in [J]
@@ -171,7 +183,7 @@ class Laser:
 
 
 @dataclass(frozen=True)
-class Scene:
+class Scene(_Frozen):
     """The simulated scene (``scene``): a particle pair unless ``kind`` names another scene."""
 
     chamber_temperature_C: float  #: chamber (and initial pair) temperature [degC]
@@ -194,7 +206,7 @@ class Scene:
 
 
 @dataclass(frozen=True)
-class Contact:
+class Contact(_Frozen):
     """The contact law (``contact``)."""
 
     law: str  #: mercurydpm, mercurydpm_stable, paper or kinetic
@@ -207,7 +219,7 @@ class Contact:
 
 
 @dataclass(frozen=True)
-class Output:
+class Output(_Frozen):
     """The output grid of a run (``integration.output``)."""
 
     mode: str  #: experiment, uniform or mercurydpm_rows
@@ -220,7 +232,7 @@ class Output:
 
 
 @dataclass(frozen=True)
-class Quasistatic:
+class Quasistatic(_Frozen):
     """The adaptive integrator's settings (``integration.quasistatic``)."""
 
     rtol: float  #: relative tolerance [-]
@@ -232,7 +244,7 @@ class Quasistatic:
 
 
 @dataclass(frozen=True)
-class Integration:
+class Integration(_Frozen):
     """Time integration (``integration``)."""
 
     fidelity: str  #: auto, dynamic or quasistatic
@@ -248,7 +260,7 @@ class Integration:
 
 
 @dataclass(frozen=True)
-class Absorption:
+class Absorption(_Frozen):
     """Where the absorbed laser fractions come from (``absorption``)."""
 
     source: str  #: raytrace or constant
@@ -262,7 +274,7 @@ class Absorption:
 
 
 @dataclass(frozen=True)
-class Parameter:
+class Parameter(_Frozen):
     """A calibrated parameter (``parameters[i]``), or one a population adds (``role``)."""
 
     name: str  #: the case's name of it
@@ -287,7 +299,7 @@ class Parameter:
 
 
 @dataclass(frozen=True)
-class PairScene:
+class PairScene(_Frozen):
     """An experiment's own scene values over the case's (``experiments[i].scene``)."""
 
     laser_energy_J: float | None = None  #: irradiated energy [J]; None: the case's
@@ -303,7 +315,7 @@ _EXPERIMENT_BLOCKS = ("noise", "weights", "scene", "fixed")
 
 
 @dataclass(frozen=True)
-class Experiment:
+class Experiment(_Frozen):
     """A measured pair (``experiments[i]``, ``holdout``) or one to predict (``predict[i]``)."""
 
     name: str
@@ -325,6 +337,11 @@ class Experiment:
         out = _build(cls, mapping, key, file, scene=scene)
         return dataclasses.replace(out, given_blocks=frozenset(b for b in _EXPERIMENT_BLOCKS if b in mapping))
 
+    def with_series(self, observable: str, times_s, values) -> "Experiment":
+        """The experiment with its ``observable`` series replaced by ``(times_s, values)``."""
+        return dataclasses.replace(self, data=FrozenMap({**self.data, observable: (np.asarray(times_s),
+                                                                                  np.asarray(values))}))
+
     def to_mapping(self) -> dict:
         out = _emit(self)
         for block in _EXPERIMENT_BLOCKS:
@@ -335,7 +352,7 @@ class Experiment:
 
 
 @dataclass(frozen=True)
-class Spread:
+class Spread(_Frozen):
     """The prior of a population's spread tau (``population.spread``)."""
 
     upper: float  #: tau is uniform on (0, upper) [the effect's unit]
@@ -345,7 +362,7 @@ class Spread:
 
 
 @dataclass(frozen=True)
-class Covariate:
+class Covariate(_Frozen):
     """A population's trend with an experiment property (``population.covariate``)."""
 
     name: str  #: laser_energy_J or radius_m
@@ -356,7 +373,7 @@ class Covariate:
 
 
 @dataclass(frozen=True)
-class Population:
+class Population(_Frozen):
     """Partial pooling of one shared parameter over the experiments (``population``).
 
     The first five fields are the case file's; the others are what :func:`load_case` resolves
@@ -393,7 +410,7 @@ class Population:
 # --------------------------------------------------------------------------------------- case
 
 @dataclass(frozen=True)
-class Case:
+class Case(_Frozen):
     """A loaded case (:func:`sintercal.config.load_case`).
 
     ``material`` is the loaded material (read-only; its keys are the material schema's, plus
@@ -442,7 +459,7 @@ class Case:
         sections = {
             "scene": _build(Scene, _scene_mapping(m, file), "scene", file, laser=(
                 _build(Laser, m["scene"]["laser"], "scene.laser", file)
-                if m.get("scene", {}).get("laser") else None), extra=_scene_extra(m)),
+                if m.get("scene", {}).get("laser") else None), extra=FrozenMap(_scene_extra(m))),
             "contact": _build(Contact, m.get("contact"), "contact", file),
             "integration": _build(Integration, integration, "integration", file,
                                   output=_build(Output, integration.get("output"), "integration.output", file),
@@ -482,6 +499,31 @@ class Case:
                 return exp
         raise InputError(f"case {self.name!r} has no experiment {name!r}; known: "
                        f"{[e.name for e in self.experiments]}")
+
+    def with_experiment(self, experiment: Experiment) -> "Case":
+        """The case with its calibrated or held-out experiment of that name replaced."""
+        if self.holdout_experiment is not None and self.holdout_experiment.name == experiment.name:
+            return dataclasses.replace(self, holdout_experiment=experiment)
+        self.experiment(experiment.name)  # an unknown name is refused
+        return dataclasses.replace(self, experiments=tuple(experiment if e.name == experiment.name else e
+                                                           for e in self.experiments))
+
+    def with_changes(self, changes: Mapping[str, Any]) -> "Case":
+        """The case with dotted-path changes of its mapping, e.g. ``{"scene.end_time_s": 1.0}``
+        (a list index is a number; None removes the key), built and checked again by
+        :meth:`from_mapping` (an unknown or ill-typed key is a ConfigError naming it)."""
+        mapping = self.to_mapping()
+        for path, value in changes.items():
+            node, (*head, last) = mapping, path.split(".")
+            for key in head:
+                node = node[int(key)] if isinstance(node, list) else node.setdefault(key, {})
+            if isinstance(node, list):
+                node[int(last)] = value
+            elif value is None:
+                node.pop(last, None)
+            else:
+                node[last] = value
+        return Case.from_mapping(mapping, self.source_file)
 
     def with_fixed(self, **values: float) -> "Case":
         """The case with model parameters fixed at ``values`` [SI] over its own fixed ones."""
