@@ -19,6 +19,7 @@ def _check_parameters(doc: dict, file: str) -> None:
     for i, par in enumerate(doc["parameters"]):
         key = f"parameters.{i}"
         name = par["name"]
+        par.setdefault("scale", "log")  # the schema's default (not filled in inside lists)
         model = par.setdefault("model", name)
         if model not in MODEL_PARAMETERS:
             raise ConfigError(f"unknown model parameter; known: {', '.join(sorted(MODEL_PARAMETERS))}",
