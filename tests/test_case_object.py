@@ -199,15 +199,16 @@ def test_derived_cases_leave_the_original_unchanged(project):
 @pytest.mark.parametrize("change, key, fragment", [
     ({"scene.end_time_s": None}, "scene.end_time_s", "missing key"),
     ({"scene.radius_mm": 1.0}, "scene.radius_mm", "unknown key"),
-    ({"contact.softening": "no"}, "contact.softening", "bool"),
-    ({"parameters.0.lower": "small"}, "parameters.0.lower", "float"),
+    ({"contact.softening": "no"}, "contact.softening", "true or false"),
+    ({"parameters.0.lower": "small"}, "parameters.0.lower", "a number"),
     ({"parameters.0.name": None}, "parameters.0.name", "missing key"),
     ({"experiments.1.nose": {}}, "experiments.1.nose", "unknown key"),
-    ({"experiments.0.scene.radius_m": "big"}, "experiments.0.scene.radius_m", "float"),
+    ({"experiments.0.scene.radius_m": "big"}, "experiments.0.scene.radius_m", "a number"),
     ({"fixed.stiffness": "stiff"}, "fixed.stiffness", "number"),
     ({"material": "pa12"}, "material", "loaded material"),
     ({"population.spread": None}, "population.spread", "missing key"),
-    ({"integration.output.rows": 1.5}, "integration.output.rows", "int"),
+    ({"integration.output.rows": 1.5}, "integration.output.rows", "an integer"),
+    ({"experiments.0.name": 3}, "experiments.0.name", "a string"),
 ])
 def test_a_case_built_from_a_bad_mapping_names_the_key(change, key, fragment):
     case = load_case(POOLED)

@@ -101,19 +101,20 @@ def _is_series(value) -> bool:
 
 # ------------------------------------------------------------------------- building, checking
 
-def _accepts(annotation: str, value) -> bool:
-    """Whether ``value`` fits a scalar field's annotation (anything else is checked by its
-    section, or is plain data)."""
-    if value is None:
-        return "None" in annotation
-    kinds = {"float": (int, float, np.floating, np.integer), "int": (int, np.integer), "bool": (bool,),
-             "str": (str,)}
-    first = annotation.split("|")[0].strip()
-    if first not in kinds:
-        return True
-    if first in ("float", "int") and isinstance(value, bool):
-        return False
-    return isinstance(value, kinds[first])
+#: a scalar field's annotation -> (accepted types, what the message asks for)
+_SCALARS = {"float": ((int, float, np.floating, np.integer), "a number"), "int": ((int, np.integer), "an integer"),
+            "bool": ((bool,), "true or false"), "str": ((str,), "a string")}
+
+
+def _expected(annotation: str, value) -> str | None:
+    """What a scalar field with this annotation needs if ``value`` does not fit it, else None
+    (other fields are checked by their section, or are plain data)."""
+    kind = annotation.split("|")[0].strip()
+    if kind not in _SCALARS or (value is None and "None" in annotation):
+        return None
+    types, wanted = _SCALARS[kind]
+    ok = isinstance(value, types) and not (kind in ("float", "int") and isinstance(value, bool))
+    return None if ok else wanted
 
 
 def _build(cls, mapping, key: str, file, **built):
@@ -133,8 +134,9 @@ def _build(cls, mapping, key: str, file, **built):
             values[name] = built[name]
         elif name in mapping:
             value = mapping[name]
-            if not _accepts(str(f.type), value):
-                raise ConfigError(f"must be {f.type}", file=file, key=f"{where}{name}", value=value)
+            wanted = _expected(str(f.type), value)
+            if wanted:
+                raise ConfigError(f"must be {wanted}", file=file, key=f"{where}{name}", value=value)
             values[name] = freeze(value)
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             raise ConfigError("missing key", file=file, key=f"{where}{name}")
@@ -330,6 +332,11 @@ class Experiment(_Frozen):
     fixed: Mapping[str, float] = EMPTY  #: model parameter -> value [SI] for this pair
     given_blocks: frozenset = field(default=frozenset(), repr=False, compare=False)
 
+    def __post_init__(self):
+        # a series given as lists (a case built in memory) is a pair of arrays like a loaded one
+        object.__setattr__(self, "data", {k: tuple(np.asarray(a) for a in series) for k, series in self.data.items()})
+        super().__post_init__()
+
     @classmethod
     def from_mapping(cls, mapping, key: str, file=None) -> "Experiment":
         scene = _build(PairScene, mapping.get("scene", {}), f"{key}.scene", file) \
@@ -481,7 +488,7 @@ class Case(_Frozen):
             raise ConfigError("must be the loaded material (a mapping)", file=file, key="material",
                               value=m.get("material"))
         for name, value in m.get("fixed", {}).items():
-            if not _accepts("float", value):
+            if _expected("float", value):
                 raise ConfigError("must be a number", file=file, key=f"fixed.{name}", value=value)
         return _build(cls, m, "", file, **sections)
 
