@@ -54,8 +54,13 @@ NOMINAL = (0.5, 0.9)
 #: filter settings: ``wide`` (default) samples the 8-parameter pooled posterior closely enough to
 #: cover at the nominal rates; ``light`` (the suite's smoke run) under-covers at 90 % (0.79-0.83
 #: over 200 replicates: the ridge between the shared rate and the effects is explored too thinly)
+#: ``workflow``: config/config.yaml's filter (80 samples, 2 components, posterior ESS 200), what a
+#: pooled case without a ``filter:`` block of its own runs with; ``components``: light with the
+#: wide setting's 4 mixture components (which of the two wide changes matters)
 SETTINGS = {"wide": ({"n_samples": 400, "max_num_components": 4, "posterior_ess": 600}, 120),
-            "light": ({"n_samples": 120, "max_num_components": 2, "posterior_ess": 300}, 80)}
+            "light": ({"n_samples": 120, "max_num_components": 2, "posterior_ess": 300}, 80),
+            "components": ({"n_samples": 120, "max_num_components": 4, "posterior_ess": 300}, 80),
+            "workflow": ({"n_samples": 80, "max_num_components": 2, "posterior_ess": 200}, 80)}
 
 
 def space():
