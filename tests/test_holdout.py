@@ -252,6 +252,7 @@ def test_model_comparison_pools_each_cases_points_and_its_holdouts():
         assert rows.loc[name, "holdout_inside_90_model"] == pytest.approx(0.5)
         assert rows.loc[name, "holdout_inside_90"] == pytest.approx(1.0)
         assert rows.loc[name, "holdout_experiments"] == "a"
+        assert not rows.loc[name, "holdout_extrapolated"]  # a table without the column: inside
     assert np.isnan(rows.loc["paper", "holdout_rmse"]) and rows.loc["paper", "n_parameters"] == 30
     assert rows.loc["paper", "model"] == "paper" and rows.loc["joint", "log_evidence"] == 10.0
 

@@ -346,6 +346,24 @@ def test_a_trend_with_the_energy_shifts_each_pair_by_slope_times_its_relative_en
     assert model_values(case, values, "ps_e21")["viscosity"] == pytest.approx(1.0e13 * np.exp(-9.0 * x["ps_e21"]), rel=1e-12)
 
 
+def test_a_pair_outside_the_calibrated_energies_is_flagged_as_an_extrapolation_of_the_trend():
+    """Left out, 19 and 27 uJ lie outside the energies that calibrate the trend (21-27, 19-25 uJ):
+    their predictions extrapolate it; 21, 23 and 25 uJ, and the pairs to predict at 20-26 uJ, lie
+    inside; a pooled case without a trend (the PA12 replicates) extrapolates nothing."""
+    from sintercal.config.case import covariate_extrapolated
+
+    cases = REPO / "config" / "cases"
+    for energy in (19, 21, 23, 25, 27):
+        case = load_case(cases / f"ps_joint_kinetic_pooled_without_e{energy}.yaml")
+        assert covariate_extrapolated(case, case.holdout_experiment) == (energy in (19, 27)), energy
+    full = load_case(cases / "ps_joint_kinetic_pooled.yaml")
+    assert [covariate_extrapolated(full, e) for e in full.predict] == [False] * 4
+    beyond = replace(full.predict[0], name="ps_e30", scene=replace(full.predict[0].scene, laser_energy_J=30.0e-6))
+    assert covariate_extrapolated(full, beyond)
+    pa12 = load_case(cases / "pa12_isothermal_pooled_without_r25p8.yaml")
+    assert not covariate_extrapolated(pa12, pa12.holdout_experiment)
+
+
 def test_a_pair_to_predict_needs_shared_parameters_only(tmp_path):
     """ps_joint has one fluidity per energy: a pair never measured would run at an uncalibrated
     value, so predicting one there is refused, naming the per-experiment parameter."""

@@ -22,7 +22,7 @@ from .config import Case
 COLUMNS = ("case", "model", "population", "n_parameters", "n_experiments", "log_evidence", "mc_error",
            "log_evidence_neck", "mc_error_neck", "at_posterior", "neck_rmse", "temperature_rmse_K",
            "holdout_rmse", "holdout_band_rms", "holdout_inside_90", "holdout_inside_90_model",
-           "holdout_experiments")
+           "holdout_experiments", "holdout_extrapolated")
 #: half-width of a 5-95 % normal band in standard deviations
 Z90 = 1.6448536269514722
 
@@ -81,7 +81,9 @@ def model_comparison_table(cases: dict, evidence: dict, predictive: dict, holdou
     ``holdout_inside_90`` is the share of held-out neck points inside the band of a new
     measurement (posterior draws plus noise), ``holdout_inside_90_model`` inside the parameters'
     band alone, ``holdout_band_rms`` the RMS spread that band implies (:func:`band_rms`: a
-    prediction whose band is honest has an RMSE near it).
+    prediction whose band is honest has an RMSE near it), ``holdout_extrapolated`` whether a
+    held-out pair lies outside the covariate range of the pairs that calibrated it (its band then
+    assumes the population's trend holds beyond its data).
     """
     predictions = {}  # case -> [hold-out tables that predict one of its experiments]
     for name, table in holdout.items():
@@ -108,5 +110,7 @@ def model_comparison_table(cases: dict, evidence: dict, predictive: dict, holdou
             "holdout_inside_90": (inside_90(held, "neck_ratio", ("q05_measured", "q95_measured"))
                                   if held is not None else float("nan")),
             "holdout_inside_90_model": inside_90(held, "neck_ratio") if held is not None else float("nan"),
-            "holdout_experiments": (" ".join(sorted(set(held["holdout"]))) if held is not None else "")})
+            "holdout_experiments": (" ".join(sorted(set(held["holdout"]))) if held is not None else ""),
+            "holdout_extrapolated": (bool(held["extrapolated"].astype(bool).any())
+                                     if held is not None and "extrapolated" in held else False)})
     return pd.DataFrame(rows, columns=list(COLUMNS))

@@ -9,14 +9,17 @@ Units: SI inside; the tables report temperatures in degC like the data files
 
 from __future__ import annotations
 
+import logging
 from dataclasses import replace
 
 import numpy as np
 
 from sintercal.config import Case, experiment_laser_energy_J, experiment_radius_m
-from sintercal.config.case import covariate_value
+from sintercal.config.case import covariate_extrapolated, covariate_value
 from sintercal.config.case_types import FrozenMap
 from sintercal.problem import KELVIN, OBSERVABLES, BatchModel, observations_from_case, to_simulations
+
+log = logging.getLogger(__name__)
 
 #: reporting units of the likelihood's observables (the data files' units: temperatures in degC)
 REPORT_UNITS = {"neck_ratio": ("neck_ratio", "-", 0.0), "temperature_K": ("temperature", "degC", -KELVIN)}
@@ -298,7 +301,8 @@ def holdout_table(case: Case, theta, weights, log_likelihood, absorption=None,
         calibration's best sample) with ``q05_measured, q95_measured`` (the band of a new
         measurement: the draws plus the series' noise, on the data rows; a noise ``group`` the
         calibration shared gives its sigma as learned there), ``energy_uJ`` [uJ],
-        ``holdout`` (the experiment's name) and ``n_draws`` (distinct samples simulated).
+        ``holdout`` (the experiment's name), ``n_draws`` (distinct samples simulated) and
+        ``extrapolated`` (:func:`~sintercal.config.case.covariate_extrapolated`).
     """
     predict = holdout_case(case)
     if predict is None:
@@ -322,7 +326,18 @@ def holdout_table(case: Case, theta, weights, log_likelihood, absorption=None,
     table.insert(1, "energy_uJ", experiment_laser_energy_J(case, exp) * 1e6)
     table["holdout"] = exp.name
     table["n_draws"] = len(row_weights) - 1
+    table["extrapolated"] = _extrapolated(case, exp)
     return table
+
+
+def _extrapolated(case: Case, experiment) -> bool:
+    """:func:`~sintercal.config.case.covariate_extrapolated`, logged as a warning when true."""
+    outside = covariate_extrapolated(case, experiment)
+    if outside:
+        log.warning("%s: %s lies outside the %s of the calibrated pairs: its prediction extrapolates "
+                    "the population's trend, and its band assumes the trend holds there", case.name,
+                    experiment.name, case.population.covariate.name)
+    return outside
 
 
 def prediction_table(case: Case, theta, weights, log_likelihood, absorption=None,
@@ -341,7 +356,8 @@ def prediction_table(case: Case, theta, weights, log_likelihood, absorption=None
     -------
     pandas.DataFrame
         ``dataset, energy_uJ, radius_m, observable, time_s, best, q05, q50, q95,
-        q05_measured, q95_measured, unit, n_draws``.
+        q05_measured, q95_measured, unit, n_draws, extrapolated`` (the pair lies outside the
+        covariate range of the calibrated pairs: :func:`~sintercal.config.case.covariate_extrapolated`).
     """
     import pandas as pd
 
@@ -360,6 +376,7 @@ def prediction_table(case: Case, theta, weights, log_likelihood, absorption=None
                                  log_likelihood, n_draws, seed, new_pair)
         run = runs[entry.name]
         radius = experiment_radius_m(case, entry)
+        extrapolated = _extrapolated(case, entry)
         curves = {"neck_ratio": (run["neck_ratio"], 0.0)}
         if case.scene.heat:
             curves["temperature"] = (run["pair_temperature_K"], -KELVIN)
@@ -383,5 +400,6 @@ def prediction_table(case: Case, theta, weights, log_likelihood, absorption=None
                 "observable": observable, "time_s": run["times_s"], "best": x[0] + offset,
                 "q05": q[:, 0] + offset, "q50": q[:, 1] + offset, "q95": q[:, 2] + offset,
                 "q05_measured": measured[:, 0] + offset, "q95_measured": measured[:, 1] + offset,
-                "unit": REPORT_UNITS[OBSERVABLES[observable][0]][1], "n_draws": int(keep.sum())}))
+                "unit": REPORT_UNITS[OBSERVABLES[observable][0]][1], "n_draws": int(keep.sum()),
+                "extrapolated": extrapolated}))
     return pd.concat(rows, ignore_index=True) if rows else pd.DataFrame()

@@ -133,6 +133,18 @@ def covariate_value(case: Case, experiment: Experiment) -> float:
     return (_covariate_of(case, experiment, pop.covariate.name) - reference) / reference
 
 
+def covariate_extrapolated(case: Case, experiment: Experiment) -> bool:
+    """Whether a pair predicted from a population with a trend lies outside the covariate range of
+    the pairs that calibrated it (the trend, linear in the relative covariate, is then carried
+    beyond its data: the band assumes it holds there). False for a case without a trend."""
+    pop = case.population
+    if pop is None or not pop.slope_name:
+        return False
+    calibrated = [covariate_value(case, e) for e in case.experiments]
+    x = covariate_value(case, experiment)
+    return bool(x < min(calibrated) or x > max(calibrated))
+
+
 def _covariate_of(case: Case, experiment: Experiment, name: str) -> float:
     """An experiment's laser energy [J] or particle radius [m] (its own scene, else the case's)."""
     if name == "laser_energy_J":
