@@ -23,14 +23,14 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
 import argparse  # noqa: E402
-import copy  # noqa: E402
+import dataclasses  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 from scipy.stats import qmc  # noqa: E402
 
-from sintercal.config import load_case  # noqa: E402
+from sintercal.config import Case, load_case  # noqa: E402
 from sintercal.engine import build_scene, model_values, simulate  # noqa: E402
 from sintercal.io.absorption import absorption_table  # noqa: E402
 
@@ -39,20 +39,20 @@ OUT = ROOT / "benchmarks" / "out"
 KELVIN = 273.15
 
 
-def _box_samples(case: dict, n: int, seed: int) -> dict:
+def _box_samples(case: Case, n: int, seed: int) -> dict:
     """Scrambled Sobol' samples of the case's box (log scale where the case says so)."""
-    pars = case["parameters"]
+    pars = case.parameters
     u = qmc.Sobol(len(pars), scramble=True, seed=seed).random(n)
     out = {}
     for j, p in enumerate(pars):
-        lo, hi = p["lower"], p["upper"]
-        out[p["name"]] = lo * (hi / lo) ** u[:, j] if p["scale"] == "log" else lo + u[:, j] * (hi - lo)
+        lo, hi = p.lower, p.upper
+        out[p.name] = lo * (hi / lo) ** u[:, j] if p.scale == "log" else lo + u[:, j] * (hi - lo)
     return out
 
 
-def _scores(case: dict, res) -> dict:
+def _scores(case: Case, res) -> dict:
     """RMSE of the neck ratio [-] and of the mean pair temperature [K] on the experiment's own times."""
-    data = case["experiments"][0]["data"]
+    data = case.experiments[0].data
     out = {}
     t_n, x_n = data["neck_ratio"]
     sim = np.array([np.interp(t_n, res.times_s, r) for r in res.neck_ratio])
@@ -69,11 +69,9 @@ def study(name: str, n: int, c1_factor: float = 1.0, seed: int = 0, top: int = 6
     """Search one case; returns the best converged samples and their curves."""
     case = load_case(ROOT / "config" / "cases" / f"{name}.yaml")
     if c1_factor != 1.0:
-        case = copy.deepcopy(case)
-        for p in case["parameters"]:
-            if p["name"] == "fluidity":
-                p["upper"] *= c1_factor
-    case_dense = copy.deepcopy(case)
+        case = dataclasses.replace(case, parameters=tuple(
+            dataclasses.replace(p, upper=p.upper * c1_factor) if p.name == "fluidity" else p
+            for p in case.parameters))
     scene = build_scene(case, absorption=absorption_table(case))
     samples = _box_samples(case, n, seed)
     t0 = time.perf_counter()
@@ -89,14 +87,15 @@ def study(name: str, n: int, c1_factor: float = 1.0, seed: int = 0, top: int = 6
     fine = simulate(scene, model_values(case, pick), fidelity="auto", dt=scene.dt / 2)
     # converged where the fit is measured: at the experiment's own neck times (past E27's last neck
     # point a fully coalesced pair rings after the plastic cap; that part is never compared with data)
-    t_n = case["experiments"][0]["data"]["neck_ratio"][0]
+    t_n = case.experiments[0].data["neck_ratio"][0]
     at = lambda r: np.array([np.interp(t_n, r.times_s, c) for c in r.neck_ratio])  # noqa: E731
     change = np.max(np.abs(at(fine) - np.array([np.interp(t_n, res.times_s, res.neck_ratio[i]) for i in best])),
                     axis=1)
     converged = change < 1e-3
-    case_dense["integration"]["output"] = {"mode": "uniform", "n_times": 400, "rows": 120}
+    case_dense = case.with_changes({"integration.output.mode": "uniform", "integration.output.n_times": 400,
+                                    "integration.output.rows": 120})
     dense = simulate(build_scene(case_dense, absorption=scene.absorption), model_values(case, pick), fidelity="auto")
-    upper = {p["name"]: p["upper"] for p in case["parameters"]}
+    upper = {p.name: p.upper for p in case.parameters}
     at_top = {k: np.mean(pick[k] > 0.8 * upper[k]) for k in pick if k in ("fluidity", "surface_tension")}
     return dict(name=name, label=f"{name}" + (f" (C1 box x{c1_factor:g})" if c1_factor != 1 else ""),
                 case=case, samples=pick, scores={k: v[best] for k, v in scores.items()}, change=change,
@@ -128,8 +127,8 @@ def main(argv=None) -> list[dict]:
             row = {"study": s["label"], "rank": j, "neck_rmse": s["scores"]["neck"][j],
                    "temperature_rmse_K": t_rmse[j], "dt_half_change_neck": s["change"][j],
                    "converged": bool(conv[j])}
-            row.update({f"{k}_{p['unit']}".replace(" ", ""): s["samples"][k][j]
-                        for p in s["case"]["parameters"] for k in [p["name"]]})
+            row.update({f"{p.name}_{p.unit}".replace(" ", ""): s["samples"][p.name][j]
+                        for p in s["case"].parameters})
             rows.append(row)
     import pandas as pd
 
@@ -146,11 +145,11 @@ def _plot(studies: list[dict]) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    panels = sum(2 if "temperature" in s["case"]["experiments"][0]["data"] else 1 for s in studies)
+    panels = sum(2 if "temperature" in s["case"].experiments[0].data else 1 for s in studies)
     fig, axes = plt.subplots(1, panels, figsize=(4.6 * panels, 3.8), squeeze=False)
     k = 0
     for s in studies:
-        data = s["case"]["experiments"][0]["data"]
+        data = s["case"].experiments[0].data
         res = s["dense"]
         for obs in ("neck_ratio", "temperature"):
             if obs not in data:
