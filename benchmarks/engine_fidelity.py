@@ -88,21 +88,21 @@ def draw_samples(case, n_box, n_low, seed, with_probes=False):
     """Latin hypercube over the case's box; ``n_low`` more with C1 in its lowest decade; the probes."""
     from scipy.stats import qmc
 
-    pars = case["parameters"]
-    out = {p["model"]: [] for p in pars}
+    pars = case.parameters
+    out = {p.model: [] for p in pars}
     stratum = []
     for n, low in ((n_box, False), (n_low, True)):
         if n == 0:
             continue
         u = qmc.LatinHypercube(d=len(pars), seed=seed + (1 if low else 0)).random(n)
         for j, p in enumerate(pars):
-            lo, hi = float(p["lower"]), float(p["upper"])
-            if low and p["model"] == "fluidity":
+            lo, hi = float(p.lower), float(p.upper)
+            if low and p.model == "fluidity":
                 hi = 10.0 * lo
-            v = np.exp(np.log(lo) + u[:, j] * np.log(hi / lo)) if p["scale"] == "log" else lo + u[:, j] * (hi - lo)
-            out[p["model"]].append(v)
+            v = np.exp(np.log(lo) + u[:, j] * np.log(hi / lo)) if p.scale == "log" else lo + u[:, j] * (hi - lo)
+            out[p.model].append(v)
         stratum += ["low C1" if low else "box"] * n
-    for probe in PROBES.get(case["name"], []) if with_probes else []:
+    for probe in PROBES.get(case.name, []) if with_probes else []:
         for k in out:
             out[k].append(np.array([probe[k]]))
         stratum.append("probe")
