@@ -68,7 +68,7 @@ def main(argv=None) -> None:
                          steps=scene.n_steps, wall_s=wall, cpu_s=cpu))
     rng = np.random.default_rng(0)
     batch = {"fluidity": 10 ** rng.uniform(-3, 2, 80), "separation_distance": 10 ** rng.uniform(-9, -3, 80)}
-    short = dict(iso, scene=dict(iso["scene"], end_time_s=2.0))
+    short = iso.with_changes({"scene.end_time_s": 2.0})
     sc = build_scene(short)
     wall, cpu = _timed(lambda: simulate(sc, batch, fidelity="dynamic"), repeats=1)
     rows.append(dict(scene="isothermal", sample="80 random (C1, delta_c), 2 s", batch=80, threads=1,
@@ -76,8 +76,8 @@ def main(argv=None) -> None:
     for name in ("pa12_e192", "ps_e23"):
         case = load_case(REPO / f"config/cases/{name}.yaml")
         lsc = build_scene(case, absorption=(0.0, 1.0, np.full(2, 0.47), np.full(2, 0.47)))
-        values = {p["model"]: np.exp(rng.uniform(np.log(p["lower"]), np.log(p["upper"]), 80))
-                  if p["scale"] == "log" else rng.uniform(p["lower"], p["upper"], 80) for p in case["parameters"]}
+        values = {p.model: np.exp(rng.uniform(np.log(p.lower), np.log(p.upper), 80))
+                  if p.scale == "log" else rng.uniform(p.lower, p.upper, 80) for p in case.parameters}
         for threads in (1, 2):
             numba.set_num_threads(threads)
             wall, cpu = _timed(lambda: simulate(lsc, values, fidelity="dynamic"), repeats=1 if args.quick else 2)
