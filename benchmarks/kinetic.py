@@ -105,7 +105,7 @@ def run(n_samples, seed):
         # the kinetic law in one batched call (how calibration runs it), per simulation
         res, cpu, wall = timed(lambda: simulate(kin_scene, kv, law="kinetic"))
         rows.append(dict(material=material, model="kinetic_batch", sample=-1, setting=float(
-            kin_case["integration"]["quasistatic"]["rtol"]), cpu_s=cpu / (n_samples + 1), wall_s=wall / (n_samples + 1),
+            kin_case.integration.quasistatic.rtol), cpu_s=cpu / (n_samples + 1), wall_s=wall / (n_samples + 1),
             steps=int(np.median(res.qs_steps)), status=int(np.max(res.status)), max_dneck=np.nan, max_dT_K=np.nan))
     return rows
 
@@ -165,7 +165,7 @@ def main():
     ap.add_argument("--seed", type=int, default=11)
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
-    case_rtol = float(load_case(REPO / "config/cases/pa12_e192_kinetic.yaml")["integration"]["quasistatic"]["rtol"])
+    case_rtol = float(load_case(REPO / "config/cases/pa12_e192_kinetic.yaml").integration.quasistatic.rtol)
     rows = run(3 if args.quick else 8, args.seed)
     df, _ = summarise(rows, case_rtol)
     OUT.mkdir(parents=True, exist_ok=True)
