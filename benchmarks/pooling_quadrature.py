@@ -19,6 +19,7 @@ Writes ``benchmarks/out/pooling_quadrature.csv`` and ``pooling_quadrature.png``;
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import os
 from pathlib import Path
@@ -42,12 +43,12 @@ def pair_log_likelihood(case, pair: str, shared: dict, effects, sigma: float) ->
     from sintercal import problem
     from sintercal.calibration.likelihood import interpolate_curves
 
-    one = {**case, "experiments": [e for e in case["experiments"] if e["name"] == pair]}
-    names = [p["name"] for p in one["parameters"]]
+    one = dataclasses.replace(case, experiments=(case.experiment(pair),))
+    names = [p.name for p in one.parameters]
     theta = np.zeros((len(effects), len(names)))
     for name, value in shared.items():
         theta[:, names.index(name)] = value
-    theta[:, names.index(one["population"]["effects"][pair])] = effects
+    theta[:, names.index(one.population.effects[pair])] = effects
     sims = problem.BatchModel(one)(theta)
     (exp,) = problem.observations_from_case(one)
     x = interpolate_curves(*sims[exp.name], exp.times)[:, 0, :]
