@@ -95,9 +95,9 @@ def compare(case_name: str, results: Path, out: Path, exe: Path, draws: int) -> 
     median, _ = _read_calibrated(str(results / "posterior_summary.csv"), case, "q50", 0)
     predictive = pd.read_csv(results / "predictive.csv") if (results / "predictive.csv").exists() else None
     rows = []
-    for exp in case["experiments"]:
-        name = exp["name"]
-        pfile = out / ("parameters.txt" if len(case["experiments"]) == 1 else f"parameters_{name}.txt")
+    for exp in case.experiments:
+        name = exp.name
+        pfile = out / ("parameters.txt" if len(case.experiments) == 1 else f"parameters_{name}.txt")
         f = X.read_parameter_file(pfile)
         dt = f["scalars"]["timeStep"]
         scene = build_scene(case, experiment=name, absorption=table)
@@ -215,7 +215,7 @@ def main(argv=None):
     with pd.option_context("display.width", 250, "display.max_columns", 30):
         print(table.to_string(index=False))
     if args.bed:
-        laser = next((n for n in args.cases if load_case(Path("config/cases") / f"{n}.yaml")["scene"]["heat"]), None)
+        laser = next((n for n in args.cases if load_case(Path("config/cases") / f"{n}.yaml").scene.heat), None)
         if laser is None:
             raise SystemExit("--bed needs a laser case among --cases")
         pfiles = sorted(exports[laser].glob("parameters*.txt"))
