@@ -49,12 +49,15 @@ from charts import save_chart  # noqa: E402
 OUT = ROOT / "benchmarks" / "out"
 POOLED = ROOT / "config" / "cases" / "pa12_isothermal_pooled.yaml"
 PAIRS = ("pa12_r30p4", "pa12_r32p1")
-SEPARATION_M = 2.0e-7   # the pooled case's posterior median of delta_c [m]
+SEPARATION_M = 2.0e-7   # the pooled case's posterior median of delta_c [m] (f_s/k1 fixed at 0.0016)
+#: f_s/k1 of the MercuryDPM driver, fixed here as in the documented reference runs (the pooled case
+#: calibrates it since; this benchmark checks the sampler on a fixed problem, not the fit)
+ADHESION_RATIO = 0.0016
 FILTER = {"n_samples": 80, "ess_target": 0.3, "posterior_ess": 200, "max_num_components": 2}
 
 
 def derived_case(folder: Path) -> Path:
-    """A case file (in ``folder``) that extends the pooled case: two pairs, delta_c fixed."""
+    """A case file (in ``folder``) that extends the pooled case: two pairs, delta_c and f_s/k1 fixed."""
     import yaml
 
     base = yaml.safe_load(POOLED.read_text())
@@ -64,7 +67,8 @@ def derived_case(folder: Path) -> Path:
             "material": str(POOLED.parents[1] / "materials" / f"{base['material']}.yaml"),
             "description": "two PA12 replicate pairs, pooled fluidity, separation distance fixed",
             "integration": {**base["integration"], "fidelity": "quasistatic"},
-            "fixed": {**base["fixed"], "separation_distance": SEPARATION_M},
+            "fixed": {**base["fixed"], "separation_distance": SEPARATION_M,
+                      "sinter_adhesion_ratio": ADHESION_RATIO},
             "parameters": [p for p in base["parameters"] if p["name"] == "fluidity"],
             "experiments": experiments}
     path = folder / "pa12_two_pairs_pooled.yaml"

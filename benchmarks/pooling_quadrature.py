@@ -64,12 +64,15 @@ def main(argv=None):
     ap.add_argument("--pair", default="pa12_r30p4")
     ap.add_argument("--fluidity", type=float, default=1.72, help="shared C1 [1/(Pa s)]")
     ap.add_argument("--separation", type=float, default=2.0e-7, help="shared delta_c [m]")
+    ap.add_argument("--adhesion", type=float, default=0.0016,
+                    help="shared f_s/k1 [-] (the MercuryDPM driver's, as in the documented run)")
     ap.add_argument("--sigma", type=float, default=0.035, help="noise sigma [-] (the fits' RMSE)")
     ap.add_argument("--taus", type=float, nargs="+", default=[0.05, 0.1, 0.3, 1.0])
     args = ap.parse_args(argv)
     OUT.mkdir(parents=True, exist_ok=True)
     case = load_case(CASE)
-    shared = {"fluidity": args.fluidity, "separation_distance": args.separation}
+    shared = {"fluidity": args.fluidity, "separation_distance": args.separation,
+              "sinter_adhesion_ratio": args.adhesion}
     grid = np.linspace(-4.0, 4.0, 1601)
     ll_grid = pair_log_likelihood(case, args.pair, shared, grid, args.sigma)
     peak = grid[np.argmax(ll_grid)]

@@ -140,8 +140,9 @@ def test_a_shipped_pooled_case_has_its_typed_fields():
     assert pop.parameter == "fluidity" and pop.model == "fluidity" and pop.spread.upper == 1.5
     assert pop.bound == 6.0 and pop.spread_name == "fluidity_spread"
     assert dict(pop.effects) == {e.name: f"fluidity_effect_{e.name}" for e in case.experiments}
-    assert [p.role for p in case.parameters] == [None, None, "spread"] + ["effect"] * 4
-    assert case.parameters[3].experiments == ("pa12_r25p8",) and case.parameters[3].lower == -6.0
+    assert [p.role for p in case.parameters] == [None, None, None, "spread"] + ["effect"] * 4
+    assert "sinter_adhesion_ratio" not in case.fixed and case.parameters[2].name == "sinter_adhesion_ratio"
+    assert case.parameters[4].experiments == ("pa12_r25p8",) and case.parameters[4].lower == -6.0
     assert case.holdout_experiment is None and case.likelihood == "bayesian"
     assert [(e.name, e.scene.radius_m, e.data) for e in case.predict] == [("pa12_r40p0", 40.0e-6, {})]
     assert case.source_file == str(POOLED) and case.source_files == (str(POOLED),)
@@ -187,7 +188,7 @@ def test_derived_cases_leave_the_original_unchanged(project):
     # the original is what it was, to the last hashed value
     assert json.dumps(physics_metadata(case, None, "mean"), sort_keys=True) == before
     assert case == load_case(POOLED) and case.experiments[0] is first
-    assert case.scene.end_time_s == 15.0 and len(case.parameters) == 7 and case.integration.fidelity == "dynamic"
+    assert case.scene.end_time_s == 15.0 and len(case.parameters) == 8 and case.integration.fidelity == "dynamic"
     # the held-out pair of a file: its own effect, the trend at its own radius
     pooled = project["pooled"]
     held = holdout_case(pooled)

@@ -99,6 +99,7 @@ def test_parameter_file_round_trips_and_converts_units(repo_root, tmp_path, name
         density = mat["density_kg_m3"] if case.scene.density_kg_m3 is None else case.scene.density_kg_m3
         mass = 4.0 / 3.0 * math.pi * radius ** 3 * density
         k1 = median["stiffness"] if "stiffness" in median else fixed["stiffness"]
+        ratio = median.get("sinter_adhesion_ratio", fixed.get("sinter_adhesion_ratio"))  # f_s/k1
         # the calibrated values themselves: the summary's, unchanged
         fluidity = median.get(f"fluidity_{exp.name.split('_')[-1]}", median.get("fluidity"))
         if pop:  # the experiment's pair: the shared value times exp(its effect)
@@ -107,7 +108,7 @@ def test_parameter_file_round_trips_and_converts_units(repo_root, tmp_path, name
             "loadingStiffness": k1, "fluidity": fluidity,
             "unloadingStiffnessMax": fixed["k2max_ratio"] * k1, "cohesionStiffness": fixed["kc_ratio"] * k1,
             "penetrationDepthMax": fixed["plasticity_depth"],
-            "sinterAdhesion": fixed["sinter_adhesion_ratio"] * k1,  # f_s = ratio k1 [N/m]
+            "sinterAdhesion": ratio * k1,  # f_s = ratio k1 [N/m]
             "dissipation": _damping(mass, k1, fixed["restitution"]),
             "surfTension": median.get("surface_tension", fixed.get("surface_tension", mat["surface_tension_N_m"])),
             "complianceZero": fixed.get("compliance", (1 - mat["poisson_ratio"] ** 2) / mat["youngs_modulus_Pa"]),
@@ -125,8 +126,7 @@ def test_parameter_file_round_trips_and_converts_units(repo_root, tmp_path, name
         assert s["sinterType"] == "VISCOELASTIC_CONTACT"
         # the draw is written too, with its own stiffness-derived values
         draw = dict(zip(f["columns"], f["runs"][1]))
-        assert draw["sinterAdhesion"] == pytest.approx(fixed["sinter_adhesion_ratio"] * draw["loadingStiffness"],
-                                                       rel=1e-12)
+        assert draw["sinterAdhesion"] == pytest.approx(ratio * draw["loadingStiffness"], rel=1e-12)
 
 
 def test_isothermal_export_round_trips_through_the_cli(repo_root, tmp_path, monkeypatch):

@@ -146,10 +146,10 @@ def test_pooled_case_adds_a_spread_and_one_effect_per_experiment():
     case = load_case(POOLED)
     pop = case.population
     names = [p.name for p in case.parameters]
-    assert names[:2] == ["fluidity", "separation_distance"]
-    assert pop.spread_name == "fluidity_spread" and names[2] == "fluidity_spread"
+    assert names[:3] == ["fluidity", "separation_distance", "sinter_adhesion_ratio"]
+    assert pop.spread_name == "fluidity_spread" and names[3] == "fluidity_spread"
     assert list(pop.effects) == [e.name for e in case.experiments]
-    assert names[3:] == list(pop.effects.values())
+    assert names[4:] == list(pop.effects.values())
     assert pop.bound == 4.0 * pop.spread.upper
     from sintercal.problem import space_from_case
     space = space_from_case(case)
@@ -164,14 +164,15 @@ def test_an_effect_scales_the_shared_parameter_of_its_own_pair_only():
     loaded = load_case(POOLED)
     case = replace(loaded, scene=replace(loaded.scene, end_time_s=2.0))  # the first measured points tell
     shared = replace(case, parameters=tuple(p for p in case.parameters if not p.role), population=None)
-    k = len(case.parameters)
-    theta = np.zeros((2, k))
-    theta[:, 0] = [1.5, 1.5]
-    theta[:, 1] = [2e-7, 2e-7]
-    theta[:, 2] = 0.4
-    theta[1, 3] = np.log(2.0)  # the first pair's effect in row 1
+    names = [p.name for p in case.parameters]
+    theta = np.zeros((2, len(names)))
+    theta[:, names.index("fluidity")] = [1.5, 1.5]
+    theta[:, names.index("separation_distance")] = [2e-7, 2e-7]
+    theta[:, names.index("sinter_adhesion_ratio")] = [0.05, 0.05]
+    theta[:, names.index("fluidity_spread")] = 0.4
+    theta[1, names.index(case.population.effects[case.experiments[0].name])] = np.log(2.0)  # row 1: first pair
     pooled = problem.BatchModel(case).runs(theta)
-    base = problem.BatchModel(shared).runs(np.array([[1.5, 2e-7], [3.0, 2e-7]]))
+    base = problem.BatchModel(shared).runs(np.array([[1.5, 2e-7, 0.05], [3.0, 2e-7, 0.05]]))
     first, second = (e.name for e in case.experiments[:2])
     assert np.array_equal(pooled[second]["neck_ratio"][0], base[second]["neck_ratio"][0])
     assert np.array_equal(pooled[first]["neck_ratio"][0], base[first]["neck_ratio"][0])
@@ -248,15 +249,16 @@ def test_a_held_out_pair_is_a_new_draw_from_the_population():
             return theta
 
     k = len(case.parameters)
+    spread = [p.name for p in case.parameters].index("fluidity_spread")
     n = 4000
     theta = np.zeros((n, k))
     theta[:, 0] = 1.5
-    theta[:, 2] = np.where(np.arange(n) < n // 2, 0.2, 0.6)  # two spreads, half of the draws each
+    theta[:, spread] = np.where(np.arange(n) < n // 2, 0.2, 0.6)  # two spreads, half of the draws each
     rows, weights = posterior_runs(Recorder(predict), theta, np.ones(n), np.arange(n, dtype=float),
                                    2000, seed=4, new_pair="pa12_r30p4")
     assert rows.shape == (2001, k + 1) and weights[0] == 0 and np.all(weights[1:] == 1)
-    assert rows[0, -1] == 0.0 and rows[0, 2] == 0.6  # the best sample (the last): the typical pair
-    u, tau = rows[1:, -1], rows[1:, 2]
+    assert rows[0, -1] == 0.0 and rows[0, spread] == 0.6  # the best sample (the last): the typical pair
+    u, tau = rows[1:, -1], rows[1:, spread]
     for spread in (0.2, 0.6):
         sd = np.std(u[tau == spread])
         assert sd == pytest.approx(spread, rel=0.1)
@@ -293,7 +295,7 @@ def test_a_pair_never_measured_carries_the_spread_between_pairs():
     k = len(case.parameters)
     widths = []
     for tau in (0.0, 0.3):
-        theta = np.tile(np.r_[1.7, 2.0e-7, tau, np.zeros(k - 3)], (6, 1))
+        theta = np.tile(np.r_[1.7, 2.0e-7, 0.0016, tau, np.zeros(k - 4)], (6, 1))  # C1, delta_c, f_s/k1, tau
         table = prediction_table(case, theta, np.ones(6), np.zeros(6), n_draws=40, seed=1)
         neck = table[table["observable"] == "neck_ratio"]
         assert (neck["radius_m"] == 40.0e-6).all() and neck["n_draws"].iloc[0] == 40

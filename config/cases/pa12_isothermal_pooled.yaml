@@ -3,7 +3,9 @@
 # radius effect, so one fluidity cannot fit them all: each pair is a draw from a population. The
 # sinter law (MercuryDPM's, implicit plastic-overlap update) takes the radius of each pair; the
 # fluidity C1 is shared and each pair scales it by exp(u_i), u_i ~ N(0, tau^2), with the spread tau
-# calibrated (population; docs/calibration.md "Pairs that differ").
+# calibrated (population; docs/calibration.md "Pairs that differ"). The adhesive pull f_s/k1 is
+# calibrated too (shared): least squares with it fixed at the driver's 0.0016 missed every pair's
+# first second (0.035-0.067 per pair), with it free 0.019-0.040 (docs/verification.md).
 # Isothermal: no heat, no laser; C1 is the fluidity at the (unrecorded) hot-stage temperature
 # (the chamber temperature below sets nothing but that reference).
 name: pa12_isothermal_pooled
@@ -30,13 +32,15 @@ fixed:
   kc_ratio: 1.0                     # kc = k1
   plasticity_depth: 1.45            # phi_f
   restitution: 0.1                  # e
-  sinter_adhesion_ratio: 0.0016     # f_s = 0.0016 k1 [N/m]
   compliance: 3.0303030303030305e-10  # 1/Pa, C0 = 1/(2E), E = 1.65 GPa
   surface_tension: 0.041            # N/m
   initial_neck_ratio: 0.004472135954999579  # sqrt(2e-5)
 parameters:
   - {name: fluidity, unit: 1/(Pa s), lower: 1.0e-3, upper: 100.0, scale: log}
   - {name: separation_distance, unit: m, lower: 1.0e-9, upper: 1.0e-3, scale: log}
+  # f_s/k1: the constant adhesive pull f_s D that drives the first, visco-elastic neck (docs/model.md
+  # section 8); fixed at the MercuryDPM driver's 0.0016 the law lags every pair before 1 s
+  - {name: sinter_adhesion_ratio, unit: "-", lower: 1.0e-4, upper: 0.5, scale: log}
 population:
   parameter: fluidity
   scale: log                        # each pair: C1 exp(u_i), u_i in natural-log units

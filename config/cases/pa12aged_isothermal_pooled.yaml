@@ -27,13 +27,15 @@ fixed:
   kc_ratio: 1.0                     # kc = k1
   plasticity_depth: 1.45            # phi_f
   restitution: 0.1                  # e
-  sinter_adhesion_ratio: 0.0016     # f_s = 0.0016 k1 [N/m]
   compliance: 3.0303030303030305e-10  # 1/Pa, C0 = 1/(2E), E = 1.65 GPa
   surface_tension: 0.041            # N/m
   initial_neck_ratio: 0.004472135954999579  # sqrt(2e-5)
 parameters:
   - {name: fluidity, unit: 1/(Pa s), lower: 1.0e-3, upper: 100.0, scale: log}
   - {name: separation_distance, unit: m, lower: 1.0e-9, upper: 1.0e-3, scale: log}
+  # f_s/k1: the constant adhesive pull f_s D that drives the first, visco-elastic neck (docs/model.md
+  # section 8); fixed at the MercuryDPM driver's 0.0016 the law lags every pair before 1 s
+  - {name: sinter_adhesion_ratio, unit: "-", lower: 1.0e-4, upper: 0.5, scale: log}
 population:
   parameter: fluidity
   scale: log                        # each pair: C1 exp(u_i), u_i in natural-log units
