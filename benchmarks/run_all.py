@@ -43,6 +43,7 @@ BENCHMARKS = [
     ("fit_limits", "fit_limits.py", ["--quick"], [], ["fit_limits.png"]),
     ("kinetic_speed", "kinetic.py", ["--quick"], [], ["kinetic.png"]),
     ("ps_neck_laws", "ps_neck_laws.py", ["--quick"], [], ["ps_neck_laws.png"]),
+    ("pa12_replicate_fits", "pa12_replicate_fits.py", [], [], ["pa12_replicate_fits.png"]),
     ("pipeline", "pipeline.py", ["--baseline", "92828ee", "--configfile", "config/test.yaml"],
      ["--baseline", "92828ee"], ["pipeline.png"]),
 ]
