@@ -75,31 +75,79 @@ def test_small_necks_follow_the_engine_kinetic_law(repo_root):
     assert np.all(np.abs(res.neck_ratio[0] / x - 1.0) <= x ** 2)
 
 
-def _twin_case(repo_root) -> Case:
-    """A loaded case turned into a twin experiment of the three-particle row: one calibrated
-    viscosity, data simulated at ETA_TRUE with Gaussian noise (fixed seed), built in memory from
-    the loaded case's mapping (the scene's radii are a setting of its own kind)."""
-    mapping = load_case(repo_root / "config/cases/pa12_isothermal.yaml").to_mapping()
+def _twin_case(repo_root, folder) -> Case:
+    """A case file of the three-particle row in ``folder``: one calibrated viscosity, its three
+    series simulated at ETA_TRUE with Gaussian noise (fixed seed) and written as CSV files read by
+    ``experiments[].series`` (each its own value column); the scene's radii are a setting of its
+    own kind (``scene.radii_m``). Everything else is the isothermal PA12 case's."""
+    import pandas as pd
+    import yaml
+
+    doc = yaml.safe_load((repo_root / "config/cases/pa12_isothermal.yaml").read_text())
+    material = load_case(repo_root / "config/cases/pa12_isothermal.yaml").material
     t = np.linspace(0.1, 2.0, 20)
-    truth = chain(t, [ETA_TRUE], mapping["material"]["surface_tension_N_m"], X0, RADII)
+    truth = chain(t, [ETA_TRUE], material["surface_tension_N_m"], X0, RADII)
     rng = np.random.default_rng(3)
     exact = {"neck_ratio": truth["neck"][0, 0], "far_neck_ratio": truth["neck"][0, 1],
              "shrinkage": truth["shrinkage"][0]}
-    mapping.update(
-        name="three_in_a_row_twin", population=None, fixed={"initial_neck_ratio": X0},
-        parameters=[{"name": "viscosity", "unit": "Pa s", "lower": 1e3, "upper": 1e6, "scale": "log"}],
-        scene={**mapping["scene"], "kind": THREE_IN_A_ROW.name, "radii_m": list(RADII)},
-        experiments=[{"name": "row", "data": {k: (t, v + NOISE[k] * rng.standard_normal(t.size))
-                                              for k, v in exact.items()}}])
-    case = Case.from_mapping(mapping)
+    series = {}
+    for name, values in exact.items():
+        column = f"measured_{name}"
+        pd.DataFrame({"time_s": t, column: values + NOISE[name] * rng.standard_normal(t.size)}).to_csv(
+            folder / f"row_{name}.csv", index=False, float_format="%.17g")
+        series[name] = {"file": f"row_{name}.csv", "column": column}
+    doc.update(name="three_in_a_row_twin", fixed={"initial_neck_ratio": X0},
+               material=str(repo_root / "config/materials" / f"{doc['material']}.yaml"),
+               parameters=[{"name": "viscosity", "unit": "Pa s", "lower": 1e3, "upper": 1e6, "scale": "log"}],
+               scene={**doc["scene"], "kind": THREE_IN_A_ROW.name, "radii_m": list(RADII)},
+               experiments=[{"name": "row", "series": series}])
+    doc.pop("population", None)
+    path = folder / "three_in_a_row_twin.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    case = load_case(path)
     assert case.scene.extra["radii_m"] == RADII and case.parameters[0].model == "viscosity"
+    for name in exact:  # read from the files, to the last digit written
+        np.testing.assert_array_equal(case.experiments[0].data[name][0], t)
+        assert case.experiments[0].series[name]["file"] == str(folder / f"row_{name}.csv")
     return case
+
+
+def test_a_series_of_any_observable_is_read_from_its_own_column(repo_root, tmp_path):
+    """``experiments[].series``: a file and a column per observable; a series given twice, a
+    missing column and an experiment without any series are refused, naming file and key."""
+    import pandas as pd
+    import yaml
+
+    register()
+    case = _twin_case(repo_root, tmp_path)
+    assert sorted(case.experiments[0].data) == ["far_neck_ratio", "neck_ratio", "shrinkage"]
+    path = tmp_path / "three_in_a_row_twin.yaml"
+    doc = yaml.safe_load(path.read_text())
+    row = doc["experiments"][0]
+    for change, match, key in (
+            (lambda e: e.update(neck_ratio="row_neck_ratio.csv"), "given twice", "experiments.0.series.neck_ratio"),
+            (lambda e: e["series"]["shrinkage"].update(column="shrink"), "missing column 'shrink'", "shrink"),
+            (lambda e: e.pop("series"), "needs a measured series", "experiments.0")):
+        bad = yaml.safe_load(yaml.safe_dump(row))
+        change(bad)
+        path.write_text(yaml.safe_dump({**doc, "experiments": [bad]}))
+        with pytest.raises(ConfigError, match=match) as err:
+            load_case(path)
+        assert err.value.key == key and err.value.file.endswith(".yaml" if key.startswith("exp") else ".csv")
+    # the neck ratio's unit check holds for a column of any name
+    values = np.full(20, 40.0)  # percent, not a/R
+    pd.DataFrame({"time_s": np.linspace(0.1, 2.0, 20), "measured_neck_ratio": values}).to_csv(
+        tmp_path / "row_neck_ratio.csv", index=False)
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ConfigError, match="must lie in") as err:
+        load_case(path)
+    assert err.value.key == "measured_neck_ratio"
 
 
 def test_three_in_a_row_calibrates_through_problem_filter_and_tables(repo_root, tmp_path):
     register()
     assert SCENE_KINDS["three_in_a_row"] is THREE_IN_A_ROW
-    case = _twin_case(repo_root)
+    case = _twin_case(repo_root, tmp_path)
     space, obs = space_from_case(case), observations_from_case(case)
     assert sorted(e.name for e in obs) == ["row.far_neck_ratio", "row.neck_ratio", "row.shrinkage"]
     model = build_model(case)

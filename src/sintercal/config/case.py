@@ -278,9 +278,14 @@ def read_case_mapping(path: Path, _chain: tuple = ()) -> tuple[dict, list]:
         raise ConfigError(f"case file not found: {base_path}", file=file, key="extends", value=base_name)
     base, files = read_case_mapping(base_path, chain)
     for exp in base.get("experiments") or []:
+        if not isinstance(exp, dict):
+            continue
         for observable in COLUMNS:
-            if isinstance(exp, dict) and isinstance(exp.get(observable), str):
+            if isinstance(exp.get(observable), str):
                 exp[observable] = str((base_path.parent / exp[observable]).resolve())
+        for spec in (exp.get("series") or {}).values():
+            if isinstance(spec, dict) and isinstance(spec.get("file"), str):
+                spec["file"] = str((base_path.parent / spec["file"]).resolve())
     if isinstance(base.get("material"), str) and is_path(base["material"]):
         base["material"] = str((base_path.parent / base["material"]).resolve())
     base.pop("extends", None)
@@ -306,6 +311,39 @@ def _split_holdout(doc: dict, file: str) -> None:
                               "experiment can calibrate; a hold-out predicts from shared parameters only",
                               file=file, key=f"parameters.{i}.experiments", value=name)
     doc["holdout_experiment"] = doc["experiments"].pop(names.index(name))
+
+
+def _read_experiment_series(exp: dict, index: int, path: Path, chamber_temperature_C: float) -> dict:
+    """The measured series of experiment ``index``: observable -> (times [s], values as in the file).
+
+    The shorthand keys (``neck_ratio``, ``temperature``: a CSV path, its column fixed) and
+    ``series`` (observable -> file and column) are read alike; their paths become absolute in
+    ``exp``. Which observables the case may use is its scene's choice, checked when the problem is
+    built (:func:`sintercal.scenes.observable_of`).
+    """
+    file = str(path)
+    given = {obs: (exp[obs], None) for obs in COLUMNS if obs in exp}
+    for obs, spec in (exp.get("series") or {}).items():
+        key = f"experiments.{index}.series.{obs}"
+        if obs in given:
+            raise ConfigError(f"the {obs} series is given twice, here and as experiments.{index}.{obs}; "
+                              "keep one", file=file, key=key)
+        given[obs] = (spec["file"], spec["column"])
+    if not given:
+        raise ConfigError("an experiment needs a measured series: neck_ratio (a CSV path) or series "
+                          "(observable -> file and column)", file=file, key=f"experiments.{index}",
+                          value=exp.get("name"))
+    data = {}
+    for obs, (name, column) in given.items():
+        data_path = (path.parent / name).resolve()
+        if column is None:
+            exp[obs] = str(data_path)
+        else:
+            exp["series"][obs] = {"file": str(data_path), "column": column}
+        times, values = read_series(data_path, obs, column)
+        check_plausible(data_path, obs, times, values, chamber_temperature_C, column)
+        data[obs] = (times, values)
+    return data
 
 
 def load_case(path: str | Path) -> Case:
@@ -336,14 +374,7 @@ def load_case(path: str | Path) -> Case:
     _check_fixed(doc["fixed"], file, "fixed")
     for i, exp in enumerate(doc["experiments"]):
         _check_fixed(exp.get("fixed", {}), file, f"experiments.{i}.fixed")
-        exp["data"] = {}
-        for observable in COLUMNS:
-            if observable in exp:
-                data_path = (path.parent / exp[observable]).resolve()
-                exp[observable] = str(data_path)
-                times, values = read_series(data_path, observable)
-                check_plausible(data_path, observable, times, values, doc["scene"]["chamber_temperature_C"])
-                exp["data"][observable] = (times, values)
+        exp["data"] = _read_experiment_series(exp, i, path, doc["scene"]["chamber_temperature_C"])
     _split_holdout(doc, file)
     _check_parameters(doc, file)
     if doc["name"] != path.stem:

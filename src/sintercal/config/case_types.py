@@ -313,7 +313,7 @@ class PairScene(_Frozen):
 
 #: the blocks of an experiment a case file may leave out (kept apart from empty ones, so that
 #: :meth:`Experiment.to_mapping` gives the file's mapping back)
-_EXPERIMENT_BLOCKS = ("noise", "weights", "scene", "fixed")
+_EXPERIMENT_BLOCKS = ("series", "noise", "weights", "scene", "fixed")
 
 
 @dataclass(frozen=True)
@@ -323,6 +323,8 @@ class Experiment(_Frozen):
     name: str
     neck_ratio: str | None = None  #: the neck-ratio CSV (absolute path); None: to predict
     temperature: str | None = None  #: the temperature CSV (absolute path)
+    #: further measured series: observable -> {"file": CSV (absolute path), "column": value column}
+    series: Mapping[str, Mapping] = EMPTY
     description: str | None = None  #: of a pair to predict
     #: measured series: observable -> (times [s], values in the file's unit)
     data: Mapping[str, tuple] = EMPTY

@@ -25,8 +25,11 @@ MAX_DATA_BYTES = 4 << 20
 _COLUMN_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_ .()\[\]-]{0,63}$")
 
 
-def read_series(path: str | Path, observable: str) -> tuple[np.ndarray, np.ndarray]:
+def read_series(path: str | Path, observable: str, column: str | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Read ``time_s`` and the observable's column from a CSV file.
+
+    ``column`` names the value column (``experiments[].series``); by default the observable's
+    column of :data:`COLUMNS`.
 
     The file must be named ``*.csv``, be at most :data:`MAX_DATA_BYTES` large and hold at most
     :data:`MAX_DATA_ROWS` rows; messages quote column names only, never other content of the file.
@@ -36,10 +39,10 @@ def read_series(path: str | Path, observable: str) -> tuple[np.ndarray, np.ndarr
     times : ndarray
         Strictly increasing times [s].
     values : ndarray
-        Neck ratio a/R [-] or temperature [degC], as in the file.
+        Neck ratio a/R [-], temperature [degC] or the observable's values, as in the file.
     """
     path = Path(path)
-    column = COLUMNS[observable]
+    column = column or COLUMNS[observable]
     if path.suffix.lower() != ".csv":
         raise ConfigError("a data file must be a CSV file named *.csv", file=str(path))
     if not path.is_file():
@@ -95,13 +98,14 @@ KELVIN = 273.15
 
 
 def check_plausible(path: str | Path, observable: str, times: np.ndarray, values: np.ndarray,
-                    chamber_temperature_C: float) -> None:
+                    chamber_temperature_C: float, column: str | None = None) -> None:
     """Refuse series that cannot belong to the case's scene (wrong unit, wrong quantity).
 
     * ``neck_ratio``: every value in [0, 1.4) -- a/R, not a/D or percent (0 is a point contact;
       digitised pairs pass the coalescence limit 1.26 by a few per cent).
     * ``temperature``: the first value within :data:`START_TEMPERATURE_TOLERANCE_K` of the scene's
       chamber temperature [degC], where the simulated pair starts; a file in kelvin is named as such.
+    * any other observable: no check here (its scene declares what it is).
 
     Raises
     ------
@@ -109,7 +113,7 @@ def check_plausible(path: str | Path, observable: str, times: np.ndarray, values
         Naming the file, the column and the offending value.
     """
     file = str(path)
-    column = COLUMNS[observable]
+    column = column or COLUMNS.get(observable)
     if observable == "neck_ratio":
         bad = np.flatnonzero((values < 0) | (values >= NECK_RATIO_MAX))
         if bad.size:
