@@ -108,7 +108,7 @@ def _twin_case(repo_root, folder) -> Case:
     assert case.scene.extra["radii_m"] == RADII and case.parameters[0].model == "viscosity"
     for name in exact:  # read from the files, to the last digit written
         np.testing.assert_array_equal(case.experiments[0].data[name][0], t)
-        assert case.experiments[0].series[name]["file"] == str(folder / f"row_{name}.csv")
+        assert case.experiments[0].data_files[name] == str(folder / f"row_{name}.csv")
     return case
 
 

@@ -178,7 +178,7 @@ def case_data(wildcards):
     the data reruns the calibration; relative, so that a moved project is still complete)."""
     case = CASES[wildcards.case]
     experiments = [*case.experiments, *[e for e in [case.holdout_experiment] if e]]
-    files = [os.path.relpath(getattr(e, obs)) for e in experiments for obs in e.data]
+    files = [os.path.relpath(f) for e in experiments for f in e.data_files.values()]
     return sorted(files + [os.path.relpath(f) for f in case.source_files[1:]])  # + extended cases
 
 

@@ -346,6 +346,13 @@ class Experiment(_Frozen):
         out = _build(cls, mapping, key, file, scene=scene)
         return dataclasses.replace(out, given_blocks=frozenset(b for b in _EXPERIMENT_BLOCKS if b in mapping))
 
+    @property
+    def data_files(self) -> dict:
+        """Observable -> the CSV file (absolute path) its measured series was read from."""
+        files = {obs: path for obs, path in (("neck_ratio", self.neck_ratio), ("temperature", self.temperature))
+                 if path is not None}
+        return {**files, **{obs: spec["file"] for obs, spec in self.series.items()}}
+
     def with_series(self, observable: str, times_s, values) -> "Experiment":
         """The experiment with its ``observable`` series replaced by ``(times_s, values)``."""
         return dataclasses.replace(self, data=FrozenMap({**self.data, observable: (np.asarray(times_s),
