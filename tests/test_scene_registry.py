@@ -212,3 +212,44 @@ def test_a_case_file_may_name_its_scene_kind(repo_root, tmp_path):
             with pytest.raises(ConfigError, match="unknown scene kind") as err:
                 scene_kind(case)
             assert err.value.key == "scene.kind" and err.value.file == str(path)
+
+
+def test_three_in_a_row_runs_through_the_workflows_calibration_and_writers(repo_root, tmp_path):
+    """The workflow's own path, not only the filter: the case file is calibrated by
+    ``pipeline.calibrate_case`` into a store and every table is written by
+    ``pipeline.write_case_outputs`` (calibration.h5, the CSVs, posterior.nc), in the scene's own
+    series and units, with no laser, no absorption table and no trace."""
+    import h5py
+    import pandas as pd
+
+    import arviz as az
+
+    from sintercal import pipeline
+
+    register()
+    case = _twin_case(repo_root, tmp_path)
+    filter_cfg = {"n_samples": 100, "max_num_components": 1, "posterior_ess": 300}
+    case, space, obs, settings, store = pipeline.calibrate_case(
+        case.source_file, None, filter_cfg, 20, 11, tmp_path / "store")
+    names = ("iterations", "posterior", "predictive", "samples", "rmse", "correlation", "evidence", "energy")
+    out = {name: tmp_path / f"{name}.csv" for name in names}
+    out.update(h5=tmp_path / "calibration.h5", netcdf=tmp_path / "posterior.nc")
+    pipeline.write_case_outputs(case, space, obs, settings, store, out, workflow_config={"filter": filter_cfg},
+                                seed=11, root_seed=11, raytrace_path=None, absorption_path=None, table_points=8)
+    posterior = pd.read_csv(out["posterior"]).set_index("parameter")
+    assert bool(posterior.loc["viscosity", "at_posterior"])
+    q05, q95 = posterior.loc["viscosity", ["q05", "q95"]]
+    assert q05 < ETA_TRUE < q95  # the twin's truth inside the 90 % interval
+    rmse = pd.read_csv(out["rmse"]).set_index("series")
+    assert sorted(rmse.index) == ["row.far_neck_ratio", "row.neck_ratio", "row.shrinkage"]
+    for name, sigma in NOISE.items():  # the posterior median misses the data by the noise, not more
+        assert 0.5 * sigma < rmse.loc[f"row.{name}", "rmse_q50"] < 1.5 * sigma
+        assert rmse.loc[f"row.{name}", "inside_90_measured"] >= 0.7  # white noise: the band holds it
+    predictive = pd.read_csv(out["predictive"])
+    assert set(predictive["observable"]) == {"neck_ratio", "far_neck_ratio", "shrinkage"}
+    assert set(predictive["unit"]) == {"-"} and predictive["regime"].isna().all()  # no stages here
+    assert pd.read_csv(out["energy"]).empty  # no laser, no energy ledger
+    with h5py.File(out["h5"]) as f:
+        assert "raytrace" not in f and sorted(f["experiment"]) == sorted(rmse.index)
+    idata = az.from_netcdf(out["netcdf"])
+    assert idata.log_likelihood["measurements"].shape[-1] == 60  # 3 series x 20 points, pointwise

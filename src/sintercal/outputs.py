@@ -70,14 +70,15 @@ def case_results(store, problem, *, model, root_seed: int, raytrace_path, absorp
         The case's store (its analysed iterations and the engine's per-iteration wall times).
     problem : tuple
         ``(case, space, observations, settings)`` (:func:`sintercal.pipeline.calibrate_case`).
-    model : BatchModel
-        The case's batch model: the best sample and :data:`~sintercal.predictive.DERIVED_DRAWS`
+    model : SceneModel
+        The case's batch model (:func:`sintercal.scenes.build_model`): the best sample and :data:`~sintercal.predictive.DERIVED_DRAWS`
         posterior draws are rerun once (the store keeps the observables only, not the sintering
         stages or the energy ledger).
     root_seed : int
         The case's root seed (the draws, the band of a new measurement, the checks' sigma draws).
-    raytrace_path, absorption_path : path
-        The material's ``raytrace.h5`` and ``absorption_fit.h5`` (the absorption rule's files).
+    raytrace_path, absorption_path : path or None
+        The material's ``raytrace.h5`` and ``absorption_fit.h5`` (the absorption rule's files);
+        None for a scene without a laser pair (its record of the absorption is the zero table).
     table_points : int
         Points of a constant absorption table (a case that does not take the traced one).
     """
@@ -97,9 +98,9 @@ def case_results(store, problem, *, model, root_seed: int, raytrace_path, absorp
     records = [r for r in store.read() if r.analysed]
     last, pool = records[-1], pooled(records)
     out = CaseResults(case, space, obs, settings, records, pool)
+    r_min = read_raytrace(raytrace_path)["overlap_ratio"].min() if raytrace_path is not None else 0.0
     out.absorption = (absorption_path if uses_traced_absorption(case) else
-                      constant_absorption(case, read_raytrace(raytrace_path)["overlap_ratio"].min(),
-                                          table_points))
+                      constant_absorption(case, r_min, table_points))
     t = out.tables
     t["iterations"] = iterations_table(records, read_wall_times_of_store(store.path),
                                        posterior_ess=settings.posterior_ess)

@@ -412,9 +412,9 @@ def write_case_outputs(case, space, obs, settings, store, out, *, workflow_confi
     writer per file): ``out`` maps ``h5, iterations, posterior, predictive, samples, rmse,
     correlation, evidence, energy, netcdf`` to paths. The figures are the plot rules' job."""
     from sintercal.outputs import case_results, write_case_tables
-    from sintercal.problem import BatchModel
+    from sintercal.scenes import build_model
 
-    model = BatchModel(case, absorption_path, workflow_config.get("temperature_observable", "mean"))
+    model = build_model(case, absorption_path, workflow_config.get("temperature_observable", "mean"))
     results = case_results(store, (case, space, obs, settings), model=model, root_seed=root_seed,
                            raytrace_path=raytrace_path, absorption_path=absorption_path,
                            table_points=table_points)

@@ -1,10 +1,11 @@
 """Prediction from a calibrated posterior: the model rerun at posterior draws, its bands in the
 data files' units, and the pairs a case did not calibrate on (a hold-out, the pairs to predict).
 
-It runs the engine (through :class:`sintercal.problem.BatchModel`), so it sits beside
-:mod:`sintercal.problem`, above :mod:`sintercal.calibration` (which knows nothing of sintering).
-Units: SI inside; the tables report temperatures in degC like the data files
-(:data:`REPORT_UNITS`) and laser energies in uJ.
+It runs the case's batch model (:func:`sintercal.scenes.build_model`: the engine for a pair), so
+it sits beside :mod:`sintercal.problem`, above :mod:`sintercal.calibration` (which knows nothing
+of sintering). Units: SI inside; the tables report each observable in its data files' unit, as
+its scene declares (:attr:`sintercal.scenes.Observable.report`: temperatures in degC), and laser
+energies in uJ.
 """
 
 from __future__ import annotations
@@ -17,26 +18,33 @@ import numpy as np
 from sintercal.config import Case, experiment_laser_energy_J, experiment_radius_m
 from sintercal.config.case import covariate_extrapolated, covariate_value
 from sintercal.config.case_types import FrozenMap
-from sintercal.problem import KELVIN, OBSERVABLES, BatchModel, observations_from_case, to_simulations
+from sintercal.problem import observations_from_case, to_simulations
+from sintercal.scenes import SCENE_KINDS, build_model, scene_kind
 
 log = logging.getLogger(__name__)
 
-#: reporting units of the likelihood's observables (the data files' units: temperatures in degC)
-REPORT_UNITS = {"neck_ratio": ("neck_ratio", "-", 0.0), "temperature_K": ("temperature", "degC", -KELVIN)}
+def report_units(name: str) -> tuple:
+    """``(name, unit, offset)`` in the data files' units of the likelihood observable ``name``
+    (e.g. ``temperature_K`` -> ``("temperature", "degC", -273.15)``), as its scene kind declares."""
+    for kind in SCENE_KINDS.values():
+        for observable in kind.observables.values():
+            if observable.name == name:
+                return observable.report or (name, observable.unit, 0.0)
+    raise KeyError(f"no scene kind declares the observable {name!r}")
 
 
 #: equal-weight posterior draws a case's derived outputs simulate (absorbed energy fraction)
 DERIVED_DRAWS = 32
 
 
-def posterior_runs(model: BatchModel, theta, weights, log_likelihood, n_draws: int, seed: int = 0,
+def posterior_runs(model, theta, weights, log_likelihood, n_draws: int, seed: int = 0,
                    new_pair: str | None = None):
     """The engine's full output for the pooled best sample and equal-weight posterior draws.
 
     Parameters
     ----------
-    model : BatchModel
-        The batch model to run.
+    model : SceneModel
+        The case's batch model (:func:`sintercal.scenes.build_model`).
     theta, weights, log_likelihood : ndarray
         The pooled samples ``[N, p]``, their posterior weights and log-likelihoods.
     n_draws : int
@@ -86,8 +94,9 @@ def posterior_runs(model: BatchModel, theta, weights, log_likelihood, n_draws: i
 
 def regimes_of(runs) -> dict:
     """``{experiment: (times_s[K], regime[K])}`` of row 0 (the best sample) of
-    :func:`posterior_runs`: the REGIME_* codes of :data:`sintercal.engine.layout.REGIME_NAMES`."""
-    return {name: (run["times_s"], run["regime"][0]) for name, run in runs.items()}
+    :func:`posterior_runs`: the REGIME_* codes of :data:`sintercal.engine.layout.REGIME_NAMES`
+    (a scene whose runs record no sintering stage has none)."""
+    return {name: (run["times_s"], run["regime"][0]) for name, run in runs.items() if "regime" in run}
 
 
 def energy_table(case: Case, runs, weights):
@@ -104,9 +113,9 @@ def energy_table(case: Case, runs, weights):
     rows = []
     for exp in case.experiments:
         energy = experiment_laser_energy_J(case, exp)
-        value = np.asarray(runs[exp.name]["absorbed_over_irradiated"], dtype=float)
         if not energy > 0:
             continue
+        value = np.asarray(runs[exp.name]["absorbed_over_irradiated"], dtype=float)
         ok = np.isfinite(value) & (weights > 0)
         x, w = value[ok], weights[ok] / weights[ok].sum()
         mean = float(w @ x)
@@ -142,16 +151,19 @@ def case_predictive_table(observations, pool, regimes: dict | None = None):
     from sintercal.calibration import predictive_table
 
     table = predictive_table(observations, pool)
-    name = table["observable"].map(lambda o: REPORT_UNITS[o][0])
-    offset = table["observable"].map(lambda o: REPORT_UNITS[o][2])
+    report = {o: report_units(o) for o in table["observable"].unique()}
+    name = table["observable"].map(lambda o: report[o][0])
+    offset = table["observable"].map(lambda o: report[o][2])
     for col in ("experiment", "best", "q05", "q50", "q95"):
         table[col] = table[col] + offset
-    table["unit"] = table["observable"].map(lambda o: REPORT_UNITS[o][1])
+    table["unit"] = table["observable"].map(lambda o: report[o][1])
     table["observable"] = name
     table.insert(0, "dataset", table["series"].str.split(".").str[0])
     if regimes is not None:
         table["regime"] = ""
         for dataset, rows in table.groupby("dataset").groups.items():
+            if dataset not in regimes:
+                continue
             times, codes = regimes[dataset]
             table.loc[rows, "regime"] = regime_at(times, codes, table.loc[rows, "time_s"])
     return table
@@ -269,7 +281,7 @@ def add_measurement_band(table, observations, simulations, draws, rng, learned=N
         noisy = np.repeat(x, NOISE_DRAWS, axis=0) + sigma[:, None] * rng.standard_normal((len(sigma), x.shape[1]))
         q05, q95 = np.quantile(noisy, [0.05, 0.95], axis=0)
         rows = (table["series"] == exp.name) & (table["grid"] == "data")
-        offset = REPORT_UNITS[exp.observables[0]][2]
+        offset = report_units(exp.observables[0])[2]
         table.loc[rows, "q05_measured"] = q05 + offset
         table.loc[rows, "q95_measured"] = q95 + offset
 
@@ -289,7 +301,7 @@ def holdout_table(case: Case, theta, weights, log_likelihood, absorption=None,
     log_likelihood : ndarray[N]
         Their log-likelihoods on the calibrated experiments (the best one is drawn as ``best``).
     absorption, temperature_mode
-        As :class:`BatchModel`.
+        As :func:`sintercal.scenes.build_model`.
     seed : int
         Seed of the systematic resampling of ``n_draws`` equal-weight draws.
 
@@ -307,7 +319,7 @@ def holdout_table(case: Case, theta, weights, log_likelihood, absorption=None,
     predict = holdout_case(case)
     if predict is None:
         raise ValueError(f"case {case.name!r} has no holdout")
-    model = BatchModel(predict, absorption, temperature_mode)
+    model = build_model(predict, absorption, temperature_mode)
     new_pair = predict.experiments[0].name if predict.population else None
     runs, row_weights = posterior_runs(model, theta, weights, log_likelihood, n_draws, seed, new_pair)
     pool = {"weights": row_weights, "best_index": 0, "curves": to_simulations(predict, runs)}
@@ -316,7 +328,7 @@ def holdout_table(case: Case, theta, weights, log_likelihood, absorption=None,
     learned = None
     if any(exp.noise.group is not None for exp in observations):
         # the held-out series' sigma as its group learned it on the calibrated series, draw by draw
-        calibrated, _ = posterior_runs(BatchModel(case, absorption, temperature_mode), theta, weights,
+        calibrated, _ = posterior_runs(build_model(case, absorption, temperature_mode), theta, weights,
                                        log_likelihood, n_draws, seed)
         learned = noise_sums(observations_from_case(case), to_simulations(case, calibrated))
     draws = np.repeat(np.arange(len(row_weights)), row_weights.astype(int))  # the best has weight 0
@@ -365,28 +377,28 @@ def prediction_table(case: Case, theta, weights, log_likelihood, absorption=None
 
     rng = np.random.default_rng([seed, 5])
     calibrated_obs = observations_from_case(case)
-    calibrated, _ = posterior_runs(BatchModel(case, absorption, temperature_mode), theta, weights,
+    calibrated, _ = posterior_runs(build_model(case, absorption, temperature_mode), theta, weights,
                                    log_likelihood, n_draws, seed)
     sums = noise_sums(calibrated_obs, to_simulations(case, calibrated))
     rows = []
     for entry in case.predict:
         predict = holdout_case(replace(case, holdout_experiment=entry))
         new_pair = entry.name if predict.population else None
-        runs, w = posterior_runs(BatchModel(predict, absorption, temperature_mode), theta, weights,
+        runs, w = posterior_runs(build_model(predict, absorption, temperature_mode), theta, weights,
                                  log_likelihood, n_draws, seed, new_pair)
         run = runs[entry.name]
         radius = experiment_radius_m(case, entry)
         extrapolated = _extrapolated(case, entry)
-        curves = {"neck_ratio": (run["neck_ratio"], 0.0)}
-        if case.scene.heat:
-            curves["temperature"] = (run["pair_temperature_K"], -KELVIN)
-        for observable, (x, offset) in curves.items():
+        # every observable the scene declares and this run simulated, in its data files' unit
+        observables = {key: o for key, o in scene_kind(predict).observables.items() if o.run_key in run}
+        for observable, declared in observables.items():
+            x, (_, unit, offset) = run[declared.run_key], report_units(declared.name)
             draws = np.repeat(np.arange(len(w)), w.astype(int))
             x_draws = x[draws]
             keep = np.all(np.isfinite(x_draws), axis=1)
             q = np.quantile(x_draws[keep], [0.05, 0.5, 0.95], axis=0).T  # equal-weight draws
             measured = np.full((x.shape[1], 2), np.nan)
-            series = [e for e in calibrated_obs if e.observables[0] == OBSERVABLES[observable][0]]
+            series = [e for e in calibrated_obs if e.observables[0] == declared.name]
             if series:
                 s, n, log_det = sums[noise_key(series[0])]
                 s = np.asarray(s, dtype=float)[draws]
@@ -400,6 +412,6 @@ def prediction_table(case: Case, theta, weights, log_likelihood, absorption=None
                 "observable": observable, "time_s": run["times_s"], "best": x[0] + offset,
                 "q05": q[:, 0] + offset, "q50": q[:, 1] + offset, "q95": q[:, 2] + offset,
                 "q05_measured": measured[:, 0] + offset, "q95_measured": measured[:, 1] + offset,
-                "unit": REPORT_UNITS[OBSERVABLES[observable][0]][1], "n_draws": int(keep.sum()),
+                "unit": unit, "n_draws": int(keep.sum()),
                 "extrapolated": extrapolated}))
     return pd.concat(rows, ignore_index=True) if rows else pd.DataFrame()

@@ -63,7 +63,8 @@ def write_calibration(path, *, case: Case, workflow_config: dict, seed: int, roo
 
     ``pool`` is :func:`sintercal.calibration.pooled` of ``records``; ``absorption`` the table the
     engine used: an ``absorption_fit.h5`` to copy, or ``(table, source)`` of a case that does not
-    take the traced curve (:func:`sintercal.io.absorption.constant_absorption`).
+    take the traced curve (:func:`sintercal.io.absorption.constant_absorption`); ``raytrace_path``
+    the material's ``raytrace.h5`` (None: no ``raytrace`` group).
     """
     from sintercal.io.absorption import write_table_group
     from sintercal.calibration import write_metadata, write_record
@@ -98,7 +99,8 @@ def write_calibration(path, *, case: Case, workflow_config: dict, seed: int, roo
             for old in [k for k in g.get("simulations", {}) if series_name(k) != k]:
                 g["simulations"].move(old, series_name(old))
                 g["simulations"][series_name(old)].attrs["name"] = series_name(old)
-        _copy_file(f.create_group("raytrace"), raytrace_path)
+        if raytrace_path is not None:  # a scene without a laser pair traces nothing
+            _copy_file(f.create_group("raytrace"), raytrace_path)
         if isinstance(absorption, tuple):
             write_table_group(f.create_group("absorption_fit"), *absorption)
         else:
