@@ -142,3 +142,33 @@ def test_a_grid_of_correlation_times_splits_by_the_chain_rule_of_its_mixture(tmp
     total = xr.open_dataset(path, group="sample_stats", engine="h5netcdf")["log_likelihood"].values[0]
     np.testing.assert_allclose(terms.sum(axis=1), total, rtol=1e-10, atol=1e-8)
     assert np.isfinite(xr.open_dataset(path, group="posterior_predictive", engine="h5netcdf")["line.neck_ratio"]).all()
+
+
+def test_replicated_measurements_of_a_grid_series_take_each_draws_own_correlation_time():
+    """A series whose likelihood averages correlation times (0, 5 s): draws whose residuals are
+    white replicate white noise, draws whose residuals follow AR(1) at 5 s replicate noise
+    correlated at 5 s (lag-1 exp(-dt/5 s) = 0.95 at dt = 0.25 s), not one time for all draws."""
+    from sintercal.calibration import Experiment, NoiseModel, Observations
+    from sintercal.calibration.pointwise import measurement_noise
+    from sintercal.io.netcdf import _replicates
+
+    times = np.linspace(0.0, 10.0, 41)
+    noise = NoiseModel("estimated", scale=0.05, shape=1.0, correlation="ar1", correlation_time_s=[0.0, 5.0])
+    obs = Observations([Experiment("row.neck_ratio", times, ("neck_ratio",), np.zeros((1, times.size)),
+                                   noise=noise)])
+    rng = np.random.default_rng(4)
+    n = 300
+    white = 0.05 * rng.standard_normal((n, times.size))
+    slow = measurement_noise(NoiseModel("fixed", sigma=0.05, correlation="ar1", correlation_time_s=5.0),
+                             np.full(n, 0.05), times, rng)
+    curves = np.concatenate([white, slow])[:, None, :]
+    replicated, _ = _replicates(obs, {"row.neck_ratio": (times, curves)}, np.random.default_rng(5))
+    e = replicated["row.neck_ratio"] - curves[:, 0, :]
+
+    def lag1(x):
+        x = x - x.mean(axis=1, keepdims=True)
+        return float(np.mean(np.sum(x[:, 1:] * x[:, :-1], axis=1) / np.sum(x * x, axis=1)))
+
+    assert abs(lag1(e[:n])) < 0.1
+    assert lag1(e[n:]) > 0.6  # a finite series' lag-1 estimate is biased low from 0.95
+    assert lag1(e[n:]) > lag1(e[:n]) + 0.5

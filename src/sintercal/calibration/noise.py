@@ -255,19 +255,28 @@ class NoiseModel:
         ll = ll + log_det
         return np.where(np.isfinite(ll), ll, -np.inf)
 
-    def draw_sigma_given(self, s, n: int, rng, log_det=None) -> np.ndarray:
+    def draw_correlation_given(self, s, n: int, rng, log_det) -> np.ndarray:
+        """One draw per row of the index into :attr:`correlation_grid` from the correlation
+        time's posterior given the grid's sums of squares ``s[N, G]`` of ``n`` points and
+        ``log_det[G]`` (uniform prior over the grid)."""
+        if log_det is None:  # the grid's times differ in their log-determinants
+            raise ValueError("a grid of correlation times needs its log_det per time")
+        s = np.asarray(s, dtype=float)
+        ll = self._log_likelihood_each(s, n, log_det)
+        p = np.exp(ll - np.max(ll, axis=1, keepdims=True))
+        cum = np.cumsum(p / p.sum(axis=1, keepdims=True), axis=1)
+        return np.minimum((rng.random((len(s), 1)) > cum).sum(axis=1), s.shape[1] - 1)
+
+    def draw_sigma_given(self, s, n: int, rng, log_det=None, pick=None) -> np.ndarray:
         """One draw of sigma [unit] per row from its posterior given sums of squares ``s[N]`` of
         ``n`` points: sigma^2 ~ InvGamma(shape + n/2, shape scale^2 + s/2); the fixed sigma if
-        fixed. With a grid (``s[N, G]``, ``log_det[G]``) each row first draws its correlation
-        time from its posterior over the grid."""
+        fixed. With a grid (``s[N, G]``, ``log_det[G]``) each row takes the correlation time
+        ``pick[N]`` (indices into the grid), by default drawn first from its posterior
+        (:meth:`draw_correlation_given`)."""
         s = np.asarray(s, dtype=float)
         if s.ndim == 2:
-            if log_det is None:  # the grid's times differ in their log-determinants
-                raise ValueError("a grid of correlation times needs its log_det per time")
-            ll = self._log_likelihood_each(s, n, log_det)
-            p = np.exp(ll - np.max(ll, axis=1, keepdims=True))
-            cum = np.cumsum(p / p.sum(axis=1, keepdims=True), axis=1)
-            pick = np.minimum((rng.random((len(s), 1)) > cum).sum(axis=1), s.shape[1] - 1)
+            if pick is None:
+                pick = self.draw_correlation_given(s, n, rng, log_det)
             s = s[np.arange(len(s)), pick]
         if self.kind == "fixed":
             return np.full(s.shape, float(self.sigma))

@@ -26,7 +26,8 @@ weighted samples; SI values, a CF-style ``units`` attribute on every numeric var
     One variable per series (named ``<experiment>.<observable>``, no unit suffix), dims
     ``(chain, draw, <series>_time)``: a replicated measurement, each draw's simulation plus
     measurement noise with the sigma its series (or noise group) has at that draw, drawn from
-    its posterior, and its correlation.
+    its posterior, and its correlation (for a grid of correlation times: the time drawn from its
+    posterior at that draw).
 ``observed_data``
     The measured series, dims ``(<series>_time,)``; the time coordinates carry ``units = "s"``.
 
@@ -54,15 +55,10 @@ GROUPS = STANDARD_GROUPS + ("model_prediction", "weighted_samples")
 LOG_LIKELIHOOD_VAR = "measurements"
 
 
-def _at_likeliest_time(noise, s, n, log_det):
-    """A grid-correlated noise model at the one correlation time the draws make most likely
-    (replicated measurements need one time; the likelihood averaged over the grid)."""
+def _at_time(noise, tau: float):
+    """The noise model of a grid at one of its correlation times ``tau`` [s] (0: independent)."""
     import dataclasses
 
-    from scipy.special import logsumexp
-
-    ll = noise._log_likelihood_each(s, n, log_det)
-    tau = noise.correlation_grid[int(np.argmax(logsumexp(np.where(np.isfinite(ll), ll, -np.inf), axis=0)))]
     if tau == 0.0:
         return dataclasses.replace(noise, correlation="none", correlation_time_s=None, correlation_breaks_s=())
     return dataclasses.replace(noise, correlation_time_s=tau)
@@ -71,20 +67,31 @@ def _at_likeliest_time(noise, s, n, log_det):
 def _replicates(observations, draw_sims, rng) -> tuple[dict, dict]:
     """``({series: x + noise [n_draws, T]}, {noise key: sigma [n_draws]})``: a new measurement of
     every series at every draw, and the noise sigma of each series or noise group at each draw
-    (drawn once per group: its members share it)."""
+    (drawn once per group: its members share it). A series whose likelihood averages a grid of
+    correlation times draws one time per draw from its posterior given that draw's residuals,
+    then sigma given that time, and its noise is correlated with that time."""
     from sintercal.calibration.likelihood import grouped_sums, noise_key
     from sintercal.calibration.pointwise import measurement_noise
 
     sums = grouped_sums([(exp, draw_sims[exp.name][1]) for exp in observations])
-    sigmas = {key: noise.draw_sigma_given(s, n, rng, log_det) for key, (noise, s, n, log_det) in sums.items()}
+    picks, sigmas = {}, {}
+    for key, (noise, s, n, log_det) in sums.items():
+        if np.ndim(s) == 2:
+            picks[key] = noise.draw_correlation_given(s, n, rng, log_det)
+        sigmas[key] = noise.draw_sigma_given(s, n, rng, log_det, pick=picks.get(key))
     out = {}
     for exp in observations:
         key = noise_key(exp)
-        noise = exp.noise
-        if noise.correlation_grid:
-            noise = _at_likeliest_time(noise, *sums[key][1:])
-        out[exp.name] = draw_sims[exp.name][1][:, 0, :] + measurement_noise(noise, sigmas[key],
-                                                                            exp.times, rng)
+        x = draw_sims[exp.name][1][:, 0, :]
+        if key not in picks:
+            out[exp.name] = x + measurement_noise(exp.noise, sigmas[key], exp.times, rng)
+            continue
+        noisy = np.empty_like(x)
+        for g in np.unique(picks[key]):
+            rows = picks[key] == g
+            noisy[rows] = x[rows] + measurement_noise(_at_time(exp.noise, exp.noise.correlation_grid[g]),
+                                                      sigmas[key][rows], exp.times, rng)
+        out[exp.name] = noisy
     return out, sigmas
 
 
