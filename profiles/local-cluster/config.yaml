@@ -5,6 +5,9 @@ executor: cluster-generic
 cluster-generic-submit-cmd: "profiles/local-cluster/submit.sh"
 jobs: 2
 latency-wait: 5
+# jobs here finish in seconds on this machine: poll their status every second, not every 10 s
+# (snakemake's default, right for a real scheduler, which the slurm profile keeps)
+seconds-between-status-checks: 1
 rerun-incomplete: true
 show-failed-logs: true
 default-resources:

@@ -16,7 +16,6 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from sintercal.errors import ConfigError
 
@@ -111,6 +110,10 @@ def solve_sigma(chi2, log_base=None, ess_target=0.3, n_ref=None,
     k = int(above[0])
     if k == 0:  # already at/above target where only the best sample survives (ties)
         return SigmaSolution(float(np.exp(grid[0])), float(np.exp(le[0])), True)
+    # scipy.optimize here, not at import: the workflow reads the settings of every case when it
+    # parses (each job, each dry run), and the import alone costs half a second
+    from scipy.optimize import brentq
+
     f = lambda x: float(log_ess(x, dchi2, base, n_ref)[0]) - target  # noqa: E731
     root = brentq(f, grid[k - 1], grid[k], xtol=1e-12, rtol=1e-12)
     ess = float(np.exp(log_ess(root, dchi2, base, n_ref)[0]))
