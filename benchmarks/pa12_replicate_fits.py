@@ -13,9 +13,15 @@ Each fit starts from the best few of a scrambled Sobol' design over the case's b
 polished by ``scipy.optimize.least_squares`` in log parameters, its Jacobian by forward differences
 evaluated as one batch of simulations.
 
+With ``--posterior results/pa12_isothermal_pooled`` (a finished run of the pooled case), it also
+scores the joint least-squares point and the posterior median under the case's own likelihood
+(AR(1) residuals over the case's grid of correlation times, sigma marginalised): whether the
+posterior stays off the least-squares floor because its likelihood prefers another point, or
+because the sampler missed it.
+
 Usage::
 
-    python benchmarks/pa12_replicate_fits.py [--design 128] [--starts 3]
+    python benchmarks/pa12_replicate_fits.py [--design 128] [--starts 3] [--posterior DIR]
 
 Prints a table of the neck-ratio RMSE per pair and writes ``benchmarks/out/pa12_replicate_fits.csv``
 and ``benchmarks/out/pa12_replicate_fits.png`` (the best curves against the data).
@@ -132,6 +138,7 @@ def main(argv=None):
     ap.add_argument("--design", type=int, default=128, help="Sobol' points per fit (a power of 2)")
     ap.add_argument("--starts", type=int, default=3, help="least-squares starts per fit")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--posterior", type=Path, help="a finished run's results/<case> folder of the pooled case")
     args = ap.parse_args(argv)
     case = load_case(CASE)
     base = {"fluidity": 1.0, "separation_distance": 2e-7, "sinter_adhesion_ratio": DRIVER_ADHESION,
@@ -173,6 +180,29 @@ def main(argv=None):
     print(table.pivot(index="setting", columns="pair", values="rmse").to_string(float_format=lambda v: f"{v:.4f}"))
     print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
     _chart(case, fit, curves, pairs)
+    if args.posterior is not None:
+        _score_against_posterior(case, fit.theta(x[None])[0], args.posterior)
+
+
+def _score_against_posterior(case, least_squares, folder: Path):
+    """Print log L under the case's likelihood and the per-pair RMSE of the posterior median and
+    of the joint least-squares point (the spread at its posterior median: it does not enter L)."""
+    from sintercal import problem
+    from sintercal.calibration.likelihood import compute_log_likelihood, interpolate_curves
+
+    summary = pd.read_csv(folder / "posterior_summary.csv").set_index("parameter")
+    names = [p.name for p in case.parameters]
+    median = np.array([summary.loc[n, "q50"] for n in names])
+    # the least-squares point in the case's columns: C1 = 1 and the pairs' fluidity in their effects
+    rows = np.vstack([median, least_squares])
+    obs = problem.observations_from_case(case)
+    sims = problem.BatchModel(case)(rows)
+    ll = compute_log_likelihood(obs, sims, len(rows))
+    print("\nunder the case's likelihood (log L, nats) and the per-pair neck RMSE:")
+    for label, value, r in zip(("posterior median", "joint least squares"), ll, range(2)):
+        rmse = [float(np.sqrt(np.mean((interpolate_curves(*sims[e.name], e.times)[r, 0] - e.values[0]) ** 2)))
+                for e in obs]
+        print(f"  {label:20s} log L {value:8.2f}   RMSE " + " ".join(f"{v:.4f}" for v in rmse))
 
 
 def _chart(case, fit, curves, pairs):
