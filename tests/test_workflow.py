@@ -43,6 +43,24 @@ def copy_repo(dst: Path) -> Path:
     return dst
 
 
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """One finished run of ``config/test.yaml`` in a copy of the project, and what it printed;
+    the tests that start from a finished run work on copies of it (a copied project is complete:
+    ``test_tiny_real_run_rerun_and_moved_project``)."""
+    root = copy_repo(tmp_path_factory.mktemp("tiny") / "project")
+    res = snakemake(*TINY, "--cores", "2", cwd=root)
+    assert res.returncode == 0, res.stdout[-4000:] + res.stderr[-4000:]
+    return root, res.stdout + res.stderr
+
+
+def finished_copy(tiny_run, dst: Path) -> tuple[Path, str]:
+    """A copy of :func:`tiny_run`'s project at ``dst`` (file times kept) and the run's output."""
+    root, out = tiny_run
+    shutil.copytree(root, dst, symlinks=True)
+    return dst, out
+
+
 # ---------------------------------------------------------------- library glue (fast)
 
 def test_job_seeds_are_deterministic_and_distinct():
@@ -225,13 +243,11 @@ TINY = ("--configfile", "config/test.yaml")
 
 
 @pytest.mark.slow
-def test_tiny_real_run_rerun_and_moved_project(tmp_path):
+def test_tiny_real_run_rerun_and_moved_project(tiny_run, tmp_path):
     import h5py
     import yaml
 
-    root = copy_repo(tmp_path / "project")
-    res = snakemake(*TINY, "--cores", "2", cwd=root)
-    assert res.returncode == 0, res.stdout[-4000:] + res.stderr[-4000:]
+    root, _ = finished_copy(tiny_run, tmp_path / "project")
     test_cfg = yaml.safe_load((root / "config/test.yaml").read_text())
     n, max_iterations = test_cfg["filter"]["n_samples"], test_cfg["iterations"]
     for case in test_cfg["cases"]:
@@ -600,14 +616,11 @@ PROGRESS = re.compile(r"^ps_e19 iteration \d+ of at most 8: beta [0-9.e+-]+, ESS
 
 
 @pytest.mark.slow
-def test_workflow_reruns_exactly_what_changed(tmp_path):
+def test_workflow_reruns_exactly_what_changed(tiny_run, tmp_path):
     """A subset run keeps the full run's summaries; a seventh case adds its own jobs only; an
     edited energy, material or temperature observable reruns the calibration, which then starts a
     new store and gives the tables of a fresh run; the terminal shows one line per iteration."""
-    root = copy_repo(tmp_path / "project")
-    first = snakemake(*TINY, "--cores", "2", cwd=root)
-    out = first.stdout + first.stderr
-    assert first.returncode == 0, out[-4000:]
+    root, out = finished_copy(tiny_run, tmp_path / "project")
     # progress on the terminal: the first and the last iteration at least, in one line each; the
     # full INFO lines stay in the log file
     lines = PROGRESS.findall(out)
