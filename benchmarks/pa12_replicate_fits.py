@@ -199,7 +199,9 @@ def _score_against_posterior(case, least_squares, folder: Path):
     sims = problem.BatchModel(case)(rows)
     ll = compute_log_likelihood(obs, sims, len(rows))
     print("\nunder the case's likelihood (log L, nats) and the per-pair neck RMSE:")
-    for label, value, r in zip(("posterior median", "joint least squares"), ll, range(2)):
+    # the component-wise posterior median of the parameters, simulated once (rmse.csv's rmse_q50
+    # is the RMSE of the posterior-median curve instead, which differs by up to ~1e-3)
+    for label, value, r in zip(("median parameters", "joint least squares"), ll, range(2)):
         rmse = [float(np.sqrt(np.mean((interpolate_curves(*sims[e.name], e.times)[r, 0] - e.values[0]) ** 2)))
                 for e in obs]
         print(f"  {label:20s} log L {value:8.2f}   RMSE " + " ".join(f"{v:.4f}" for v in rmse))
