@@ -400,6 +400,37 @@ def _iterations(mean, std, q05, q50, q95):
                          "q05_fluidity": q05, "q50_fluidity": q50, "q95_fluidity": q95})
 
 
+def _prediction_rows(dataset, shift):
+    t = np.linspace(0.0, 10.0, 50)
+    q50 = 0.2 + shift + 0.05 * t
+    return pd.DataFrame({"observable": "neck_ratio", "dataset": dataset, "time_s": t, "q50": q50,
+                         "q05": q50 - 0.02, "q95": q50 + 0.02, "q05_measured": q50 - 0.05,
+                         "q95_measured": q50 + 0.05, "unit": "-"})
+
+
+@pytest.mark.parametrize("datasets", [["r40"], ["r40", "r50"]])
+def test_prediction_legend_swatches_look_like_the_bands_drawn(figures, tmp_path, datasets):
+    from matplotlib.colors import to_rgba
+
+    from sintercal.report.plots import plot_predictions
+
+    table = pd.concat([_prediction_rows(d, 0.1 * k) for k, d in enumerate(datasets)], ignore_index=True)
+    plot_predictions(table, tmp_path / "p.png")
+    fig = figures[0]
+    ax = fig.axes[0]
+    bands = [c.get_facecolor()[0] for c in ax.collections]  # per pair: measurement band, model band
+    swatches = dict(zip((t.get_text() for t in fig.legends[0].get_texts()), fig.legends[0].legend_handles))
+    model = swatches["model 5–95 % (parameters, spread between pairs)"].get_facecolor()
+    measured = swatches["a new measurement 5–95 %"].get_facecolor()
+    assert model[3] == pytest.approx(bands[1][3]) and measured[3] == pytest.approx(bands[0][3])
+    if len(datasets) == 1:  # the one pair's colour, as drawn
+        np.testing.assert_allclose(model, bands[1], atol=1e-9)
+        np.testing.assert_allclose(measured, bands[0], atol=1e-9)
+    else:  # a neutral shade that is none of the pairs' colours
+        assert all(not np.allclose(model[:3], b[:3]) for b in bands)
+        np.testing.assert_allclose(model[:3], to_rgba("0.5")[:3])
+
+
 def test_iterations_plot_never_draws_a_log_scale_parameter_negative(figures, tmp_path):
     from sintercal.report.plots import plot_iterations
 

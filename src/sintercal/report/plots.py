@@ -575,7 +575,10 @@ def plot_predictions(table: pd.DataFrame, path, title: str = "") -> Path:
     handles, labels = axes[0][0].get_legend_handles_labels()
     from matplotlib.patches import Patch
 
-    handles += [Patch(color="0.5", alpha=0.35), Patch(color="0.5", alpha=0.12)]
+    # one pair: the swatches take its colour, as drawn; several: a neutral shade stands for each
+    # pair's own colour
+    swatch = "C0" if table["dataset"].nunique() == 1 else "0.5"
+    handles += [Patch(color=swatch, alpha=0.35), Patch(color=swatch, alpha=0.12)]
     labels += ["model 5–95 % (parameters, spread between pairs)", "a new measurement 5–95 %"]
     fig.legend(handles, labels, loc="outside lower center", ncol=2 if len(observables) == 1 else 3, fontsize=8)
     fig.suptitle(title)
