@@ -273,7 +273,7 @@ def test_sbc_smoke_run_of_the_pooled_filter():
     sys.path.insert(0, str(REPO / "benchmarks"))
     import pooled_coverage
 
-    rows = pooled_coverage.run(20, processes=1, settings="light")
+    rows = pooled_coverage.run(20, processes=2, settings="light")  # replicates seeded each
     assert rows.groupby("replicate")["converged"].first().all()
     summary = pooled_coverage.summarise(rows)
     assert set(summary["quantity"]) == {"c", "x0", "tau", "u (effects)"}

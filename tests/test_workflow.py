@@ -492,13 +492,16 @@ def test_a_failed_figure_loses_no_table(tmp_path):
 
 
 def _tables(root: Path, case: str) -> dict:
-    """The result tables of a case, without wall-clock columns."""
+    """The result tables of a case, without wall-clock columns; its Table 5 rows from the run's
+    summary (``results/subsets/<case>/`` for a run of that case alone)."""
     out = {}
     for name in ("posterior_summary.csv", "predictive.csv", "iterations.csv", "samples.csv",
                  "evidence.csv", "correlation.csv"):
         frame = pd.read_csv(root / "results" / case / name)
         out[name] = frame.drop(columns=[c for c in frame.columns if "wall" in c or "seconds" in c])
-    out["table5.csv"] = pd.read_csv(root / f"results/subsets/{case}/table5.csv")  # --config cases=[case]
+    alone = root / f"results/subsets/{case}/table5.csv"  # --config cases=[case]
+    table5 = pd.read_csv(alone if alone.is_file() else root / "results/table5.csv")
+    out["table5.csv"] = table5[table5["case"] == case].reset_index(drop=True)
     return out
 
 
@@ -506,7 +509,8 @@ def _tables(root: Path, case: str) -> dict:
 def test_split_run_on_cluster_profile_equals_local_run(tmp_path):
     """batch_size splits every iteration into propose / dem_batch / analyse jobs submitted through
     the cluster-generic executor; the tables equal those of the one-job-per-case run bit for bit."""
-    args = TINY + ("--config", "cases=[ps_e19]", "iterations=3")
+    # two iterations: prior draws, then a fitted proposal; the tables only (figures: their own test)
+    args = TINY + ("--config", "cases=[ps_e19]", "iterations=2", "plots=False")
     local = copy_repo(tmp_path / "local")
     res = snakemake(*args, "--cores", "2", cwd=local)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
@@ -522,16 +526,15 @@ def test_split_run_on_cluster_profile_equals_local_run(tmp_path):
 
 
 @pytest.mark.slow
-def test_sigkill_mid_run_then_resume_equals_uninterrupted_run_on_other_core_count(tmp_path):
-    """A run killed (SIGKILL, the whole job tree) inside a case's filter resumes from its store
-    without redoing finished iterations; its tables equal a one-core uninterrupted run's."""
+def test_sigkill_mid_run_then_resume_equals_uninterrupted_run_on_other_core_count(tiny_run, tmp_path):
+    """A run of one case killed (SIGKILL, the whole job tree) inside its filter on two cores
+    resumes on one core from its store without redoing finished iterations; its tables equal those
+    of the uninterrupted two-core run of every case (:func:`tiny_run`)."""
     import signal
     import time
 
-    args = TINY + ("--config", "cases=[ps_e19]")
-    reference = copy_repo(tmp_path / "reference")
-    res = snakemake(*args, "--cores", "1", cwd=reference)
-    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    args = TINY + ("--config", "cases=[ps_e19]", "plots=False")  # the tables (figures: their own test)
+    reference, _ = tiny_run
 
     root = copy_repo(tmp_path / "killed")
     proc = subprocess.Popen(SNAKEMAKE + list(args) + ["--cores", "2"], cwd=root, env=_env(),
@@ -550,7 +553,7 @@ def test_sigkill_mid_run_then_resume_equals_uninterrupted_run_on_other_core_coun
     assert not (root / "results/subsets/ps_e19/table5.csv").exists()
     unlock = snakemake(*args, "--unlock", cwd=root)  # a killed run leaves its lock behind
     assert unlock.returncode == 0, unlock.stderr[-2000:]
-    resumed = snakemake(*args, "--cores", "2", cwd=root)
+    resumed = snakemake(*args, "--cores", "1", cwd=root)
     assert resumed.returncode == 0, resumed.stdout[-3000:] + resumed.stderr[-3000:]
     assert first.stat().st_mtime_ns == stamp, "finished work was redone"
     expect, got = _tables(reference, "ps_e19"), _tables(root, "ps_e19")
