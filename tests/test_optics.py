@@ -99,6 +99,21 @@ def test_energy_ledger_closes(pa12, ps, method):
             assert 0.0 <= res.cut_off < 0.01 and res.cut_off_inside <= res.e_abs_total
 
 
+def test_ray_past_the_event_cap_books_itself_and_its_pending_branches_as_cut_off():
+    """The ledger closes for a ray stopped at the event cap: its energy and every queued branch's go
+    to the cut-off of air, none is lost or counted twice, and the cap hit is counted."""
+    stack = np.zeros((8, 9))
+    p, k = np.zeros(3), np.array([0.0, 0.0, 1.0])
+    top = 0
+    for e in (0.25, 0.125, 0.0625):
+        top, ok = kernels._push(stack, top, p, k, e, False, 0.0)
+        assert ok
+    acc, diag = np.zeros(5), np.zeros(kernels.N_DIAG, dtype=np.int64)
+    kernels._cut_at_event_cap(0.5, stack, top, acc, diag)
+    assert acc[kernels.CUT_AIR] == 0.5 + 0.25 + 0.125 + 0.0625 and acc.sum() == acc[kernels.CUT_AIR]
+    assert diag[2] == 1 and diag.sum() == 1  # event_cap_hits
+
+
 def test_exact_tangency_has_no_nan(pa12, ps):
     for optics in (pa12, ps):
         res = trace_doublet(0.0, optics, 10_000, seed=5)

@@ -236,6 +236,25 @@ def _push(stack, top, p, k, e, inside, rem):
 
 
 @njit(cache=True)
+def _cut_at_event_cap(e, stack, top, acc, diag):
+    """A ray past the event cap: its energy and every pending branch's go to the cut-off."""
+    diag[2] += 1
+    acc[CUT_AIR] += e
+    for j in range(top):
+        acc[CUT_AIR] += stack[j, 6]
+
+
+@njit(cache=True)
+def _pop(stack, top, p, k):
+    """Take the last queued branch: fills ``p``, ``k``; returns ``(top, e, inside, rem)``."""
+    top -= 1
+    for j in range(3):
+        p[j] = stack[top, j]
+        k[j] = stack[top, 3 + j]
+    return top, stack[top, 6], stack[top, 7] > 0.5, stack[top, 8]
+
+
+@njit(cache=True)
 def _spawn_air(stack, top, p, k, e, rem, thr, acc, diag):
     """Queue a branch leaving into air, or book it as cut off if below threshold / stack full."""
     if e >= thr:
@@ -312,11 +331,7 @@ def _trace_exact(p, k, e, inside, centres, a, n_rel, mu, thr, acc, stack, diag):
     while True:
         events += 1
         if events > _MAX_EVENTS:
-            diag[2] += 1
-            acc[CUT_AIR] += e
-            # drop pending branches into the cut-off as well
-            for j in range(top):
-                acc[CUT_AIR] += stack[j, 6]
+            _cut_at_event_cap(e, stack, top, acc, diag)
             break
         done = False
         if not inside:
@@ -386,12 +401,7 @@ def _trace_exact(p, k, e, inside, centres, a, n_rel, mu, thr, acc, stack, diag):
         if done:
             if top == 0:
                 break
-            top -= 1
-            for j in range(3):
-                p[j] = stack[top, j]
-                k[j] = stack[top, 3 + j]
-            e = stack[top, 6]
-            inside = stack[top, 7] > 0.5
+            top, e, inside, _ = _pop(stack, top, p, k)
     diag[3] += events
 
 
@@ -423,10 +433,7 @@ def _trace_marching(p, k, e, inside, centres, a, n_rel, mu, thr, h, box, acc, st
         events += 1
         done = False
         if events > _MAX_EVENTS:
-            diag[2] += 1
-            acc[CUT_AIR] += e
-            for j in range(top):
-                acc[CUT_AIR] += stack[j, 6]
+            _cut_at_event_cap(e, stack, top, acc, diag)
             break
         s = rem
         mirror = False
@@ -524,13 +531,7 @@ def _trace_marching(p, k, e, inside, centres, a, n_rel, mu, thr, h, box, acc, st
         if done:
             if top == 0:
                 break
-            top -= 1
-            for j in range(3):
-                p[j] = stack[top, j]
-                k[j] = stack[top, 3 + j]
-            e = stack[top, 6]
-            inside = stack[top, 7] > 0.5
-            rem = stack[top, 8]
+            top, e, inside, rem = _pop(stack, top, p, k)
     diag[3] += events
 
 
