@@ -155,6 +155,22 @@ def test_calibration_priority_survives_an_unreadable_record(tmp_path):
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
 
 
+def test_a_first_run_starts_the_longest_cases_first():
+    """Without records of its own, a run orders its calibrations by the shipped expectation
+    (workflow/expected_wall_times.tsv, the first column of a benchmark record): every case of the
+    default config has one, and its two long cases lead."""
+    import yaml
+
+    lines = (REPO / "workflow/expected_wall_times.tsv").read_text().splitlines()
+    rows = [line.split("\t") for line in lines if line and not line.startswith("#")]
+    assert rows[0] == ["case", "s"]
+    expected = {case: float(s) for case, s in rows[1:]}
+    default = yaml.safe_load((REPO / "config/config.yaml").read_text())["cases"]
+    assert set(default) <= set(expected)
+    assert sorted(default, key=expected.get)[-2:] == ["pa12_e192", "ps_e27"]
+    assert all(s > 0 for s in expected.values())
+
+
 def test_cases_of_one_material_share_one_trace():
     res = snakemake("-n", "--forceall", "--config", "cases=[ps_e19,ps_e21]")
     out = res.stdout + res.stderr

@@ -188,14 +188,26 @@ from snakemake.rules import Rule as _Rule  # noqa: E402
 PRIORITY_FUNCTIONS = hasattr(_Rule, "expand_priority")
 
 
+def _expected_wall_times():
+    """The shipped cases' calibrate wall times [s] (workflow/expected_wall_times.tsv), by case."""
+    rows = Path(workflow.source_path("../expected_wall_times.tsv")).read_text().splitlines()
+    pairs = (line.split("\t") for line in rows if line and not line.startswith("#"))
+    return {case: float(s) for case, s in list(pairs)[1:]}
+
+
+EXPECTED_WALL_S = _expected_wall_times()
+
+
 def calibrate_priority(wildcards):
     """Longest case first: its calibrate job's last recorded wall time [s] (the rule's
-    `benchmark:` file), 0 without one. Two long cases started last would leave one core idle."""
+    `benchmark:` file); without a readable record, the shipped expectation
+    (workflow/expected_wall_times.tsv), else 0. Two long cases started last would leave one core
+    idle."""
     record = Path(f"benchmarks/out/workflow/calibrate/{wildcards.case}.tsv")
     try:
         return float(record.read_text().splitlines()[-1].split("\t")[0])
     except (OSError, IndexError, ValueError):
-        return 0.0
+        return EXPECTED_WALL_S.get(wildcards.case, 0.0)
 
 
 def root_seed(wildcards):
