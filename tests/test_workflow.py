@@ -476,19 +476,31 @@ def test_comparison_overlay_lists_both_models_and_every_holdout():
     assert counts["calibrate"] == str(2 + 2 * 5 + 2 + 5 + 5 + 6 + 1)
 
 
-@pytest.mark.slow
-def test_a_failed_figure_loses_no_table(tmp_path):
-    """The figures are jobs of their own: with matplotlib unimportable every table job still
-    succeeds (none imports it), each figure job fails, and once matplotlib is back only the
-    figures are drawn, the tables left as they were."""
-    root = copy_repo(tmp_path / "project")
-    broken = tmp_path / "no_matplotlib/matplotlib"
+TWO_ITERATIONS = TINY + ("--config", "cases=[ps_e19]", "iterations=2")  # prior draws, then a proposal
+
+
+@pytest.fixture(scope="module")
+def figureless_run(tmp_path_factory):
+    """``TWO_ITERATIONS`` run with matplotlib unimportable (``--keep-going``): the project and
+    what snakemake returned. The tests work on copies or read it."""
+    root = copy_repo(tmp_path_factory.mktemp("figureless") / "project")
+    broken = root.parent / "no_matplotlib/matplotlib"
     broken.mkdir(parents=True)
     (broken / "__init__.py").write_text("raise ImportError('matplotlib is broken here')\n")
     path = os.pathsep.join(filter(None, [str(broken.parent), os.environ.get("PYTHONPATH")]))
-    args = TINY + ("--config", "cases=[ps_e19]", "iterations=2")
-    res = snakemake(*args, "--cores", "2", "--keep-going", cwd=root, env={"PYTHONPATH": path})
+    res = snakemake(*TWO_ITERATIONS, "--cores", "2", "--keep-going", cwd=root, env={"PYTHONPATH": path})
+    return root, res
+
+
+@pytest.mark.slow
+def test_a_failed_figure_loses_no_table(figureless_run, tmp_path):
+    """The figures are jobs of their own: with matplotlib unimportable every table job still
+    succeeds (none imports it), each figure job fails, and once matplotlib is back only the
+    figures are drawn, the tables left as they were."""
+    original, res = figureless_run
     assert res.returncode != 0, res.stdout[-3000:]
+    root = tmp_path / "project"
+    shutil.copytree(original, root, symlinks=True)  # file times kept
     assert "matplotlib is broken here" in (root / "logs/plot_case/ps_e19.log").read_text()
     tables = [f"results/ps_e19/{name}" for name in CASE_FILES if not name.startswith("plots/")]
     tables += [f"results/subsets/ps_e19/{name}" for name in ("table5.csv", "parameters_vs_energy.csv",
@@ -497,9 +509,9 @@ def test_a_failed_figure_loses_no_table(tmp_path):
         assert (root / name).is_file(), name
     assert not list(root.glob("results/**/*.png"))
     before = _snapshot(root, tables)
-    dry = snakemake(*args, "-n", cwd=root)
+    dry = snakemake(*TWO_ITERATIONS, "-n", cwd=root)
     assert _changed_jobs(dry.stdout + dry.stderr) == {"plot_case": "1", "plot_summary": "1"}, dry.stdout[-3000:]
-    again = snakemake(*args, "--cores", "2", cwd=root)
+    again = snakemake(*TWO_ITERATIONS, "--cores", "2", cwd=root)
     assert again.returncode == 0, again.stdout[-3000:] + again.stderr[-3000:]
     assert _snapshot(root, tables) == before
     for name in CASE_FILES:
@@ -522,17 +534,14 @@ def _tables(root: Path, case: str) -> dict:
 
 
 @pytest.mark.slow
-def test_split_run_on_cluster_profile_equals_local_run(tmp_path):
+def test_split_run_on_cluster_profile_equals_local_run(figureless_run, tmp_path):
     """batch_size splits every iteration into propose / dem_batch / analyse jobs submitted through
-    the cluster-generic executor; the tables equal those of the one-job-per-case run bit for bit."""
-    # two iterations: prior draws, then a fitted proposal; the tables only (figures: their own test)
-    args = TINY + ("--config", "cases=[ps_e19]", "iterations=2", "plots=False")
-    local = copy_repo(tmp_path / "local")
-    res = snakemake(*args, "--cores", "2", cwd=local)
-    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    the cluster-generic executor; the tables equal those of the one-job-per-case run bit for bit
+    (:func:`figureless_run`: its table jobs all succeeded)."""
+    local, _ = figureless_run
     split = copy_repo(tmp_path / "split")
-    res = snakemake(*args, "batch_size=4", "--workflow-profile", "profiles/local-cluster",
-                    cwd=split, timeout=900)
+    res = snakemake(*TWO_ITERATIONS, "plots=False", "batch_size=4", "--workflow-profile",
+                    "profiles/local-cluster", cwd=split, timeout=900)  # the tables only
     assert res.returncode == 0, res.stdout[-4000:] + res.stderr[-4000:]
     assert any((split / "logs/local-cluster").iterdir())  # jobs went through the executor
     assert len(list((split / "results/ps_e19/steps/000").glob("batch_*.h5"))) == 2
@@ -578,21 +587,28 @@ def test_sigkill_mid_run_then_resume_equals_uninterrupted_run_on_other_core_coun
 
 
 @pytest.mark.slow
-def test_failing_case_fails_its_job_readably_and_keeps_other_results(tmp_path):
+def test_failing_case_fails_its_job_readably_and_keeps_other_results(figureless_run, tmp_path):
+    """A case refused inside its job fails that job with the reason in its log; the other case's
+    tables stay as they were and its pending jobs (here its figures) still run."""
     import yaml
 
-    root = copy_repo(tmp_path)
+    root = tmp_path / "project"
+    shutil.copytree(figureless_run[0], root, symlinks=True)  # ps_e19's tables, no figures yet
     # a case whose time step exceeds the explicit stability limit: refused inside its job
     doc = yaml.safe_load((root / "config/cases/ps_e19.yaml").read_text())
     doc["name"] = "ps_bad_dt"
     doc["integration"]["time_step_s"] = 5e-3
     (root / "config/cases/ps_bad_dt.yaml").write_text(yaml.safe_dump(doc))
-    res = snakemake(*TINY, "--config", "cases=[ps_e19,ps_bad_dt]", "iterations=1", "--cores", "2",
+    tables = [f"results/ps_e19/{name}" for name in CASE_FILES if not name.startswith("plots/")]
+    before = _snapshot(root, tables)
+    res = snakemake(*TINY, "--config", "cases=[ps_e19,ps_bad_dt]", "iterations=2", "--cores", "2",
                     "--keep-going", cwd=root)
     assert res.returncode != 0
     text = (root / "logs/calibrate/ps_bad_dt.log").read_text()
     assert "stability limit" in text and "ps_bad_dt" in text and "Traceback" in text
-    assert (root / "results/ps_e19/posterior_summary.csv").is_file()  # the other case finished
+    assert _snapshot(root, tables) == before  # the other case's results kept, not redone
+    for name in CASE_FILES:
+        assert (root / "results/ps_e19" / name).is_file(), name  # and its figures drawn
     assert not (root / "results/ps_bad_dt/posterior_summary.csv").exists()
 
 
