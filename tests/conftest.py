@@ -13,7 +13,7 @@ REPO = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parent / "data"
 
 #: the engine's kernel groups (sintercal.engine.warm.GROUPS) in two sets of about equal compile time
-WARM_SETS = (("quasistatic",), ("kinetic", "dynamic", "optics"))
+WARM_SETS = (("quasistatic", "dynamic"), ("kinetic", "optics"))
 
 
 def pytest_sessionstart(session):

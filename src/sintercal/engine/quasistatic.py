@@ -56,7 +56,7 @@ STAT_LAG, STAT_STEPS, STAT_REJECTED, N_STATS = range(4)
 LAG_INSTANT, LAG_DRIFT, N_LAG = range(3)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _state(y, p, law, sc, hc, laser_on, table, f):
     """Right-hand side f = dy/dt of the overdamped pair at state y; returns the derived state.
 
@@ -145,7 +145,7 @@ def _solve_w(w, rhs, jl, hd, a, b, out):
         out[r] = s
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _write_row(row, y, p, law, sc, hc, t_init, table, f):
     delta, dp, _, regime, rbar = _state(y, p, law, sc, hc, False, table, f)
     return write_row(row, delta, rbar, y[2], y[3], dp, regime, y[4], hc.mcp * (y[2] + y[3] - 2.0 * t_init),
