@@ -15,8 +15,9 @@ lies inside the central 50 % and 90 % intervals must fall inside the binomial 99
 shared parameters, for tau and for the effects.
 
 Writes ``benchmarks/out/pooled_coverage.csv`` (one row per replicate and quantity: truth, rank,
-inside_50, inside_90) and ``pooled_coverage_summary.csv`` / ``pooled_coverage.png``; prints the
-summary.
+inside_50, inside_90, and the replicate's iterations and median per-iteration ESS / N at beta = 1,
+how well each proposal matched the posterior) and ``pooled_coverage_summary.csv`` /
+``pooled_coverage.png``; prints the summary.
 
     python benchmarks/pooled_coverage.py                  # 200 replicates, wide settings, 2 processes
     python benchmarks/pooled_coverage.py --settings light # the suite's settings, 200 replicates
@@ -129,6 +130,7 @@ def replicate(seed: int, settings: str = "wide") -> list:
         filter_settings, max_iterations = SETTINGS[settings]
         recs = IterativeFilter(sp, obs, filter_settings, seed=seed).run(curves, max_iterations)
     analysed = [r for r in recs if r.analysed]
+    efficiency = float(np.median([iteration_efficiency(sp, r) for r in analysed if r.beta == 1.0] or [np.nan]))
     pool = pooled(analysed)
     w = np.where(np.isfinite(pool["weights"]), pool["weights"], 0.0)
     w = w / w.sum()
@@ -140,8 +142,18 @@ def replicate(seed: int, settings: str = "wide") -> list:
                      "rank": float(np.sum(w[x < truth[j]])),
                      "inside_50": bool(q[1] <= truth[j] <= q[2]), "inside_90": bool(q[0] <= truth[j] <= q[3]),
                      "converged": bool(analysed[-1].converged), "sigma": float(sigma),
-                     "correlation_time_s": float(tc)})
+                     "correlation_time_s": float(tc), "iterations": len(analysed),
+                     "iteration_ess_per_n": efficiency})
     return rows
+
+
+def iteration_efficiency(space, record) -> float:
+    """Kish ESS / N of one iteration's own samples under its own proposal at beta = 1 (prior x
+    likelihood / proposal): how well that proposal matched the posterior, 1 at best."""
+    lw = space.log_prior(record.samples) + record.log_likelihood - record.log_proposal
+    lw = np.where(np.isfinite(lw), lw, -np.inf)
+    w = np.exp(lw - lw.max())
+    return float(w.sum() ** 2 / (w * w).sum() / len(w))
 
 
 def summarise(rows: pd.DataFrame) -> pd.DataFrame:
@@ -211,6 +223,12 @@ def main(argv=None):
     print(f"{args.replicates} replicates, settings {args.settings} {SETTINGS[args.settings][0]}, converged: "
           f"{rows.groupby('replicate')['converged'].first().mean():.0%}")
     print(summary.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+    per = rows.groupby("replicate").first()
+    tau = rows[rows["quantity"] == "tau"].set_index("replicate")["truth"]
+    print(f"per-iteration ESS/N at beta = 1 (median over replicates): {per['iteration_ess_per_n'].median():.2f}"
+          f" (tau < 0.3: {per.loc[tau < 0.3, 'iteration_ess_per_n'].median():.2f}, tau > 0.6: "
+          f"{per.loc[tau > 0.6, 'iteration_ess_per_n'].median():.2f}); iterations: median "
+          f"{per['iterations'].median():.0f}")
     plot(rows, summary, OUT / f"{stem}.png")
 
 
