@@ -208,6 +208,9 @@ def test_schema_has_description_and_default_everywhere():
 @pytest.mark.parametrize("override, expect", [
     ("seed=-1", ["invalid workflow configuration in --config", "key 'seed'"]),
     ("cases=[ps_e91]", ["--config: key 'cases'", "ps_e91"]),
+    # snakemake reads True and False as booleans, any other spelling as text: say how to write it
+    ("plots=false", ["invalid workflow configuration in --config", "key 'plots'",
+                     "(on the command line write False)"]),
 ])
 def test_bad_command_line_config_is_blamed_on_the_command_line(override, expect):
     """A value given with --config is reported as coming from --config, not from the files."""

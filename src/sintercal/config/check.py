@@ -32,5 +32,10 @@ def config_errors(config: dict, schema_path) -> list[str]:
                 known = ", ".join(sorted(err.schema.get("properties", {})))
                 out.append(f"key '{full}': unknown key; known keys here: {known}")
         else:
-            out.append(f"key '{path or '<top level>'}': {err.message}")
+            hint = ""
+            if (err.validator == "type" and err.validator_value == "boolean" and isinstance(err.instance, str)
+                    and err.instance.lower() in ("true", "false")):
+                # snakemake --config reads only True and False as booleans, any other spelling as text
+                hint = f" (on the command line write {err.instance.capitalize()})"
+            out.append(f"key '{path or '<top level>'}': {err.message}{hint}")
     return out

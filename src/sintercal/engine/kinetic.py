@@ -92,7 +92,7 @@ def _laser_powers(y, x, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2):
     return laser_power(p) * e1, laser_power(p) * e2
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _neck_targets(y, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2):
     """The temperatures [K] each particle's neck zone relaxes to: T_i + H (E_in/t_L) e_i, the
     particle's absorbed share of the irradiated power times H = neck_heating [K/W]."""
@@ -105,7 +105,7 @@ def _neck_targets(y, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2):
     return y[1] + h * q1, y[2] + h * q2
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _rates(y, tn1, tn2, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2, f):
     """f = dy/dt at state y with neck temperatures tn1, tn2 [K]; returns the neck ratio a/R0."""
     r0 = p[L.RADIUS]
@@ -141,7 +141,7 @@ def _rates(y, tn1, tn2, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2, f):
     return x
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _write(j, y, tn1, tn2, p, neck, temp1, temp2, tneck, delta_out, regime_out, ledger_out):
     theta = min(y[0], HALF_PI)
     x, _ = pokluda_neck(theta)
