@@ -92,6 +92,8 @@ def _laser_powers(y, x, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2):
     return laser_power(p) * e1, laser_power(p) * e2
 
 
+# _neck_targets, _rates and _write are called, not inlined: inlined at their call sites they
+# doubled the kernel's compile time, which outweighs their call overhead in a kernel this fast
 @njit(cache=True, error_model="numpy")
 def _neck_targets(y, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2):
     """The temperatures [K] each particle's neck zone relaxes to: T_i + H (E_in/t_L) e_i, the

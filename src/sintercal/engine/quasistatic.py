@@ -56,6 +56,8 @@ STAT_LAG, STAT_STEPS, STAT_REJECTED, N_STATS = range(4)
 LAG_INSTANT, LAG_DRIFT, N_LAG = range(3)
 
 
+# called, not inlined: copied into each of its eight call sites it doubled the kernel's compile
+# time, for no gain in speed
 @njit(cache=True, error_model="numpy")
 def _state(y, p, law, sc, hc, laser_on, table, f):
     """Right-hand side f = dy/dt of the overdamped pair at state y; returns the derived state.
