@@ -278,6 +278,9 @@ def test_sbc_smoke_run_of_the_pooled_filter():
     summary = pooled_coverage.summarise(rows)
     assert set(summary["quantity"]) == {"c", "x0", "tau", "u (effects)"}
     assert summary["inside_band"].all(), summary
+    # each replicate's proposals at beta = 1: a Kish ESS / N of their own samples, in (0, 1]
+    per = rows.groupby("replicate")["iteration_ess_per_n"].first()
+    assert ((per > 0) & (per <= 1)).all(), per
 
 
 def test_a_pair_never_measured_carries_the_spread_between_pairs():
