@@ -33,7 +33,11 @@ def pytest_sessionstart(session):
                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
             for groups in WARM_SETS]
     for groups, job in zip(WARM_SETS, jobs):
-        _, err = job.communicate()
+        try:
+            _, err = job.communicate(timeout=900)
+        except subprocess.TimeoutExpired:  # never a hung session: the tests compile what they need
+            job.kill()
+            _, err = job.communicate()
         if job.returncode != 0:
             print(f"warming the {', '.join(groups)} kernels failed:\n{err[-2000:]}", file=sys.stderr)
 
