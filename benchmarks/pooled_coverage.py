@@ -21,6 +21,7 @@ how well each proposal matched the posterior) and ``pooled_coverage_summary.csv`
 
     python benchmarks/pooled_coverage.py                  # 200 replicates, wide settings, 2 processes
     python benchmarks/pooled_coverage.py --settings light # the suite's settings, 200 replicates
+    python benchmarks/pooled_coverage.py --settings workflow --centred   # centred effects
 """
 
 from __future__ import annotations
@@ -64,16 +65,21 @@ SETTINGS = {"wide": ({"n_samples": 400, "max_num_components": 4, "posterior_ess"
             "workflow": ({"n_samples": 80, "max_num_components": 2, "posterior_ess": 200}, 80)}
 
 
-def space():
+def space(centred: bool = False):
+    """The analysis' space; ``centred``: c is the pairs' mean and the effects sum to zero (the
+    last one derived, the population mean integrated out)."""
     from sintercal.calibration import ParameterSpace
 
     bound = 4.0 * TAU_MAX
     effects = [f"u_{i}" for i in range(len(RADII))]
+    derived = effects[-1] if centred else None
+    reach = {e: (len(effects) - 1) * bound if e == derived else bound for e in effects}
     return ParameterSpace([{"name": "c", "lower": C_BOX[0], "upper": C_BOX[1], "scale": "log"},
                            {"name": "x0", "lower": X0_BOX[0], "upper": X0_BOX[1]},
                            {"name": "tau", "lower": 0.0, "upper": TAU_MAX},
-                           *({"name": e, "lower": -bound, "upper": bound} for e in effects)],
-                          population={"spread": "tau", "effects": effects, "bound": bound})
+                           *({"name": e, "lower": -reach[e], "upper": reach[e]} for e in effects)],
+                          population={"spread": "tau", "effects": effects, "bound": bound,
+                                      "derived": derived})
 
 
 def curves(theta) -> dict:
@@ -93,8 +99,15 @@ def draw_truth(rng, sp):
     c = np.exp(rng.uniform(*np.log(C_BOX)))
     x0 = rng.uniform(*X0_BOX)
     tau = rng.uniform(0.0, TAU_MAX)
-    prior = PopulationPrior("tau", sp.population.effects, sp.population.bound)
-    u = prior.draw_new(np.full(len(RADII), tau), rng)
+    bound = sp.population.bound
+    if sp.population.centred:  # i.i.d. normal effects less their mean, free ones inside the box
+        u = rng.standard_normal(len(RADII)) * tau
+        u -= u.mean()
+        while np.any(np.abs(u[:-1]) >= bound):
+            u = rng.standard_normal(len(RADII)) * tau
+            u -= u.mean()
+    else:
+        u = PopulationPrior("tau", sp.population.effects, bound).draw_new(np.full(len(RADII), tau), rng)
     a = NOISE["shape"]
     sigma = np.sqrt(a * NOISE["scale"] ** 2 / rng.gamma(a, 1.0))
     tc = CORRELATION_GRID[rng.integers(len(CORRELATION_GRID))]
@@ -112,14 +125,14 @@ def ar1_noise(rng, sigma, tc):
     return sigma * e
 
 
-def replicate(seed: int, settings: str = "wide") -> list:
+def replicate(seed: int, settings: str = "wide", centred: bool = False) -> list:
     """One SBC replicate: rows ``quantity, truth, rank, inside_50, inside_90`` (``settings``: a
-    key of :data:`SETTINGS`)."""
+    key of :data:`SETTINGS`; ``centred``: the analysis and the truths with centred effects)."""
     from sintercal.calibration import Experiment, IterativeFilter, weighted_quantiles
     from sintercal.calibration.summary import pooled
 
     rng = np.random.default_rng([seed, 77])
-    sp = space()
+    sp = space(centred)
     truth, sigma, tc = draw_truth(rng, sp)
     clean = curves(truth[None])
     noise = {**NOISE, "correlation": "ar1", "correlation_time_s": list(CORRELATION_GRID), "group": "neck"}
@@ -170,10 +183,10 @@ def summarise(rows: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
-def run(replicates: int, processes: int = 2, settings: str = "wide") -> pd.DataFrame:
+def run(replicates: int, processes: int = 2, settings: str = "wide", centred: bool = False) -> pd.DataFrame:
     from functools import partial
 
-    one = partial(replicate, settings=settings)
+    one = partial(replicate, settings=settings, centred=centred)
     if processes > 1:
         with get_context("spawn").Pool(processes) as pool:
             parts = pool.map(one, range(replicates))
@@ -213,14 +226,18 @@ def main(argv=None):
     ap.add_argument("--replicates", type=int, default=200)
     ap.add_argument("--processes", type=int, default=2)
     ap.add_argument("--settings", choices=list(SETTINGS), default="wide")
+    ap.add_argument("--centred", action="store_true",
+                    help="centred effects: c the pairs' mean, the effects summing to zero")
     args = ap.parse_args(argv)
     OUT.mkdir(parents=True, exist_ok=True)
-    rows = run(args.replicates, args.processes, args.settings)
-    stem = "pooled_coverage" if args.settings == "wide" else f"pooled_coverage_{args.settings}"
+    rows = run(args.replicates, args.processes, args.settings, args.centred)
+    stem = "pooled_coverage" + ("" if args.settings == "wide" else f"_{args.settings}") + (
+        "_centred" if args.centred else "")
     rows.to_csv(OUT / f"{stem}.csv", index=False, float_format="%.6g")
     summary = summarise(rows)
     summary.to_csv(OUT / f"{stem}_summary.csv", index=False, float_format="%.6g")
-    print(f"{args.replicates} replicates, settings {args.settings} {SETTINGS[args.settings][0]}, converged: "
+    print(f"{args.replicates} replicates, settings {args.settings} {SETTINGS[args.settings][0]}"
+          f"{', centred effects' if args.centred else ''}, converged: "
           f"{rows.groupby('replicate')['converged'].first().mean():.0%}")
     print(summary.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
     per = rows.groupby("replicate").first()
@@ -229,6 +246,10 @@ def main(argv=None):
           f" (tau < 0.3: {per.loc[tau < 0.3, 'iteration_ess_per_n'].median():.2f}, tau > 0.6: "
           f"{per.loc[tau > 0.6, 'iteration_ess_per_n'].median():.2f}); iterations: median "
           f"{per['iterations'].median():.0f}")
+    bands = ((0.0, 0.3), (0.3, 0.6), (0.6, TAU_MAX + 1e-12))
+    print("90 % coverage of all quantities by the true tau: " + ", ".join(
+        f"{lo:.1f}-{min(hi, TAU_MAX):.1f}: {rows[rows['replicate'].isin(tau[(tau >= lo) & (tau < hi)].index)]['inside_90'].mean():.2f}"
+        for lo, hi in bands))
     plot(rows, summary, OUT / f"{stem}.png")
 
 

@@ -124,20 +124,129 @@ def test_population_quantiles_turn_a_uniform_design_into_a_draw_of_the_prior():
 
 
 @pytest.mark.slow
-def test_pooled_filter_recovers_the_exact_hierarchical_posterior():
+@pytest.mark.parametrize("centred", [False, True])
+def test_pooled_filter_recovers_the_exact_hierarchical_posterior(centred):
     """The filter sampling the effects beside (mu, tau) reaches the posterior of the hierarchical
     model: the means of mu, tau and each effect (shrunk towards mu) agree with the quadrature
-    within 3 Monte-Carlo standard errors. (Its evidence: benchmarks/evidence_error.py.)"""
-    space, obs, model, truth = hierarchical.problem()
+    within 3 Monte-Carlo standard errors. Centred (the groups' mean m and effects summing to
+    zero, the population mean integrated out): the means of m, tau and every centred effect, and
+    the evidence -- the same model with mu flat -- within 3 of its stated errors. (The evidence
+    of the plain form: benchmarks/evidence_error.py.)"""
+    space, obs, model, truth = hierarchical.problem(centred=centred)
     f = IterativeFilter(space, obs, {"n_samples": 300, "max_num_components": 2,
                                      "posterior_ess": 600}, seed=1)
     recs = f.run(model, 60)
     last = [r for r in recs if r.analysed][-1]
     assert last.converged and last.beta == 1.0
     post = last.posterior
-    expect = np.array([truth["mu"], truth["tau"], *truth["effects"]])
+    expect = np.array([truth["m" if centred else "mu"], truth["tau"], *truth["effects"]])
     assert np.all(post.mean_se < 0.05), post.mean_se
     assert np.all(np.abs(post.mean - expect) < 3 * post.mean_se), (post.mean, expect, post.mean_se)
+    if centred:
+        assert abs(last.log_evidence - truth["log_z"]) < 3 * last.log_evidence_se, (
+            last.log_evidence, truth["log_z"], last.log_evidence_se)
+
+
+def _edited_pooled(tmp_path, edit) -> Path:
+    """The pooled PA12 case file with ``edit(text)`` applied, in a copy of the repository's
+    layout (its materials and data linked)."""
+    cases = tmp_path / "config" / "cases"
+    cases.mkdir(parents=True)
+    (tmp_path / "config" / "materials").symlink_to(REPO / "config" / "materials")
+    (tmp_path / "data").symlink_to(REPO / "data")
+    path = cases / POOLED.name
+    path.write_text(edit(POOLED.read_text()))
+    return path
+
+
+# ------------------------------------------------------------------- centred effects
+
+
+def _centred_space(n=3, bound=2.5, tau_max=0.6):
+    names = [f"u_{i}" for i in range(n)]
+    return ParameterSpace([{"name": "mu", "lower": -1.0, "upper": 1.0},
+                           {"name": "tau", "lower": 0.0, "upper": tau_max},
+                           *({"name": e, "lower": -b, "upper": b}
+                             for e, b in zip(names, [bound] * (n - 1) + [(n - 1) * bound]))],
+                          population={"spread": "tau", "effects": names, "bound": bound,
+                                      "derived": names[-1]})
+
+
+@pytest.mark.parametrize("tau", [0.1, 0.3, 0.55])
+def test_centred_effects_have_the_prior_of_iid_normals_less_their_mean(tau):
+    """Centred effects of three pairs: the two free ones carry the density of the sum-to-zero
+    normal N(0, tau^2 (I - 1 1^T / 3)) in their unit coordinates; it integrates to 1 over their
+    box less the mass outside it (below 2 (n - 1) Phi(-U / tau)); a row whose derived effect is
+    not minus the others' sum has no prior; the derived one is set from the free ones."""
+    from scipy.stats import multivariate_normal
+
+    space, bound = _centred_space(), 2.5
+    rng = np.random.default_rng(0)
+    free = rng.uniform(-1.0, 1.0, (50, 2))
+    theta = space.complete(np.column_stack([np.zeros(50), np.full(50, tau), free, np.zeros(50)]))
+    assert np.allclose(theta[:, 4], -free.sum(axis=1))
+    cov = tau ** 2 * (np.eye(2) - np.full((2, 2), 1.0 / 3.0))
+    expect = multivariate_normal(np.zeros(2), cov).logpdf(free) + 2.0 * np.log(2.0 * bound)
+    assert np.allclose(space.log_prior(theta), expect, rtol=0, atol=1e-10)
+    broken = theta.copy()
+    broken[:, 4] += 0.01
+    assert np.all(space.log_prior(broken) == -np.inf)
+
+    def density(a, b):  # unit coordinates of the two free effects
+        row = space.complete(np.array([[0.0, tau, -bound + 2 * bound * a, -bound + 2 * bound * b, 0.0]]))
+        return float(np.exp(space.log_prior(row)[0]))
+
+    mass, err = integrate.dblquad(lambda b, a: density(a, b), 0.0, 1.0, 0.0, 1.0, epsabs=1e-8)
+    assert 1.0 - 4.0 * norm.cdf(-bound / tau) - 1e-7 <= mass <= 1.0 + 1e-7, (mass, err)
+
+
+def test_centred_space_samples_the_free_parameters_only():
+    """The normalised coordinates and the proposal have one dimension fewer than theta; every
+    draw (the first design, the mixture's, the prior's) carries the derived effect as minus the
+    others' sum; the prior's draw weighs 0 where it leaves the box, never NaN."""
+    from sintercal.calibration.proposal import PRIOR_DESIGN, log_proposal_density
+    from sintercal.calibration.space import initial_samples, population_quantiles
+
+    space = _centred_space(n=4)
+    assert (space.dim, space.sampled_dim) == (6, 5)
+    theta = initial_samples(space, 64, seed=1)
+    assert np.allclose(theta[:, 5], -theta[:, 2:5].sum(axis=1))
+    z = space.to_normalized(theta)
+    assert z.shape == (64, 5)
+    assert np.allclose(space.from_normalized(z), theta, rtol=1e-12, atol=1e-12)
+    drawn = population_quantiles(space, theta)
+    assert np.allclose(drawn[:, 5], -drawn[:, 2:5].sum(axis=1))
+    log_q = log_proposal_density(space, PRIOR_DESIGN, drawn)
+    assert np.all(np.isfinite(log_q))
+    assert np.allclose(log_q[space.inside(drawn)], space.log_prior(drawn)[space.inside(drawn)])
+
+
+def test_centred_prior_draw_is_the_sum_to_zero_normal():
+    """population_quantiles with centred effects turns uniform coordinates into the free effects
+    of i.i.d. N(0, tau^2) draws less their mean: variance tau^2 (1 - 1/n) each, covariance
+    -tau^2 / n, the derived one as the others."""
+    space = _centred_space(n=4, bound=4.0, tau_max=1.0)
+    rng = np.random.default_rng(5)
+    m = 20000
+    unit = np.column_stack([rng.uniform(size=m), np.full(m, 0.5), rng.uniform(size=(m, 4))])
+    theta = space.from_unit(unit)
+    tau = theta[0, 1]
+    from sintercal.calibration.space import population_quantiles
+
+    u = population_quantiles(space, theta)[:, 2:]
+    cov = np.cov(u.T) / tau ** 2
+    expect = np.eye(4) - np.full((4, 4), 0.25)
+    assert np.allclose(cov, expect, atol=0.03), cov
+
+
+def test_a_new_pair_about_the_pairs_mean_spreads_as_tau_times_sqrt_one_plus_one_over_n():
+    """Given the calibrated pairs, the population mean lies N(0, tau^2 / n) from their mean: a
+    new pair's effect about a centred shared value has variance tau^2 (1 + 1/n)."""
+    prior = PopulationPrior("tau", ("a", "b", "c", "d"), bound=4.0, derived="d")
+    u = prior.draw_new(np.full(200000, 0.5), np.random.default_rng(2))
+    assert np.std(u) == pytest.approx(0.5 * np.sqrt(1.25), rel=0.01)
+    plain = PopulationPrior("tau", ("a", "b", "c", "d"), bound=4.0)
+    assert np.std(plain.draw_new(np.full(200000, 0.5), np.random.default_rng(2))) == pytest.approx(0.5, rel=0.01)
 
 
 # ------------------------------------------------------------------------- the pooled cases
@@ -154,6 +263,31 @@ def test_pooled_case_adds_a_spread_and_one_effect_per_experiment():
     from sintercal.problem import space_from_case
     space = space_from_case(case)
     assert space.population.spread == "fluidity_spread" and space.population.bound == pop.bound
+
+
+def test_a_centred_case_derives_its_last_pairs_effect_and_samples_the_others():
+    """population.centred (the shipped PA12 replicates): the last experiment's effect has the box
+    (n - 1) U and is no sampled coordinate; the space's prior is the sum-to-zero normal and its
+    draws carry minus the sum of the free effects, which the engine applies to the last pair as
+    any effect."""
+    from sintercal.engine.scene import model_values
+    from sintercal.problem import space_from_case
+
+    case = load_case(POOLED)
+    pop = case.population
+    last = case.experiments[-1].name
+    assert pop.derived == pop.effects[last] and pop.centred
+    box = {p.name: (p.lower, p.upper) for p in case.parameters}
+    assert box[pop.derived] == (-3 * pop.bound, 3 * pop.bound)
+    assert box[pop.effects[case.experiments[0].name]] == (-pop.bound, pop.bound)
+    space = space_from_case(case)
+    assert space.population.derived == pop.derived and space.sampled_dim == space.dim - 1
+    theta = space.from_unit(np.full((1, space.dim), 0.6))
+    free = [pop.effects[e.name] for e in case.experiments[:-1]]
+    values = dict(zip(space.names, theta[0]))
+    assert values[pop.derived] == pytest.approx(-sum(values[f] for f in free), rel=1e-12)
+    shifted = model_values(case, values, last)
+    assert shifted["fluidity"] == pytest.approx(values["fluidity"] * np.exp(values[pop.derived]), rel=1e-12)
 
 
 def test_an_effect_scales_the_shared_parameter_of_its_own_pair_only():
@@ -199,13 +333,7 @@ def test_each_pair_takes_its_own_radius():
      "population.scale", "exp"),
 ])
 def test_bad_population_blocks_are_refused_naming_the_key(tmp_path, edit, key, match):
-    text = POOLED.read_text()
-    cases = tmp_path / "config" / "cases"
-    cases.mkdir(parents=True)
-    (tmp_path / "config" / "materials").symlink_to(REPO / "config" / "materials")
-    (tmp_path / "data").symlink_to(REPO / "data")
-    path = cases / POOLED.name
-    path.write_text(edit(text))
+    path = _edited_pooled(tmp_path, edit)
     with pytest.raises(ConfigError) as err:
         load_case(path)
     assert key in str(err.value) and match in str(err.value)
@@ -230,8 +358,8 @@ def test_data_check_accepts_real_pairs_past_coalescence_and_refuses_a_diameter_r
 
 def test_a_held_out_pair_is_a_new_draw_from_the_population():
     """The hold-out of a pooled case gets an effect column of its own, drawn per posterior draw
-    from N(0, tau^2) with that draw's tau (the best sample: u = 0); the calibrated pairs' effects
-    do not reach it."""
+    with that draw's tau (the best sample: u = 0); the calibrated pairs' effects do not reach it.
+    The shipped case is centred on its three calibrated pairs' mean: N(0, tau^2 (1 + 1/3))."""
     from sintercal.predictive import holdout_case, posterior_runs
 
     case = load_case(REPO / "config" / "cases" / "pa12_isothermal_pooled_without_r30p4.yaml")
@@ -259,9 +387,10 @@ def test_a_held_out_pair_is_a_new_draw_from_the_population():
     assert rows.shape == (2001, k + 1) and weights[0] == 0 and np.all(weights[1:] == 1)
     assert rows[0, -1] == 0.0 and rows[0, spread] == 0.6  # the best sample (the last): the typical pair
     u, tau = rows[1:, -1], rows[1:, spread]
+    assert case.population.centred and len(case.population.effects) == 3
     for spread in (0.2, 0.6):
         sd = np.std(u[tau == spread])
-        assert sd == pytest.approx(spread, rel=0.1)
+        assert sd == pytest.approx(spread * np.sqrt(1.0 + 1.0 / 3.0), rel=0.05)
 
 
 @pytest.mark.slow
@@ -269,7 +398,8 @@ def test_sbc_smoke_run_of_the_pooled_filter():
     """Twenty replicates of benchmarks/pooled_coverage.py (truths, spread, effects, sigma and the
     noise's correlation time drawn from the prior the analysis assumes): every run reaches the
     posterior, and the 50 % and 90 % coverage of the shared parameters, the spread and the effects
-    lie inside the binomial 99 % band (the 200-replicate run: docs/verification.md)."""
+    lie inside the binomial 99 % band (the 200-replicate runs, free and centred effects:
+    docs/verification.md; centred effects are checked against an exact posterior above)."""
     sys.path.insert(0, str(REPO / "benchmarks"))
     import pooled_coverage
 
@@ -310,12 +440,7 @@ def test_a_pair_never_measured_carries_the_spread_between_pairs():
 
 
 def test_a_predicted_pair_needs_a_name_of_its_own(tmp_path):
-    cases = tmp_path / "config" / "cases"
-    cases.mkdir(parents=True)
-    (tmp_path / "config" / "materials").symlink_to(REPO / "config" / "materials")
-    (tmp_path / "data").symlink_to(REPO / "data")
-    path = cases / POOLED.name
-    path.write_text(POOLED.read_text().replace("  - name: pa12_r40p0", "  - name: pa12_r30p4"))
+    path = _edited_pooled(tmp_path, lambda t: t.replace("  - name: pa12_r40p0", "  - name: pa12_r30p4"))
     with pytest.raises(ConfigError) as err:
         load_case(path)
     assert "predict.0.name" in str(err.value) and "pa12_r30p4" in str(err.value)

@@ -2,8 +2,9 @@
 # the same conditions: replicates (data/experimental/README.md). Their necks differ by more than the
 # radius effect, so one fluidity cannot fit them all: each pair is a draw from a population. The
 # sinter law (MercuryDPM's, implicit plastic-overlap update) takes the radius of each pair; the
-# fluidity C1 is shared and each pair scales it by exp(u_i), u_i ~ N(0, tau^2), with the spread tau
-# calibrated (population; docs/calibration.md "Pairs that differ"). The adhesive pull f_s/k1 is
+# fluidity C1 is the pairs' (geometric) mean and each pair scales it by exp(u_i), the u_i those of a
+# population N(0, tau^2) less their mean (centred), with the spread tau calibrated (population;
+# docs/calibration.md "Pairs that differ", "Centred effects"). The adhesive pull f_s/k1 is
 # calibrated too (shared): least squares with it fixed at the driver's 0.0016 missed every pair's
 # first second (0.035-0.067 per pair), with it free 0.019-0.040 (docs/verification.md).
 # Isothermal: no heat, no laser; C1 is the fluidity at the (unrecorded) hot-stage temperature
@@ -45,6 +46,7 @@ population:
   parameter: fluidity
   scale: log                        # each pair: C1 exp(u_i), u_i in natural-log units
   spread: {upper: 1.5}              # tau uniform on (0, 1.5): up to a factor 4.5 between pairs (1 sd)
+  centred: true                     # C1 the pairs' mean, effects summing to zero: no ridge to sample
 experiments:
   - name: pa12_r25p8
     neck_ratio: ../../data/experimental/pa12_isothermal_r25.8um_neck.csv

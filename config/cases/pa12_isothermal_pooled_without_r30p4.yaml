@@ -1,6 +1,6 @@
 # Leave-one-pair-out check of pa12_isothermal_pooled: the shared parameters and the population spread
 # are calibrated on the other three replicate pairs, and the pa12_r30p4 pair is predicted as a new pair
-# of the population (its effect drawn from N(0, tau^2) per posterior draw), with the band of a new
+# of the population (its effect about the three pairs' mean drawn from N(0, tau^2 (1 + 1/3)) per draw), with the band of a new
 # measurement, in results/pa12_isothermal_pooled_without_r30p4/holdout.csv (docs/calibration.md,
 # "Pairs that differ").
 extends: pa12_isothermal_pooled.yaml

@@ -2,7 +2,7 @@
 # under the conditions of the virgin replicates (data/experimental/README.md): the aged powder is
 # slower and plateaus lower. The same model as pa12_isothermal_pooled (MercuryDPM's sinter law with
 # the implicit plastic-overlap update, a shared fluidity C1 scaled per pair by exp(u_i),
-# u_i ~ N(0, tau^2), the spread calibrated), so the two powders' C1, delta_c and tau compare directly.
+# centred u_i ~ N(0, tau^2) less their mean, the spread calibrated), so the two powders' C1, delta_c and tau compare directly.
 name: pa12aged_isothermal_pooled
 description: Three isothermal aged-PA12 pairs, one fluidity with a per-pair effect (partial pooling)
 material: pa12
@@ -40,6 +40,7 @@ population:
   parameter: fluidity
   scale: log                        # each pair: C1 exp(u_i), u_i in natural-log units
   spread: {upper: 1.5}              # tau uniform on (0, 1.5): up to a factor 4.5 between pairs (1 sd)
+  centred: true                     # C1 the pairs' mean, effects summing to zero: no ridge to sample
 experiments:
   - name: pa12aged_r23p3
     neck_ratio: ../../data/experimental/pa12aged_isothermal_r23.3um_neck.csv

@@ -27,6 +27,11 @@ COLUMNS = ("case", "model", "population", "n_parameters", "n_experiments", "log_
 Z90 = 1.6448536269514722
 
 
+def n_sampled(case) -> int:
+    """Calibrated parameters a case samples: a centred population's derived effect is none."""
+    return len(case.parameters) - (1 if case.population is not None and case.population.derived else 0)
+
+
 def band_rms(predictive: pd.DataFrame, observable: str) -> float:
     """The RMS spread a new measurement's 5-95 % band implies over the measured points of
     ``observable``: sqrt(mean(((q95_measured - q05_measured) / (2 z_0.95))^2)) (a normal band); a
@@ -96,7 +101,7 @@ def model_comparison_table(cases: dict, evidence: dict, predictive: dict, holdou
         ev = evidence[name].iloc[0]
         held = pd.concat(predictions[name], ignore_index=True) if name in predictions else None
         rows.append({
-            "case": name, "model": case.contact.law, "n_parameters": len(case.parameters),
+            "case": name, "model": case.contact.law, "n_parameters": n_sampled(case),
             "n_experiments": len(case.experiments), "log_evidence": float(ev["log_evidence"]),
             "mc_error": float(ev["mc_error"]),
             "log_evidence_neck": float(ev.get("log_evidence_neck", np.nan)),

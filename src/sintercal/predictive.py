@@ -54,7 +54,8 @@ def posterior_runs(model, theta, weights, log_likelihood, n_draws: int, seed: in
     new_pair : str, optional
         A case with a ``population``: the experiment of ``model`` that is a pair not calibrated
         (a hold-out). Every draw then gets its own new effect from the population, u ~ N(0, tau^2)
-        with tau of that draw (the best sample: u = 0, the population's typical pair), so
+        with tau of that draw (centred effects: N(0, tau^2 (1 + 1/n)) about the n calibrated
+        pairs' mean; the best sample: u = 0, the population's typical pair), so
         repeated draws are simulated once each, as their effects differ.
 
     Returns
@@ -84,7 +85,8 @@ def posterior_runs(model, theta, weights, log_likelihood, n_draws: int, seed: in
         from sintercal.calibration.population import PopulationPrior
 
         names = [p.name for p in model.case.parameters]
-        prior = PopulationPrior(pop.spread_name, tuple(pop.effects.values()), pop.bound)
+        calibrated = tuple(e for exp, e in pop.effects.items() if exp != new_pair)
+        prior = PopulationPrior(pop.spread_name, calibrated, pop.bound, pop.derived)
         tau = theta[:, names.index(pop.spread_name)]
         u = prior.draw_new(tau, np.random.default_rng([seed, 2]))
         u[0] = 0.0

@@ -39,7 +39,7 @@ def space_from_case(case: Case):
 
     pop = case.population
     prior = None if not pop else {"spread": pop.spread_name, "effects": list(pop.effects.values()),
-                                  "bound": pop.bound}
+                                  "bound": pop.bound, "derived": pop.derived}
     return ParameterSpace([{"name": p.name, "lower": p.lower, "upper": p.upper,
                             "unit": p.unit, "scale": p.scale} for p in case.parameters],
                           population=prior)

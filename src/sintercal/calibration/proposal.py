@@ -248,10 +248,10 @@ def log_proposal_density(space, mixture, theta) -> np.ndarray:
     """
     theta = np.asarray(theta, dtype=float)
     if mixture is PRIOR_DESIGN:
-        return space.log_prior(theta)
+        return space.log_prior_draw(theta)
     if mixture is None:
         return np.zeros(theta.shape[0])
-    u = space.to_unit(theta)
+    u = space.free_unit(theta)
     with np.errstate(divide="ignore", invalid="ignore"):
         z = np.log(u) - np.log1p(-u)
         out = mixture.log_pdf(z) + space.log_jacobian_unit_to_normalized(u)

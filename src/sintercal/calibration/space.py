@@ -8,6 +8,10 @@ Three coordinate systems are used throughout the package:
   linear parameters and log-uniform for log-scale parameters;
 * **normalised** ``z = logit(u)`` in R^p -- unbounded; the Gaussian-mixture proposal lives here, so
   every draw maps strictly inside the bounds and the proposal needs no truncation correction.
+
+A population with centred effects has one derived parameter (its last effect, minus the sum of
+the others): ``theta`` and ``u`` always carry it, but the normalised coordinates, the proposal and
+the densities are those of the free parameters only (``space.free``).
 """
 
 from __future__ import annotations
@@ -99,11 +103,30 @@ class ParameterSpace:
         self._a = np.where(self._log, np.log(np.where(self._log, self.lower, 1.0)), self.lower)
         self._b = np.where(self._log, np.log(np.where(self._log, self.upper, 1.0)), self.upper)
         self.population = _population(population, self)
+        derived = self.population.derived if self.population is not None else None
+        #: indices of the sampled parameters: all but a centred population's derived effect
+        self.free = np.array([j for j, n in enumerate(self.names) if n != derived], dtype=int)
+        self._derived = None if derived is None else self.names.index(derived)
+        self._summed = (None if derived is None else
+                        np.array([self.names.index(e) for e in self.population.effects[:-1]]))
 
     @property
     def dim(self) -> int:
-        """Number of parameters p."""
+        """Number of parameters p (a derived one included)."""
         return len(self.parameters)
+
+    @property
+    def sampled_dim(self) -> int:
+        """Number of sampled (free) parameters: the proposal's dimension."""
+        return len(self.free)
+
+    def complete(self, theta) -> np.ndarray:
+        """``theta[N, p]`` with a centred population's derived effect set to minus the sum of the
+        free ones (a copy; unchanged without one)."""
+        theta = np.array(self._check(theta, "theta"), dtype=float)
+        if self._derived is not None:
+            theta[:, self._derived] = -np.sum(theta[:, self._summed], axis=1)
+        return theta
 
     # --- transforms ---------------------------------------------------------------------------
     def _check(self, x, what):
@@ -120,23 +143,36 @@ class ParameterSpace:
         return (s - self._a) / (self._b - self._a)
 
     def from_unit(self, u) -> np.ndarray:
-        """Unit coordinates ``u[N, p]`` -> physical ``theta[N, p]``."""
+        """Unit coordinates ``u[N, p]`` -> physical ``theta[N, p]`` (a derived effect is set
+        from the free ones, whatever its own coordinate)."""
         u = self._check(u, "u")
         s = self._a + u * (self._b - self._a)
         s[:, self._log] = np.exp(s[:, self._log])
-        return s
+        return self.complete(s) if self._derived is not None else s
+
+    def free_unit(self, theta) -> np.ndarray:
+        """Physical ``theta[N, p]`` -> the free parameters' unit coordinates ``[N, sampled_dim]``:
+        where the prior and proposal densities are defined."""
+        return self.to_unit(theta)[:, self.free]
 
     def to_normalized(self, theta) -> np.ndarray:
-        """Physical ``theta`` -> normalised ``z = logit(u)`` (unbounded)."""
-        return logit(self.to_unit(theta))
+        """Physical ``theta[N, p]`` -> normalised ``z = logit(u)`` of the free parameters
+        ``[N, sampled_dim]`` (unbounded)."""
+        return logit(self.free_unit(theta))
 
     def from_normalized(self, z) -> np.ndarray:
-        """Normalised ``z`` -> physical ``theta``."""
-        return self.from_unit(expit(self._check(z, "z")))
+        """Normalised ``z[N, sampled_dim]`` -> physical ``theta[N, p]``."""
+        z = np.asarray(z, dtype=float)
+        if z.ndim != 2 or z.shape[1] != self.sampled_dim:
+            raise InputError(f"z must have shape (N, {self.sampled_dim}), got {z.shape}")
+        u = np.full((z.shape[0], self.dim), 0.5)
+        u[:, self.free] = expit(z)
+        return self.from_unit(u)
 
     @staticmethod
     def log_jacobian_unit_to_normalized(u) -> np.ndarray:
-        """``log |dz/du|`` per row: converts a density in z into a density in u."""
+        """``log |dz/du|`` per row of free unit coordinates: converts a density in z into a
+        density in u."""
         u = np.asarray(u, dtype=float)
         return -np.sum(np.log(u) + np.log1p(-u), axis=1)
 
@@ -148,8 +184,10 @@ class ParameterSpace:
                 & np.all((u > 0) & (u < 1), axis=1))
 
     def log_prior(self, theta) -> np.ndarray:
-        """Log prior density in unit coordinates: 0 strictly inside the box, -inf outside; with a
-        population, its effects' normal prior given the spread (normalised on their box)."""
+        """Log prior density in the free unit coordinates: 0 strictly inside the box, -inf
+        outside; with a population, its effects' normal prior given the spread (normalised on
+        their box; centred: the density of the free effects, -inf where the derived one is not
+        minus their sum)."""
         theta = self._check(theta, "theta")
         inside = self.inside(theta)
         out = np.where(inside, 0.0, -np.inf)
@@ -159,6 +197,17 @@ class ParameterSpace:
             u = theta[inside][:, [self.names.index(e) for e in pop.effects]]
             out[inside] = pop.log_density(tau, u)
         return out
+
+    def log_prior_draw(self, theta) -> np.ndarray:
+        """Log density of a draw of the prior (:func:`population_quantiles`) in the free unit
+        coordinates: the prior itself, but for centred effects untruncated (that draw can leave
+        the box, where the prior is 0: such a row weighs 0, and no density goes unaccounted)."""
+        pop = self.population
+        if pop is None or not pop.centred:
+            return self.log_prior(theta)
+        theta = self._check(theta, "theta")
+        tau = theta[:, self.names.index(pop.spread)]
+        return pop.log_density(tau, theta[:, [self.names.index(e) for e in pop.effects]])
 
     # --- serialisation ------------------------------------------------------------------------
     def to_dict(self) -> dict:
@@ -197,8 +246,9 @@ def _population(population, space):
                           value=(space.lower[i], space.upper[i]))
     for name in pop.effects:
         j = space.names.index(name)
-        if space.scales[j] != "linear" or space.lower[j] != -pop.bound or space.upper[j] != pop.bound:
-            raise ConfigError(f"an effect's box must be linear on (-{pop.bound}, {pop.bound})",
+        bound = pop.derived_bound if name == pop.derived else pop.bound
+        if space.scales[j] != "linear" or space.lower[j] != -bound or space.upper[j] != bound:
+            raise ConfigError(f"an effect's box must be linear on (-{bound}, {bound})",
                               key=f"parameters.{name}", value=(space.lower[j], space.upper[j]))
     return pop
 
@@ -228,9 +278,9 @@ def initial_samples(space: ParameterSpace, n: int, seed, design: str = "halton")
     n = int(n)
     rng = np.random.default_rng(seed)
     if design == "halton":
-        engine = qmc.Halton(d=space.dim, scramble=True, seed=rng)
+        engine = qmc.Halton(d=space.sampled_dim, scramble=True, seed=rng)
     elif design == "sobol":
-        engine = qmc.Sobol(d=space.dim, scramble=True, seed=rng)
+        engine = qmc.Sobol(d=space.sampled_dim, scramble=True, seed=rng)
     else:
         raise ConfigError("initial design must be 'halton' or 'sobol'", key="initial_design",
                           value=design)
@@ -238,7 +288,9 @@ def initial_samples(space: ParameterSpace, n: int, seed, design: str = "halton")
     count = 0
     while count < n:  # continue the sequence until n points lie strictly inside
         # Sobol' warns for non-power-of-2 draws; we accept the minor loss of balance.
-        theta = space.from_unit(_draw(engine, n - count))
+        u = np.full((n - count, space.dim), 0.5)
+        u[:, space.free] = _draw(engine, n - count)
+        theta = space.from_unit(u)
         theta = theta[space.inside(theta)]
         kept.append(theta)
         count += len(theta)
@@ -263,10 +315,25 @@ def population_quantiles(space: ParameterSpace, theta: np.ndarray) -> np.ndarray
     pop = space.population
     out = theta.copy()
     tau = theta[:, space.names.index(pop.spread)]
-    p0 = ndtr(-pop.bound / tau)
     unit = space.to_unit(theta)
+    if pop.centred:
+        return _centred_quantiles(space, out, tau, unit)
+    p0 = ndtr(-pop.bound / tau)
     for name in pop.effects:
         j = space.names.index(name)
         v = unit[:, j]
         out[:, j] = tau * ndtri(p0 + v * (1.0 - 2.0 * p0))
     return out
+
+
+def _centred_quantiles(space, theta, tau, unit):
+    """:func:`population_quantiles` for centred effects: the free ones' unit coordinates through
+    the standard normal quantile and the factor of the sum-to-zero covariance, ``u = tau L z``
+    with ``L L^T = I - 1 1^T / n`` on the n - 1 free effects, the derived one minus their sum.
+    This draws the untruncated prior; a row that leaves the box has prior density 0."""
+    pop = space.population
+    free = [space.names.index(e) for e in pop.effects[:-1]]
+    n = len(pop.effects)
+    factor = np.linalg.cholesky(np.eye(n - 1) - np.full((n - 1, n - 1), 1.0 / n))
+    theta[:, free] = tau[:, None] * (ndtri(unit[:, free]) @ factor.T)
+    return space.complete(theta)

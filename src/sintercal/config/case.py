@@ -78,7 +78,8 @@ def _expand_population(case: Case, file: str) -> Case:
     shared value times exp(u_i), or plus u_i on the linear scale) and the case one
     ``<parameter>_spread`` (``role: spread``: tau, uniform on (0, spread.upper)). The resolved
     :class:`Population` has ``spread_name``, ``effects`` ({experiment: parameter name}),
-    ``bound`` and ``model`` set.
+    ``bound`` and ``model`` set, and with ``centred`` the ``derived`` effect (the last
+    experiment's: minus the sum of the others, the shared value then the pairs' mean).
     """
     pop = case.population
     if pop is None:
@@ -116,9 +117,14 @@ def _expand_population(case: Case, file: str) -> Case:
                           key="parameters", value=clash)
     added = [Parameter(name=spread, model=None, role="spread", unit=unit, lower=0.0, upper=upper,
                        scale="linear")]
-    added += [Parameter(name=effect, model=None, role="effect", unit=unit, lower=-bound, upper=bound,
+    # centred: the last experiment's effect is minus the sum of the others; its box (n - 1) U
+    # holds every sum of free effects (calibration.population.PopulationPrior.derived_bound)
+    derived = effects[experiments[-1]] if pop.centred else None
+    reach = {e: (len(experiments) - 1) * bound if effect == derived else bound for e, effect in effects.items()}
+    added += [Parameter(name=effect, model=None, role="effect", unit=unit, lower=-reach[exp], upper=reach[exp],
                         scale="linear", experiments=(exp,)) for exp, effect in effects.items()]
-    resolved = replace(pop, spread_name=spread, effects=FrozenMap(effects), bound=bound, model=par.model)
+    resolved = replace(pop, spread_name=spread, effects=FrozenMap(effects), bound=bound, model=par.model,
+                       derived=derived, centred=True if pop.centred else None)  # false: as if not given
     case = replace(case, parameters=(*case.parameters, *added), population=resolved)
     return _add_covariate(case, name, unit, file) if pop.covariate else case
 

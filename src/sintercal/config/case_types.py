@@ -392,7 +392,7 @@ class Covariate(_Frozen):
 class Population(_Frozen):
     """Partial pooling of one shared parameter over the experiments (``population``).
 
-    The first five fields are the case file's; the others are what :func:`load_case` resolves
+    The first six fields are the case file's; the others are what :func:`load_case` resolves
     (:func:`sintercal.config.case._expand_population`).
     """
 
@@ -401,10 +401,15 @@ class Population(_Frozen):
     spread: Spread
     effect_bound: float | None = None  #: as given; None: the default bound
     covariate: Covariate | None = None
+    #: the shared value is the pairs' mean and the effects sum to zero (the last one derived);
+    #: None: not centred (left out of the mapping, so that the store key of every other case
+    #: stays what it was)
+    centred: bool | None = None
     model: str | None = None  #: the pooled model parameter
     spread_name: str | None = None  #: the spread parameter's name
     effects: Mapping[str, str] | None = None  #: experiment -> its effect parameter's name
     bound: float | None = None  #: the effects' box is (-bound, bound)
+    derived: str | None = None  #: centred: the last effect's name (minus the sum of the others)
     slope_name: str | None = None  #: the trend's slope parameter (with a covariate)
     covariate_reference: float | None = None  #: mean covariate of the calibrated pairs
     covariate_values: Mapping[str, float] | None = None  #: experiment -> relative covariate x

@@ -2,7 +2,10 @@
 evidence-error benchmark (benchmarks/evidence_error.py).
 
 y_jk = mu + u_j + N(0, sigma^2), u_j ~ N(0, tau^2), sigma known; mu uniform on (-3, 3), tau
-uniform on (0, 2), the u_j under the space's population prior truncated at 8.
+uniform on (0, 2), the u_j under the space's population prior truncated at 8. Centred: the
+first parameter is the groups' mean m = mu + mean(u) (uniform on (-3, 3)) and the effects
+v_j = u_j - mean(u) sum to zero; the data keep the posterior far from m's bounds, so it is the
+same model with mu flat, and tau and the evidence are the same.
 """
 
 import numpy as np
@@ -10,10 +13,11 @@ import numpy as np
 from sintercal.calibration import Experiment, ParameterSpace
 
 
-def problem(seed=3):
+def problem(seed=3, centred=False):
     """y_jk = mu + u_j + N(0, sigma^2), u_j ~ N(0, tau^2), sigma known: integrating the u_j out
     analytically leaves ybar_j ~ N(mu, tau^2 + sigma^2 / n_j), so the posterior of (mu, tau)
-    and the evidence follow from a two-dimensional quadrature."""
+    and the evidence follow from a two-dimensional quadrature. ``centred``: the space of the
+    groups' mean and the centred effects (the last one derived), and their posterior means."""
     rng = np.random.default_rng(seed)
     sigma, tau_true, mu_true = 0.1, 0.5, 0.3
     sizes = [6, 9, 4, 7]
@@ -21,10 +25,13 @@ def problem(seed=3):
     data = [mu_true + u + rng.normal(0.0, sigma, n) for u, n in zip(effects, sizes)]
     bound = 8.0
     names = [f"u_{j}" for j in range(len(sizes))]
-    space = ParameterSpace([{"name": "mu", "lower": -3.0, "upper": 3.0},
+    derived = names[-1] if centred else None
+    reach = {n: (len(names) - 1) * bound if n == derived else bound for n in names}
+    space = ParameterSpace([{"name": "m" if centred else "mu", "lower": -3.0, "upper": 3.0},
                             {"name": "tau", "lower": 0.0, "upper": 2.0},
-                            *({"name": n, "lower": -bound, "upper": bound} for n in names)],
-                           population={"spread": "tau", "effects": names, "bound": bound})
+                            *({"name": n, "lower": -reach[n], "upper": reach[n]} for n in names)],
+                           population={"spread": "tau", "effects": names, "bound": bound,
+                                       "derived": derived})
     obs = [Experiment(f"g{j}", np.arange(len(y), dtype=float), ("y",), y,
                       noise={"kind": "fixed", "sigma": sigma}) for j, y in enumerate(data)]
 
@@ -52,7 +59,12 @@ def problem(seed=3):
     p = np.exp(log_post - peak)
     dmu, dtau = mu[1] - mu[0], tau[1] - tau[0]
     z = p.sum() * dmu * dtau
-    truth = {"mu": float((p * M).sum() * dmu * dtau / z), "tau": float((p * T).sum() * dmu * dtau / z),
-             "effects": [float((p * s).sum() * dmu * dtau / z) for s in shrink_num],
+    def mean(x):
+        return float((p * x).sum() * dmu * dtau / z)
+
+    truth = {"mu": mean(M), "tau": mean(T), "effects": [mean(s) for s in shrink_num],
              "log_z": float(np.log(z) + peak + log_c - np.log(6.0) - np.log(2.0))}
+    if centred:  # E[m] = E[mu + mean_j E u_j], E[v_j] = E[E u_j - mean_i E u_i]
+        shrunk_mean = sum(shrink_num) / len(shrink_num)
+        truth.update(m=mean(M + shrunk_mean), effects=[mean(s - shrunk_mean) for s in shrink_num])
     return space, obs, model, truth
