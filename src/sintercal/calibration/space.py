@@ -153,7 +153,11 @@ class ParameterSpace:
     def free_unit(self, theta) -> np.ndarray:
         """Physical ``theta[N, p]`` -> the free parameters' unit coordinates ``[N, sampled_dim]``:
         where the prior and proposal densities are defined."""
-        return self.to_unit(theta)[:, self.free]
+        u = self.to_unit(theta)
+        # without a derived parameter the array itself: a column selection is a copy in another
+        # memory order, whose BLAS sums in the mixture fit round differently (runs of spaces
+        # without one stay bit-identical to before centred effects existed)
+        return u if self._derived is None else u[:, self.free]
 
     def to_normalized(self, theta) -> np.ndarray:
         """Physical ``theta[N, p]`` -> normalised ``z = logit(u)`` of the free parameters
@@ -165,6 +169,8 @@ class ParameterSpace:
         z = np.asarray(z, dtype=float)
         if z.ndim != 2 or z.shape[1] != self.sampled_dim:
             raise InputError(f"z must have shape (N, {self.sampled_dim}), got {z.shape}")
+        if self._derived is None:
+            return self.from_unit(expit(z))
         u = np.full((z.shape[0], self.dim), 0.5)
         u[:, self.free] = expit(z)
         return self.from_unit(u)
