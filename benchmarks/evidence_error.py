@@ -1,10 +1,13 @@
 """Is the stated Monte-Carlo error of log Z the error one sees? Reruns with independent seeds.
 
-Two problems with an exact evidence:
+Three problems with an exact evidence:
 
 * ``linear``: y = a + b x + N(0, 0.05^2), a flat prior on a box (conjugate: log Z in closed form);
 * ``hierarchical``: four groups, y_jk = mu + u_j + N(0, 0.1^2), u_j ~ N(0, tau^2) with tau
   calibrated (a pooled problem: 6 parameters; log Z by quadrature over (mu, tau)).
+* ``hierarchical_centred``: the same model with centred effects (the groups' mean and effects
+  summing to zero, the population mean integrated out: 5 sampled parameters; the same evidence,
+  mu being flat where the data put it).
 
 and, with ``--real``, one problem on measured data without an exact evidence:
 
@@ -165,10 +168,12 @@ def main(argv=None):
             "linear": (linear_problem(), {"n_samples": 200, "max_num_components": 1, "posterior_ess": 400}),
             "hierarchical": (hierarchical.problem(), {"n_samples": 300, "max_num_components": 2,
                                                       "posterior_ess": 600}),
+            "hierarchical_centred": (hierarchical.problem(centred=True),
+                                     {"n_samples": 300, "max_num_components": 2, "posterior_ess": 600}),
         }
     rows = []
     for name, (problem, settings) in problems.items():
-        if name == "hierarchical":
+        if name.startswith("hierarchical"):
             space, obs, model, truth = problem
             problem = (space, obs, model, truth["log_z"])
         for seed in range(args.seeds):
