@@ -8,6 +8,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from scipy import integrate
 from scipy.stats import norm
@@ -147,14 +148,19 @@ def test_pooled_filter_recovers_the_exact_hierarchical_posterior(centred):
             last.log_evidence, truth["log_z"], last.log_evidence_se)
 
 
-def _edited_pooled(tmp_path, edit) -> Path:
-    """The pooled PA12 case file with ``edit(text)`` applied, in a copy of the repository's
-    layout (its materials and data linked)."""
+def _case_layout(tmp_path) -> Path:
+    """An empty ``config/cases`` in a copy of the repository's layout (materials, data linked)."""
     cases = tmp_path / "config" / "cases"
     cases.mkdir(parents=True)
     (tmp_path / "config" / "materials").symlink_to(REPO / "config" / "materials")
     (tmp_path / "data").symlink_to(REPO / "data")
-    path = cases / POOLED.name
+    return cases
+
+
+def _edited_pooled(tmp_path, edit) -> Path:
+    """The pooled PA12 case file with ``edit(text)`` applied, in a copy of the repository's
+    layout."""
+    path = _case_layout(tmp_path) / POOLED.name
     path.write_text(edit(POOLED.read_text()))
     return path
 
@@ -247,6 +253,31 @@ def test_a_new_pair_about_the_pairs_mean_spreads_as_tau_times_sqrt_one_plus_one_
     assert np.std(u) == pytest.approx(0.5 * np.sqrt(1.25), rel=0.01)
     plain = PopulationPrior("tau", ("a", "b", "c", "d"), bound=4.0)
     assert np.std(plain.draw_new(np.full(200000, 0.5), np.random.default_rng(2))) == pytest.approx(0.5, rel=0.01)
+
+
+def test_a_new_pairs_range_in_parameters_vs_energy_widens_by_sqrt_one_plus_one_over_n(tmp_path):
+    """parameters_vs_energy's population row (a new pair's 90 % range at the medians): the
+    shared median times exp(+-1.645 tau), and tau sqrt(1 + 1/n) when the effects are centred
+    on the n pairs' mean (the PS pooled case, centred in a copy)."""
+    from sintercal.io.tables import Z90, parameters_vs_energy
+
+    cases = _case_layout(tmp_path)
+    for name in ("ps_joint.yaml", "ps_joint_kinetic.yaml", "ps_joint_kinetic_pooled.yaml"):
+        (cases / name).write_text((REPO / "config" / "cases" / name).read_text())
+    free = load_case(cases / "ps_joint_kinetic_pooled.yaml")
+    path = cases / "ps_joint_kinetic_pooled.yaml"
+    path.write_text(path.read_text().replace("slope_bound: 30.0}", "slope_bound: 30.0}\n  centred: true"))
+    centred = load_case(path)
+    assert centred.population.centred and not free.population.centred
+    table5 = pd.DataFrame([
+        {"material": "ps", "case": "ps_joint_kinetic_pooled", "parameter": "viscosity", "unit": "Pa s",
+         "energy_uJ": np.nan, "q05": 1.0, "q50": 2.0, "q95": 3.0},
+        {"material": "ps", "case": "ps_joint_kinetic_pooled", "parameter": "viscosity_spread", "unit": "-",
+         "energy_uJ": np.nan, "q05": 0.2, "q50": 0.5, "q95": 0.9}])
+    for case, tau in ((free, 0.5), (centred, 0.5 * np.sqrt(1.0 + 1.0 / 5.0))):
+        rows = parameters_vs_energy(table5, {"ps_joint_kinetic_pooled": case})
+        row = rows[rows["kind"] == "population"].iloc[0]
+        assert (row.q05, row.q95) == pytest.approx((2.0 * np.exp(-Z90 * tau), 2.0 * np.exp(Z90 * tau)), rel=1e-12)
 
 
 # ------------------------------------------------------------------------- the pooled cases
