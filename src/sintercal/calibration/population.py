@@ -48,6 +48,13 @@ from sintercal.errors import ConfigError
 LOG_2PI = float(np.log(2.0 * np.pi))
 
 
+def new_pair_scale(n_effects: int, centred: bool) -> float:
+    """A new pair's effect from the shared value in units of tau: 1 for free effects (the shared
+    value is the population mean), sqrt(1 + 1/n) for n centred effects (the shared value is the
+    pairs' mean, which lies N(0, tau^2/n) from the population mean)."""
+    return float(np.sqrt(1.0 + 1.0 / n_effects)) if centred else 1.0
+
+
 @dataclass(frozen=True)
 class PopulationPrior:
     """Prior of per-experiment effects given their calibrated spread.
@@ -94,9 +101,8 @@ class PopulationPrior:
         return (len(self.effects) - 1) * float(self.bound)
 
     def new_effect_scale(self) -> float:
-        """A new pair's effect from the shared value in units of tau: 1, or sqrt(1 + 1/n) for
-        centred effects (the population mean lies N(0, tau^2/n) from the pairs' mean)."""
-        return float(np.sqrt(1.0 + 1.0 / len(self.effects))) if self.centred else 1.0
+        """A new pair's effect from the shared value in units of tau (:func:`new_pair_scale`)."""
+        return new_pair_scale(len(self.effects), self.centred)
 
     def to_dict(self) -> dict:
         d = {"spread": self.spread, "effects": list(self.effects), "bound": float(self.bound)}

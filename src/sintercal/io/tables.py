@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..calibration.population import new_pair_scale
 from ..config import Case, experiment_laser_energy_J, experiment_radius_m, has_laser
 
 #: 12 significant digits: beyond the precision of any measured, simulated or sampled value, and
@@ -115,8 +116,8 @@ def parameters_vs_energy(table5: pd.DataFrame, cases: dict | None = None) -> pd.
     ``kind``: ``per_energy`` (a parameter of one experiment: its energy), ``shared`` (one value
     for a joint case's energies: ``energy_uJ`` empty) and ``population`` (a pooled case's shared
     parameter at its median, times exp(+-1.645 tau) -- plus or minus 1.645 tau on a linear scale;
-    tau sqrt(1 + 1/n) for centred effects -- at the spread's median: a new pair's 90 % range at the medians and, with a trend, at the
-    reference covariate, in ``q05, q95``). A population's spread, trend and effects are not listed
+    tau sqrt(1 + 1/n) for centred effects -- at the spread's median: a new pair's 90 % range at
+    the medians and, with a trend, at the reference covariate, in ``q05, q95``). A population's spread, trend and effects are not listed
     (they are offsets, in ``table5.csv``). Rows of ``absorbed_over_irradiated`` are kept.
 
     ``cases`` (``{name: loaded case}``, optional): hold-out cases are left out (their posterior
@@ -142,8 +143,8 @@ def parameters_vs_energy(table5: pd.DataFrame, cases: dict | None = None) -> pd.
                          "q05": row.q05, "q50": row.q50, "q95": row.q95})
             if name in spreads:
                 tau = float(g.loc[g["parameter"] == f"{name}_spread", "q50"].iloc[0])
-                if loaded is not None and loaded.population.centred:  # about the pairs' mean
-                    tau *= np.sqrt(1.0 + 1.0 / len(loaded.population.effects))
+                if loaded is not None:
+                    tau *= new_pair_scale(len(loaded.population.effects), bool(loaded.population.centred))
                 log = loaded is None or loaded.population.scale == "log"
                 low, high = ((row.q50 * np.exp(-Z90 * tau), row.q50 * np.exp(Z90 * tau)) if log
                              else (row.q50 - Z90 * tau, row.q50 + Z90 * tau))
