@@ -16,6 +16,8 @@ load_after, returncode``) and ``pipeline.png``; prints the table and the wall-ti
 
     python benchmarks/pipeline.py --baseline 92828ee          # the default run, both commits
     python benchmarks/pipeline.py --baseline 92828ee --configfile config/test.yaml   # tiny
+    python benchmarks/pipeline.py --baseline 28b661e --configfile config/comparison.yaml \
+        --modes cold --out benchmarks/out/comparison                                 # long
 """
 
 from __future__ import annotations
@@ -64,7 +66,7 @@ def run_once(root: Path, caches: Path, cores: int, extra) -> dict:
             "returncode": res.returncode, "tail": out[-2000:] if res.returncode else ""}
 
 
-def plot(table, path):
+def plot(table, path, config):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -79,7 +81,7 @@ def plot(table, path):
                width=width, label=ref)
     ax.set_xticks(range(len(modes)), modes)
     ax.set_ylabel("wall time [s]")
-    ax.set_title("default pipeline from a fresh clone (median of repeats)", fontsize=9)
+    ax.set_title(f"pipeline of {config} from a fresh clone (median of repeats)", fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -95,6 +97,8 @@ def main(argv=None):
     ap.add_argument("--cores", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--configfile", default=None, help="a config overlay (e.g. config/test.yaml)")
+    ap.add_argument("--modes", nargs="+", choices=("cold", "warm"), default=["cold", "warm"],
+                    help="which runs (default both; a long config: cold alone)")
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
     refs = args.refs or ["HEAD", args.baseline]
@@ -106,7 +110,7 @@ def main(argv=None):
         clones = {ref: (tmp / f"clone{k}", tmp / f"cache{k}") for k, ref in enumerate(refs)}
         commits = {ref: clone(ref, path) for ref, (path, _) in clones.items()}
         for repeat in range(args.repeats):
-            for mode in ("cold", "warm"):
+            for mode in args.modes:
                 for ref in refs:  # alternate, so both commits see the same load
                     root, caches = clones[ref]
                     if mode == "cold":
@@ -121,7 +125,7 @@ def main(argv=None):
     table = pd.DataFrame(rows)[["ref", "commit", "mode", "repeat", "cores", "n_jobs", "wall_s",
                                 "cpu_s", "load_before", "load_after", "returncode"]]
     table.to_csv(args.out / "pipeline.csv", index=False)
-    plot(table, args.out / "pipeline.png")
+    plot(table, args.out / "pipeline.png", args.configfile or "the default config")
     print(table.to_string(index=False))
     med = table.groupby(["mode", "ref"])["wall_s"].median().unstack()
     if len(refs) == 2:
