@@ -22,6 +22,13 @@ how well each proposal matched the posterior) and ``pooled_coverage_summary.csv`
     python benchmarks/pooled_coverage.py                  # 200 replicates, wide settings, 2 processes
     python benchmarks/pooled_coverage.py --settings light # the suite's settings, 200 replicates
     python benchmarks/pooled_coverage.py --settings workflow --centred   # centred effects
+    python benchmarks/pooled_coverage.py --settings workflow --trend     # effects about a trend
+
+``--trend``: the pairs' rates follow a trend in a covariate besides their effects, as in the PS
+pooled case (a slope b times the laser energy's relative offset x_i = (E_i - E_ref)/E_ref at 19,
+21, 23, 25 and 27 uJ): a/R_i = x0 + sqrt(c exp(b x_i + u_i) t / R_i), b uniform on
+(-SLOPE_BOUND, SLOPE_BOUND), and the slope's coverage is reported beside the others'. A linear
+pattern in the five effects can stand in for the slope, so the trend adds a second ridge.
 """
 
 from __future__ import annotations
@@ -53,6 +60,10 @@ TAU_MAX = 1.0                       # tau uniform on (0, 1)
 NOISE = {"scale": 0.02, "shape": 3.0}
 CORRELATION_GRID = (0.0, 0.3)       # s
 NOMINAL = (0.5, 0.9)
+#: --trend: the covariate of each pair (relative laser energy about the mean, as the PS pooled
+#: case's) and the slope's box; b x spans +-0.52 at the bound, the size of the effects at tau ~ 0.5
+COVARIATE = (np.array([19.0, 21.0, 23.0, 25.0, 27.0]) - 23.0) / 23.0
+SLOPE_BOUND = 3.0
 #: filter settings: ``wide`` (default) samples the 8-parameter pooled posterior closely enough to
 #: cover at the nominal rates; ``light`` (the suite's smoke run) under-covers at 90 % (0.79-0.83
 #: over 200 replicates: the ridge between the shared rate and the effects is explored too thinly)
@@ -65,9 +76,9 @@ SETTINGS = {"wide": ({"n_samples": 400, "max_num_components": 4, "posterior_ess"
             "workflow": ({"n_samples": 80, "max_num_components": 2, "posterior_ess": 200}, 80)}
 
 
-def space(centred: bool = False):
+def space(centred: bool = False, trend: bool = False):
     """The analysis' space; ``centred``: c is the pairs' mean and the effects sum to zero (the
-    last one derived, the population mean integrated out)."""
+    last one derived, the population mean integrated out); ``trend``: a slope ``b`` last."""
     from sintercal.calibration import ParameterSpace
 
     bound = 4.0 * TAU_MAX
@@ -77,23 +88,28 @@ def space(centred: bool = False):
     return ParameterSpace([{"name": "c", "lower": C_BOX[0], "upper": C_BOX[1], "scale": "log"},
                            {"name": "x0", "lower": X0_BOX[0], "upper": X0_BOX[1]},
                            {"name": "tau", "lower": 0.0, "upper": TAU_MAX},
-                           *({"name": e, "lower": -reach[e], "upper": reach[e]} for e in effects)],
+                           *({"name": e, "lower": -reach[e], "upper": reach[e]} for e in effects),
+                           *([{"name": "b", "lower": -SLOPE_BOUND, "upper": SLOPE_BOUND}] if trend else [])],
                           population={"spread": "tau", "effects": effects, "bound": bound,
                                       "derived": derived})
 
 
 def curves(theta) -> dict:
-    """The model ``theta[N, 8] -> {pair: (times, curves[N, 1, T])}``."""
+    """The model ``theta[N, 8] -> {pair: (times, curves[N, 1, T])}`` (``theta[N, 9]``: with the
+    trend's slope last)."""
     theta = np.atleast_2d(theta)
+    slope = theta[:, -1:] if theta.shape[1] > 3 + len(RADII) else np.zeros((theta.shape[0], 1))
     out = {}
     for i, r in enumerate(RADII):
-        x = theta[:, 1:2] + np.sqrt(theta[:, 0:1] * np.exp(theta[:, 3 + i:4 + i]) * TIMES[None] / r)
+        log_rate = theta[:, 3 + i:4 + i] + slope * COVARIATE[i]
+        x = theta[:, 1:2] + np.sqrt(theta[:, 0:1] * np.exp(log_rate) * TIMES[None] / r)
         out[f"pair{i}"] = (TIMES, x[:, None, :])
     return out
 
 
 def draw_truth(rng, sp):
-    """Shared parameters, tau, effects, sigma and correlation time from the analysis' prior."""
+    """Shared parameters, tau, effects (and the slope), sigma and correlation time from the
+    analysis' prior."""
     from sintercal.calibration.population import PopulationPrior
 
     c = np.exp(rng.uniform(*np.log(C_BOX)))
@@ -111,7 +127,8 @@ def draw_truth(rng, sp):
     a = NOISE["shape"]
     sigma = np.sqrt(a * NOISE["scale"] ** 2 / rng.gamma(a, 1.0))
     tc = CORRELATION_GRID[rng.integers(len(CORRELATION_GRID))]
-    return np.r_[c, x0, tau, u], sigma, tc
+    slope = [rng.uniform(-SLOPE_BOUND, SLOPE_BOUND)] if "b" in sp.names else []
+    return np.r_[c, x0, tau, u, slope], sigma, tc
 
 
 def ar1_noise(rng, sigma, tc):
@@ -125,14 +142,15 @@ def ar1_noise(rng, sigma, tc):
     return sigma * e
 
 
-def replicate(seed: int, settings: str = "wide", centred: bool = False) -> list:
+def replicate(seed: int, settings: str = "wide", centred: bool = False, trend: bool = False) -> list:
     """One SBC replicate: rows ``quantity, truth, rank, inside_50, inside_90`` (``settings``: a
-    key of :data:`SETTINGS`; ``centred``: the analysis and the truths with centred effects)."""
+    key of :data:`SETTINGS`; ``centred``: the analysis and the truths with centred effects;
+    ``trend``: with a slope in the relative energy)."""
     from sintercal.calibration import Experiment, IterativeFilter, weighted_quantiles
     from sintercal.calibration.summary import pooled
 
     rng = np.random.default_rng([seed, 77])
-    sp = space(centred)
+    sp = space(centred, trend)
     truth, sigma, tc = draw_truth(rng, sp)
     clean = curves(truth[None])
     noise = {**NOISE, "correlation": "ar1", "correlation_time_s": list(CORRELATION_GRID), "group": "neck"}
@@ -183,10 +201,11 @@ def summarise(rows: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
-def run(replicates: int, processes: int = 2, settings: str = "wide", centred: bool = False) -> pd.DataFrame:
+def run(replicates: int, processes: int = 2, settings: str = "wide", centred: bool = False,
+        trend: bool = False) -> pd.DataFrame:
     from functools import partial
 
-    one = partial(replicate, settings=settings, centred=centred)
+    one = partial(replicate, settings=settings, centred=centred, trend=trend)
     if processes > 1:
         with get_context("spawn").Pool(processes) as pool:
             parts = pool.map(one, range(replicates))
@@ -228,16 +247,18 @@ def main(argv=None):
     ap.add_argument("--settings", choices=list(SETTINGS), default="wide")
     ap.add_argument("--centred", action="store_true",
                     help="centred effects: c the pairs' mean, the effects summing to zero")
+    ap.add_argument("--trend", action="store_true",
+                    help="a slope in the relative laser energy besides the effects (the PS pooled case)")
     args = ap.parse_args(argv)
     OUT.mkdir(parents=True, exist_ok=True)
-    rows = run(args.replicates, args.processes, args.settings, args.centred)
+    rows = run(args.replicates, args.processes, args.settings, args.centred, args.trend)
     stem = "pooled_coverage" + ("" if args.settings == "wide" else f"_{args.settings}") + (
-        "_centred" if args.centred else "")
+        "_centred" if args.centred else "") + ("_trend" if args.trend else "")
     rows.to_csv(OUT / f"{stem}.csv", index=False, float_format="%.6g")
     summary = summarise(rows)
     summary.to_csv(OUT / f"{stem}_summary.csv", index=False, float_format="%.6g")
     print(f"{args.replicates} replicates, settings {args.settings} {SETTINGS[args.settings][0]}"
-          f"{', centred effects' if args.centred else ''}, converged: "
+          f"{', centred effects' if args.centred else ''}{', with a trend' if args.trend else ''}, converged: "
           f"{rows.groupby('replicate')['converged'].first().mean():.0%}")
     print(summary.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
     per = rows.groupby("replicate").first()
