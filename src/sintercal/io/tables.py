@@ -117,8 +117,9 @@ def parameters_vs_energy(table5: pd.DataFrame, cases: dict | None = None) -> pd.
     for a joint case's energies: ``energy_uJ`` empty) and ``population`` (a pooled case's shared
     parameter at its median, times exp(+-1.645 tau) -- plus or minus 1.645 tau on a linear scale;
     tau sqrt(1 + 1/n) for centred effects -- at the spread's median: a new pair's 90 % range at
-    the medians and, with a trend, at the reference covariate, in ``q05, q95``). A population's spread, trend and effects are not listed
-    (they are offsets, in ``table5.csv``). Rows of ``absorbed_over_irradiated`` are kept.
+    the medians and, with a trend, at the reference covariate, in ``q05, q95``). A population's
+    spread, trend and effects are not listed (they are offsets, in ``table5.csv``). Rows of
+    ``absorbed_over_irradiated`` are kept.
 
     ``cases`` (``{name: loaded case}``, optional): hold-out cases are left out (their posterior
     is one experiment short), cases without a laser too, and a parameter of one experiment of a
