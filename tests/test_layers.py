@@ -17,16 +17,17 @@ PACKAGE = SRC / "sintercal"
 #: a rank and never import each other: the filter calibrates any batch model.
 RANK = {
     "__init__": 0, "errors": 0, "atomic": 0,
-    "config": 1, "plausibility": 1,
-    "optics": 2, "comparison": 2,
-    "engine": 3, "calibration": 3,
-    "io": 4, "export": 4,
-    "scenes": 5,
-    "problem": 6,
-    "predictive": 7,
-    "outputs": 8, "report": 8,
-    "pipeline": 9, "commands": 9,
-    "cli": 10,
+    "centring": 1,
+    "config": 2, "plausibility": 2,
+    "optics": 3, "comparison": 3,
+    "engine": 4, "calibration": 4,
+    "io": 5, "export": 5,
+    "scenes": 6,
+    "problem": 7,
+    "predictive": 8,
+    "outputs": 9, "report": 9,
+    "pipeline": 10, "commands": 10,
+    "cli": 11,
 }
 
 

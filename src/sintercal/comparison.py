@@ -28,8 +28,9 @@ Z90 = 1.6448536269514722
 
 
 def n_sampled(case) -> int:
-    """Calibrated parameters a case samples: a centred population's derived effect is none."""
-    return len(case.parameters) - (1 if case.population is not None and case.population.derived else 0)
+    """Calibrated parameters a case samples: a centred population's derived effects are none."""
+    pop = case.population
+    return len(case.parameters) - (0 if pop is None else (pop.derived is not None) + (pop.derived_trend is not None))
 
 
 def band_rms(predictive: pd.DataFrame, observable: str) -> float:

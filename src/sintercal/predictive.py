@@ -55,7 +55,8 @@ def posterior_runs(model, theta, weights, log_likelihood, n_draws: int, seed: in
         A case with a ``population``: the experiment of ``model`` that is a pair not calibrated
         (a hold-out). Every draw then gets its own new effect from the population, u ~ N(0, tau^2)
         with tau of that draw (centred effects: N(0, tau^2 (1 + 1/n)) about the n calibrated
-        pairs' mean; the best sample: u = 0, the population's typical pair), so
+        pairs' mean; about their own line with a trend, N(0, tau^2 (1 + 1/n + x^2 / sum x_i^2))
+        at the new pair's relative covariate x; the best sample: u = 0, the population's typical pair), so
         repeated draws are simulated once each, as their effects differ.
 
     Returns
@@ -86,9 +87,14 @@ def posterior_runs(model, theta, weights, log_likelihood, n_draws: int, seed: in
 
         names = [p.name for p in model.case.parameters]
         calibrated = tuple(e for exp, e in pop.effects.items() if exp != new_pair)
-        prior = PopulationPrior(pop.spread_name, calibrated, pop.bound, pop.derived)
+        trend = {}
+        if pop.derived_trend:  # about the pairs' own line: the spread grows with the distance in x
+            trend = {"derived_trend": pop.derived_trend,
+                     "covariate": [pop.covariate_values[exp] for exp in pop.effects if exp != new_pair]}
+        prior = PopulationPrior(pop.spread_name, calibrated, pop.bound, pop.derived, **trend)
         tau = theta[:, names.index(pop.spread_name)]
-        u = prior.draw_new(tau, np.random.default_rng([seed, 2]))
+        x = pop.covariate_values[new_pair] if pop.derived_trend else 0.0
+        u = prior.draw_new(tau, np.random.default_rng([seed, 2]), x)
         u[0] = 0.0
         theta = np.c_[theta, u]
     return model.runs(theta), np.r_[0.0, np.ones(len(rows) - 1)]

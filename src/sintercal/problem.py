@@ -40,6 +40,9 @@ def space_from_case(case: Case):
     pop = case.population
     prior = None if not pop else {"spread": pop.spread_name, "effects": list(pop.effects.values()),
                                   "bound": pop.bound, "derived": pop.derived}
+    if pop and pop.derived_trend:  # centred about the trend: the effects' covariates constrain them
+        prior.update(derived_trend=pop.derived_trend,
+                     covariate=[pop.covariate_values[e] for e in pop.effects])
     return ParameterSpace([{"name": p.name, "lower": p.lower, "upper": p.upper,
                             "unit": p.unit, "scale": p.scale} for p in case.parameters],
                           population=prior)

@@ -9,8 +9,8 @@ Three coordinate systems are used throughout the package:
 * **normalised** ``z = logit(u)`` in R^p -- unbounded; the Gaussian-mixture proposal lives here, so
   every draw maps strictly inside the bounds and the proposal needs no truncation correction.
 
-A population with centred effects has one derived parameter (its last effect, minus the sum of
-the others): ``theta`` and ``u`` always carry it, but the normalised coordinates, the proposal and
+A population with centred effects has derived parameters (its last effect, minus the sum of the
+others; about a trend its last two, :mod:`sintercal.centring`): ``theta`` and ``u`` always carry them, but the normalised coordinates, the proposal and
 the densities are those of the free parameters only (``space.free``).
 """
 
@@ -22,6 +22,7 @@ import numpy as np
 from scipy.special import expit, logit, ndtr, ndtri
 from scipy.stats import qmc
 
+from sintercal.centring import derived_map, free_covariance
 from sintercal.errors import ConfigError, InputError
 
 _SCALES = ("linear", "log")
@@ -103,16 +104,19 @@ class ParameterSpace:
         self._a = np.where(self._log, np.log(np.where(self._log, self.lower, 1.0)), self.lower)
         self._b = np.where(self._log, np.log(np.where(self._log, self.upper, 1.0)), self.upper)
         self.population = _population(population, self)
-        derived = self.population.derived if self.population is not None else None
-        #: indices of the sampled parameters: all but a centred population's derived effect
-        self.free = np.array([j for j, n in enumerate(self.names) if n != derived], dtype=int)
-        self._derived = None if derived is None else self.names.index(derived)
-        self._summed = (None if derived is None else
-                        np.array([self.names.index(e) for e in self.population.effects[:-1]]))
+        derived = self.population.derived_names if self.population is not None else ()
+        #: indices of the sampled parameters: all but a centred population's derived effects
+        self.free = np.array([j for j, n in enumerate(self.names) if n not in derived], dtype=int)
+        self._derived = None if not derived else np.array([self.names.index(n) for n in derived])
+        if derived:
+            pop = self.population
+            n_free = len(pop.effects) - len(derived)
+            self._summed = np.array([self.names.index(e) for e in pop.effects[:n_free]])
+            self._derived_map = derived_map(len(pop.effects), pop.covariate)
 
     @property
     def dim(self) -> int:
-        """Number of parameters p (a derived one included)."""
+        """Number of parameters p (derived ones included)."""
         return len(self.parameters)
 
     @property
@@ -121,11 +125,14 @@ class ParameterSpace:
         return len(self.free)
 
     def complete(self, theta) -> np.ndarray:
-        """``theta[N, p]`` with a centred population's derived effect set to minus the sum of the
-        free ones (a copy; unchanged without one)."""
+        """``theta[N, p]`` with a centred population's derived effects set from the free ones:
+        the last minus their sum, or about a trend the last two so that the effects also are
+        orthogonal to the covariate (a copy; unchanged without one)."""
         theta = np.array(self._check(theta, "theta"), dtype=float)
-        if self._derived is not None:
-            theta[:, self._derived] = -np.sum(theta[:, self._summed], axis=1)
+        if self._derived is not None and len(self._derived) == 1:  # a plain sum: no BLAS rounding
+            theta[:, self._derived[0]] = -np.sum(theta[:, self._summed], axis=1)
+        elif self._derived is not None:
+            theta[:, self._derived] = -theta[:, self._summed] @ self._derived_map.T
         return theta
 
     # --- transforms ---------------------------------------------------------------------------
@@ -252,7 +259,7 @@ def _population(population, space):
                           value=(space.lower[i], space.upper[i]))
     for name in pop.effects:
         j = space.names.index(name)
-        bound = pop.derived_bound if name == pop.derived else pop.bound
+        bound = pop.derived_bounds.get(name, pop.bound)
         if space.scales[j] != "linear" or space.lower[j] != -bound or space.upper[j] != bound:
             raise ConfigError(f"an effect's box must be linear on (-{bound}, {bound})",
                               key=f"parameters.{name}", value=(space.lower[j], space.upper[j]))
@@ -334,12 +341,14 @@ def population_quantiles(space: ParameterSpace, theta: np.ndarray) -> np.ndarray
 
 def _centred_quantiles(space, theta, tau, unit):
     """:func:`population_quantiles` for centred effects: the free ones' unit coordinates through
-    the standard normal quantile and the factor of the sum-to-zero covariance, ``u = tau L z``
-    with ``L L^T = I - 1 1^T / n`` on the n - 1 free effects, the derived one minus their sum.
-    This draws the untruncated prior; a row that leaves the box has prior density 0."""
+    the standard normal quantile and the factor of their covariance, ``u = tau L z`` with ``L L^T``
+    the free block of the projection onto the constraints' complement
+    (:func:`sintercal.centring.free_covariance`: ``I - 1 1^T / n`` without a trend), the derived
+    ones set from them. This draws the untruncated prior; a row that leaves the box has prior
+    density 0."""
     pop = space.population
-    free = [space.names.index(e) for e in pop.effects[:-1]]
-    n = len(pop.effects)
-    factor = np.linalg.cholesky(np.eye(n - 1) - np.full((n - 1, n - 1), 1.0 / n))
+    n_free = len(pop.effects) - len(pop.derived_names)
+    free = [space.names.index(e) for e in pop.effects[:n_free]]
+    factor = np.linalg.cholesky(free_covariance(len(pop.effects), pop.covariate))
     theta[:, free] = tau[:, None] * (ndtri(unit[:, free]) @ factor.T)
     return space.complete(theta)

@@ -6,6 +6,7 @@ import math
 from dataclasses import replace
 from pathlib import Path
 
+from ..centring import derived_bounds
 from ..errors import ConfigError
 from .case_types import Case, Experiment, FrozenMap, Parameter, thaw
 from .experiments import COLUMNS, check_plausible, read_series
@@ -79,7 +80,8 @@ def _expand_population(case: Case, file: str) -> Case:
     ``<parameter>_spread`` (``role: spread``: tau, uniform on (0, spread.upper)). The resolved
     :class:`Population` has ``spread_name``, ``effects`` ({experiment: parameter name}),
     ``bound`` and ``model`` set, and with ``centred`` the ``derived`` effect (the last
-    experiment's: minus the sum of the others, the shared value then the pairs' mean).
+    experiment's: minus the sum of the others, the shared value then the pairs' mean) and, with a
+    covariate, the ``derived_trend`` one (:func:`_derive_centred`).
     """
     pop = case.population
     if pop is None:
@@ -117,16 +119,32 @@ def _expand_population(case: Case, file: str) -> Case:
                           key="parameters", value=clash)
     added = [Parameter(name=spread, model=None, role="spread", unit=unit, lower=0.0, upper=upper,
                        scale="linear")]
-    # centred: the last experiment's effect is minus the sum of the others; its box (n - 1) U
-    # holds every sum of free effects (calibration.population.PopulationPrior.derived_bound)
-    derived = effects[experiments[-1]] if pop.centred else None
-    reach = {e: (len(experiments) - 1) * bound if effect == derived else bound for e, effect in effects.items()}
-    added += [Parameter(name=effect, model=None, role="effect", unit=unit, lower=-reach[exp], upper=reach[exp],
+    added += [Parameter(name=effect, model=None, role="effect", unit=unit, lower=-bound, upper=bound,
                         scale="linear", experiments=(exp,)) for exp, effect in effects.items()]
     resolved = replace(pop, spread_name=spread, effects=FrozenMap(effects), bound=bound, model=par.model,
-                       derived=derived, centred=True if pop.centred else None)  # false: as if not given
+                       centred=True if pop.centred else None)  # false: as if not given
     case = replace(case, parameters=(*case.parameters, *added), population=resolved)
-    return _add_covariate(case, name, unit, file) if pop.covariate else case
+    case = _add_covariate(case, name, unit, file) if pop.covariate else case
+    return _derive_centred(case, file) if pop.centred else case
+
+
+def _derive_centred(case: Case, file: str) -> Case:
+    """Centred effects: the last effect derived (minus the sum of the others), and with a trend
+    the second-last too (the effects then also orthogonal to the covariate); each derived
+    effect's box widened to what the free ones reach (:func:`sintercal.centring.derived_bounds`)."""
+    pop = case.population
+    effects = list(pop.effects.values())
+    x = [pop.covariate_values[e] for e in pop.effects] if pop.covariate else None
+    try:
+        reach = derived_bounds(pop.bound, len(effects), x)
+    except ConfigError as exc:
+        raise ConfigError(exc.message, file=file, key=exc.key, value=exc.value) from None
+    derived = effects[-len(reach):]
+    widened = dict(zip(derived, (float(r) for r in reach)))
+    parameters = tuple(replace(p, lower=-widened[p.name], upper=widened[p.name]) if p.name in widened else p
+                       for p in case.parameters)
+    resolved = replace(pop, derived=derived[-1], derived_trend=derived[0] if len(derived) == 2 else None)
+    return replace(case, parameters=parameters, population=resolved)
 
 
 def covariate_value(case: Case, experiment: Experiment) -> float:

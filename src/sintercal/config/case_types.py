@@ -401,8 +401,9 @@ class Population(_Frozen):
     spread: Spread
     effect_bound: float | None = None  #: as given; None: the default bound
     covariate: Covariate | None = None
-    #: the shared value is the pairs' mean and the effects sum to zero (the last one derived);
-    #: None: not centred (left out of the mapping, so that the store key of every other case
+    #: the shared value is the pairs' mean and the effects sum to zero (the last one derived;
+    #: with a covariate the shared value and slope are the pairs' own line, the effects orthogonal
+    #: to the covariate too, the last two derived); None: not centred (left out of the mapping, so that the store key of every other case
     #: stays what it was)
     centred: bool | None = None
     model: str | None = None  #: the pooled model parameter
@@ -410,6 +411,9 @@ class Population(_Frozen):
     effects: Mapping[str, str] | None = None  #: experiment -> its effect parameter's name
     bound: float | None = None  #: the effects' box is (-bound, bound)
     derived: str | None = None  #: centred: the last effect's name (minus the sum of the others)
+    #: centred about a trend: the second-last effect's name (it and the last are derived so that
+    #: the effects sum to zero and are orthogonal to the covariate)
+    derived_trend: str | None = None
     slope_name: str | None = None  #: the trend's slope parameter (with a covariate)
     covariate_reference: float | None = None  #: mean covariate of the calibrated pairs
     covariate_values: Mapping[str, float] | None = None  #: experiment -> relative covariate x

@@ -157,8 +157,9 @@ def _max_over_box(case: Case, model_name: str, base_value: float) -> float:
     uppers = [p.upper for p in case.parameters if p.model == model_name]
     pop = case.population
     if pop and pop.model == model_name:  # an experiment's shift reaches beyond the shared box
-        # a centred population's derived effect, minus the sum of the others, reaches (n - 1) U
-        reach = pop.bound * (len(pop.effects) - 1 if pop.derived else 1)
+        # a centred population's derived effects reach their own, wider boxes
+        reach = max([pop.bound, *(abs(p.lower) for p in case.parameters
+                                  if p.name in (pop.derived, pop.derived_trend))])
         if pop.slope_name:  # ... by its effect and by the trend's slope times its covariate
             slope = next(p for p in case.parameters if p.name == pop.slope_name)
             x_max = max([abs(x) for x in (pop.covariate_values or {}).values()], default=0.0)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..calibration.population import new_pair_scale
+from ..centring import new_pair_scale
 from ..config import Case, experiment_laser_energy_J, experiment_radius_m, has_laser
 
 #: 12 significant digits: beyond the precision of any measured, simulated or sampled value, and
