@@ -258,16 +258,17 @@ def test_a_new_pair_about_the_pairs_mean_spreads_as_tau_times_sqrt_one_plus_one_
 def test_a_new_pairs_range_in_parameters_vs_energy_widens_by_sqrt_one_plus_one_over_n(tmp_path):
     """parameters_vs_energy's population row (a new pair's 90 % range at the medians): the
     shared median times exp(+-1.645 tau), and tau sqrt(1 + 1/n) when the effects are centred
-    on the n pairs' mean (the PS pooled case, centred in a copy)."""
+    on the n pairs' mean (the PS pooled case, shipped centred about its trend, and a free copy;
+    at the reference energy the pairs' line adds no spread of its own slope)."""
     from sintercal.io.tables import Z90, parameters_vs_energy
 
     cases = _case_layout(tmp_path)
     for name in ("ps_joint.yaml", "ps_joint_kinetic.yaml", "ps_joint_kinetic_pooled.yaml"):
         (cases / name).write_text((REPO / "config" / "cases" / name).read_text())
-    free = load_case(cases / "ps_joint_kinetic_pooled.yaml")
+    centred = load_case(cases / "ps_joint_kinetic_pooled.yaml")
     path = cases / "ps_joint_kinetic_pooled.yaml"
-    path.write_text(path.read_text().replace("slope_bound: 30.0}", "slope_bound: 30.0}\n  centred: true"))
-    centred = load_case(path)
+    path.write_text(path.read_text().replace("  centred: true\n", ""))
+    free = load_case(path)
     assert centred.population.centred and not free.population.centred
     table5 = pd.DataFrame([
         {"material": "ps", "case": "ps_joint_kinetic_pooled", "parameter": "viscosity", "unit": "Pa s",
@@ -278,6 +279,174 @@ def test_a_new_pairs_range_in_parameters_vs_energy_widens_by_sqrt_one_plus_one_o
         rows = parameters_vs_energy(table5, {"ps_joint_kinetic_pooled": case})
         row = rows[rows["kind"] == "population"].iloc[0]
         assert (row.q05, row.q95) == pytest.approx((2.0 * np.exp(-Z90 * tau), 2.0 * np.exp(Z90 * tau)), rel=1e-12)
+
+
+# ------------------------------------------------------- centred effects about a trend
+
+
+class _Recorder:
+    """Stands in for a case's engine model: returns the rows it was asked to run."""
+
+    def __init__(self, case):
+        self.case = case
+
+    def runs(self, theta):
+        return theta
+
+
+#: filter settings of the exact-posterior test with a trend (its tau has a long upper tail)
+SETTINGS_WITH_TREND = {"n_samples": 600, "max_num_components": 3, "posterior_ess": 2000}
+#: relative covariates of five pairs (the PS energies 19 ... 27 uJ about their mean)
+X5 = (np.array([19.0, 21.0, 23.0, 25.0, 27.0]) - 23.0) / 23.0
+
+
+def _trend_space(bound=4.0, tau_max=1.0):
+    from sintercal.centring import derived_bounds
+
+    names = [f"u_{i}" for i in range(5)]
+    reach = [bound] * 3 + list(derived_bounds(bound, 5, X5))
+    return ParameterSpace([{"name": "mu", "lower": -1.0, "upper": 1.0},
+                           {"name": "tau", "lower": 0.0, "upper": tau_max},
+                           *({"name": e, "lower": -b, "upper": b} for e, b in zip(names, reach)),
+                           {"name": "b", "lower": -3.0, "upper": 3.0}],
+                          population={"spread": "tau", "effects": names, "bound": bound, "derived": names[-1],
+                                      "derived_trend": names[-2], "covariate": X5.tolist()})
+
+
+def _residual_projection(x):
+    """I - H of the least-squares line through (x_i, .): what the residuals of i.i.d. draws keep."""
+    design = np.c_[np.ones_like(x), x]
+    return np.eye(len(x)) - design @ np.linalg.inv(design.T @ design) @ design.T
+
+
+@pytest.mark.parametrize("tau", [0.1, 0.4, 0.9])
+def test_effects_about_a_trend_have_the_prior_of_residuals_about_the_pairs_own_line(tau):
+    """Centred about a trend: the two derived effects make the five sum to zero and orthogonal to
+    the covariate; the three free ones carry the density of the residuals of i.i.d. N(0, tau^2)
+    draws about their least-squares line, N(0, tau^2 (I - H)) restricted to the free block, in
+    their unit coordinates; a row that breaks either constraint has no prior."""
+    from scipy.stats import multivariate_normal
+
+    space, bound = _trend_space(), 4.0
+    assert (space.dim, space.sampled_dim) == (8, 6)
+    rng = np.random.default_rng(3)
+    free = rng.uniform(-1.0, 1.0, (40, 3))
+    theta = space.complete(np.column_stack([np.zeros(40), np.full(40, tau), free, np.zeros((40, 2)),
+                                            rng.uniform(-1, 1, 40)]))
+    u = theta[:, 2:7]
+    assert np.allclose(u.sum(axis=1), 0.0, atol=1e-14) and np.allclose(u @ X5, 0.0, atol=1e-14)
+    cov = tau ** 2 * _residual_projection(X5)[:3, :3]
+    expect = multivariate_normal(np.zeros(3), cov).logpdf(free) + 3.0 * np.log(2.0 * bound)
+    assert np.allclose(space.log_prior(theta), expect, rtol=0, atol=1e-10)
+    for column in (5, 6):  # either derived effect off its constraint
+        broken = theta.copy()
+        broken[:, column] += 0.01
+        assert np.all(space.log_prior(broken) == -np.inf)
+
+
+def test_the_prior_draw_about_a_trend_is_the_residual_normal_and_stays_in_the_derived_boxes():
+    """population_quantiles about a trend: all five effects spread as tau^2 (I - H), the free
+    ones as the first design's draw, the derived ones set from them; the derived boxes hold every
+    combination of free effects inside (-U, U) (their corners reach the bounds exactly)."""
+    from sintercal.calibration.space import population_quantiles
+
+    space = _trend_space()
+    rng = np.random.default_rng(8)
+    m = 40000
+    unit = np.column_stack([rng.uniform(size=m), np.full(m, 0.5), rng.uniform(size=(m, 6))])
+    theta = space.from_unit(unit)
+    tau = theta[0, 1]
+    u = population_quantiles(space, theta)[:, 2:7]
+    assert np.allclose(np.cov(u.T) / tau ** 2, _residual_projection(X5), atol=0.02)
+    corners = np.array(np.meshgrid(*[[-4.0, 4.0]] * 3)).reshape(3, -1).T
+    rows = space.complete(np.column_stack([np.zeros(8), np.full(8, 0.5), corners, np.zeros((8, 3))]))
+    reach = np.abs(rows[:, 5:7]).max(axis=0)
+    assert np.allclose(reach, space.upper[5:7], rtol=1e-12)
+
+
+@pytest.mark.parametrize("x_new", [0.0, 0.1, 0.3])
+def test_a_new_pair_about_the_pairs_line_spreads_as_the_line_predicts(x_new):
+    """Given five pairs at X5 with effects N(0, tau^2) about any line, a sixth pair at x_new lies
+    about the five's least-squares line with the prediction variance tau^2 (1 + 1/n + x^2/sum x^2)
+    (simulated here from the generative model, not from the formula): the population's draw of a
+    new effect about the centred line has that spread."""
+    rng = np.random.default_rng(11)
+    tau, m = 0.5, 200000
+    line = np.c_[np.ones(5), X5]
+    pairs = 0.7 - 2.0 * X5 + tau * rng.standard_normal((m, 5))
+    coef = np.linalg.lstsq(line, pairs.T, rcond=None)[0]
+    new = 0.7 - 2.0 * x_new + tau * rng.standard_normal(m)
+    simulated = np.std(new - (coef[0] + coef[1] * x_new))
+    prior = PopulationPrior("tau", tuple("abcde"), bound=4.0, derived="e", derived_trend="d", covariate=X5)
+    drawn = np.std(prior.draw_new(np.full(m, tau), np.random.default_rng(2), x_new))
+    assert drawn == pytest.approx(simulated, rel=0.01)
+    assert drawn > tau * np.sqrt(1.2) * (1.0 - 0.01)
+
+
+def test_the_ps_pooled_case_is_centred_about_its_energy_trend():
+    """ps_joint_kinetic_pooled: the 25 and 27 uJ effects are derived (boxes 9 U and 6 U, what three
+    free effects in (-U, U) reach at x = (-2, -1, 0, 1, 2)/23), every draw's effects sum to zero
+    and are orthogonal to the relative energies, and the engine shifts a pair by its effect plus
+    the slope times its energy as before."""
+    from sintercal.engine.scene import model_values
+    from sintercal.problem import space_from_case
+
+    case = load_case(REPO / "config" / "cases" / "ps_joint_kinetic_pooled.yaml")
+    pop = case.population
+    assert pop.centred and (pop.derived_trend, pop.derived) == (pop.effects["ps_e25"], pop.effects["ps_e27"])
+    box = {p.name: p.upper for p in case.parameters}
+    assert box[pop.derived_trend] == pytest.approx(9 * pop.bound) and box[pop.derived] == pytest.approx(6 * pop.bound)
+    assert box[pop.effects["ps_e19"]] == pop.bound
+    space = space_from_case(case)
+    assert space.sampled_dim == space.dim - 2
+    theta = space.from_unit(np.random.default_rng(1).uniform(0.2, 0.8, (20, space.dim)))
+    u = theta[:, [space.names.index(e) for e in pop.effects.values()]]
+    x = np.array([pop.covariate_values[e] for e in pop.effects])
+    assert np.allclose(x, X5, rtol=1e-12)
+    assert np.allclose(u.sum(axis=1), 0.0, atol=1e-12) and np.allclose(u @ x, 0.0, atol=1e-12)
+    values = dict(zip(space.names, theta[0]))
+    shifted = model_values(case, values, "ps_e27")["viscosity"]
+    expect = values["viscosity"] * np.exp(values[pop.derived] + values["viscosity_slope"] * x[-1])
+    assert shifted == pytest.approx(expect, rel=1e-12)
+
+
+def test_a_held_out_pair_beyond_the_trend_gets_the_wider_spread_of_the_line_at_its_energy():
+    """Left out, 19 uJ lies at x = -5/24 from the mean of 21 ... 27 uJ (x_i = -3, -1, 1, 3 / 24): its
+    new effect about the four pairs' line spreads as tau sqrt(1 + 1/4 + 25/20), against
+    tau sqrt(1 + 1/4) at the mean energy."""
+    from sintercal.predictive import holdout_case, posterior_runs
+
+    case = load_case(REPO / "config" / "cases" / "ps_joint_kinetic_pooled_without_e19.yaml")
+    predict = holdout_case(case)
+
+    k = len(case.parameters)
+    spread = [p.name for p in case.parameters].index("viscosity_spread")
+    theta = np.zeros((4000, k))
+    theta[:, spread] = 0.4
+    rows, _ = posterior_runs(_Recorder(predict), theta, np.ones(4000), np.arange(4000.0), 4000, seed=4,
+                             new_pair="ps_e19")
+    assert predict.population.covariate_values["ps_e19"] == pytest.approx(-5.0 / 24.0, rel=1e-12)
+    assert np.std(rows[1:, -1]) == pytest.approx(0.4 * np.sqrt(2.5), rel=0.03)
+
+
+def test_pooled_filter_about_a_trend_recovers_the_exact_line_and_effects():
+    """Six groups about a line in a covariate, the effects centred about the groups' own
+    least-squares line (the last two derived): the filter reaches beta = 1, and the means of the
+    line's intercept and slope and of every effect agree with the exact posterior (a
+    three-dimensional quadrature with the effects integrated out) within 3 Monte-Carlo errors.
+    Not asserted: tau and the evidence, whose long upper tail in tau (four residual degrees of
+    freedom) the proposals under-reach at these settings (docs/verification.md, "Pairs that
+    differ"); the prior density that the evidence rests on is checked exactly above."""
+    space, obs, model, truth = hierarchical.problem_with_trend(centred=True)
+    assert space.sampled_dim == space.dim - 2
+    recs = IterativeFilter(space, obs, SETTINGS_WITH_TREND, seed=1).run(model, 80)
+    last = [r for r in recs if r.analysed][-1]
+    assert last.converged and last.beta == 1.0
+    post = last.posterior
+    expect = np.array([truth["m"], truth["tau"], *truth["effects"], truth["b"]])
+    line_and_effects = [j for j, n in enumerate(space.names) if n != "tau"]
+    err = np.abs(post.mean - expect)[line_and_effects]
+    assert np.all(err < 3 * post.mean_se[line_and_effects]), err / post.mean_se[line_and_effects]
 
 
 # ------------------------------------------------------------------------- the pooled cases
@@ -400,20 +569,13 @@ def test_a_held_out_pair_is_a_new_draw_from_the_population():
     assert predict.population.effects["pa12_r30p4"] == "fluidity_effect_pa12_r30p4"
     assert predict.parameters[-1].experiments == ("pa12_r30p4",)
 
-    class Recorder:  # stands in for the engine: returns the rows it was asked to run
-        def __init__(self, case):
-            self.case = case
-
-        def runs(self, theta):
-            return theta
-
     k = len(case.parameters)
     spread = [p.name for p in case.parameters].index("fluidity_spread")
     n = 4000
     theta = np.zeros((n, k))
     theta[:, 0] = 1.5
     theta[:, spread] = np.where(np.arange(n) < n // 2, 0.2, 0.6)  # two spreads, half of the draws each
-    rows, weights = posterior_runs(Recorder(predict), theta, np.ones(n), np.arange(n, dtype=float),
+    rows, weights = posterior_runs(_Recorder(predict), theta, np.ones(n), np.arange(n, dtype=float),
                                    2000, seed=4, new_pair="pa12_r30p4")
     assert rows.shape == (2001, k + 1) and weights[0] == 0 and np.all(weights[1:] == 1)
     assert rows[0, -1] == 0.0 and rows[0, spread] == 0.6  # the best sample (the last): the typical pair
