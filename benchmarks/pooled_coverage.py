@@ -29,6 +29,8 @@ pooled case (a slope b times the laser energy's relative offset x_i = (E_i - E_r
 21, 23, 25 and 27 uJ): a/R_i = x0 + sqrt(c exp(b x_i + u_i) t / R_i), b uniform on
 (-SLOPE_BOUND, SLOPE_BOUND), and the slope's coverage is reported beside the others'. A linear
 pattern in the five effects can stand in for the slope, so the trend adds a second ridge.
+``--centred --trend``: c and b are the pairs' own least-squares line and the effects the residuals
+about it (summing to zero and orthogonal to x_i, the last two derived), which removes that ridge.
 """
 
 from __future__ import annotations
@@ -81,17 +83,25 @@ def space(centred: bool = False, trend: bool = False):
     last one derived, the population mean integrated out); ``trend``: a slope ``b`` last."""
     from sintercal.calibration import ParameterSpace
 
+    from sintercal.centring import derived_bounds
+
     bound = 4.0 * TAU_MAX
     effects = [f"u_{i}" for i in range(len(RADII))]
-    derived = effects[-1] if centred else None
-    reach = {e: (len(effects) - 1) * bound if e == derived else bound for e in effects}
+    population = {"spread": "tau", "effects": effects, "bound": bound}
+    reach = dict.fromkeys(effects, bound)
+    if centred:  # about the pairs' own line with a trend: the last two derived
+        x = COVARIATE if trend else None
+        widened = derived_bounds(bound, len(effects), x)
+        reach.update(zip(effects[-len(widened):], widened))
+        population["derived"] = effects[-1]
+        if trend:
+            population.update(derived_trend=effects[-2], covariate=COVARIATE.tolist())
     return ParameterSpace([{"name": "c", "lower": C_BOX[0], "upper": C_BOX[1], "scale": "log"},
                            {"name": "x0", "lower": X0_BOX[0], "upper": X0_BOX[1]},
                            {"name": "tau", "lower": 0.0, "upper": TAU_MAX},
                            *({"name": e, "lower": -reach[e], "upper": reach[e]} for e in effects),
                            *([{"name": "b", "lower": -SLOPE_BOUND, "upper": SLOPE_BOUND}] if trend else [])],
-                          population={"spread": "tau", "effects": effects, "bound": bound,
-                                      "derived": derived})
+                          population=population)
 
 
 def curves(theta) -> dict:
@@ -116,7 +126,15 @@ def draw_truth(rng, sp):
     x0 = rng.uniform(*X0_BOX)
     tau = rng.uniform(0.0, TAU_MAX)
     bound = sp.population.bound
-    if sp.population.centred:  # i.i.d. normal effects less their mean, free ones inside the box
+    pop = sp.population
+    if pop.centred and pop.covariate is not None:  # residuals about their own line, free ones in the box
+        from sintercal.centring import residual_projection
+
+        residual = residual_projection(len(RADII), COVARIATE)
+        u = residual @ (rng.standard_normal(len(RADII)) * tau)
+        while np.any(np.abs(u[:-2]) >= bound):
+            u = residual @ (rng.standard_normal(len(RADII)) * tau)
+    elif pop.centred:  # i.i.d. normal effects less their mean, free ones inside the box
         u = rng.standard_normal(len(RADII)) * tau
         u -= u.mean()
         while np.any(np.abs(u[:-1]) >= bound):

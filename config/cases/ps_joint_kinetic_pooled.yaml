@@ -19,6 +19,9 @@ population:
   # slope x (E_i - E_ref)/E_ref (E_ref: the calibrated energies' mean) takes that part, and u_i
   # what remains between pairs.
   covariate: {name: laser_energy_J, slope_bound: 30.0}
+  # eta_g and the slope the pairs' own least-squares line, the effects about it (summing to zero,
+  # orthogonal to the energy): no ridge between the slope and a linear pattern in the effects
+  centred: true
 predict:                            # energies never measured: new pairs of the population, at the mean first neck of the five (0.187)
   - {name: ps_e20, scene: {laser_energy_J: 20.0e-6}, fixed: {initial_neck_ratio: 0.187}}
   - {name: ps_e22, scene: {laser_energy_J: 22.0e-6}, fixed: {initial_neck_ratio: 0.187}}
