@@ -175,7 +175,9 @@ def correlation_table(space, pool) -> pd.DataFrame:
     constrain only in combination.
     """
     theta = np.asarray(pool["theta"], dtype=float)
-    x = np.where(np.asarray(space.scales) == "log", np.log(theta), theta)
+    x = theta.copy()
+    log = np.asarray(space.scales) == "log"
+    x[:, log] = np.log(theta[:, log])  # only there: a linear column may be negative (an effect)
     w = np.asarray(pool["weights"], dtype=float)
     ok = np.all(np.isfinite(x), axis=1) & (w > 0)
     x, w = x[ok], w[ok] / w[ok].sum()
