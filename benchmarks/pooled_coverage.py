@@ -80,9 +80,9 @@ SETTINGS = {"wide": ({"n_samples": 400, "max_num_components": 4, "posterior_ess"
 
 def space(centred: bool = False, trend: bool = False):
     """The analysis' space; ``centred``: c is the pairs' mean and the effects sum to zero (the
-    last one derived, the population mean integrated out); ``trend``: a slope ``b`` last."""
+    last one derived, the population mean integrated out; with ``trend`` c and b the pairs' own
+    line, the last two derived); ``trend``: a slope ``b`` last."""
     from sintercal.calibration import ParameterSpace
-
     from sintercal.centring import derived_bounds
 
     bound = 4.0 * TAU_MAX

@@ -30,7 +30,8 @@ Z90 = 1.6448536269514722
 def n_sampled(case) -> int:
     """Calibrated parameters a case samples: a centred population's derived effects are none."""
     pop = case.population
-    return len(case.parameters) - (0 if pop is None else (pop.derived is not None) + (pop.derived_trend is not None))
+    derived = 0 if pop is None else (pop.derived is not None) + (pop.derived_trend is not None)
+    return len(case.parameters) - derived
 
 
 def band_rms(predictive: pd.DataFrame, observable: str) -> float:

@@ -56,8 +56,8 @@ def posterior_runs(model, theta, weights, log_likelihood, n_draws: int, seed: in
         (a hold-out). Every draw then gets its own new effect from the population, u ~ N(0, tau^2)
         with tau of that draw (centred effects: N(0, tau^2 (1 + 1/n)) about the n calibrated
         pairs' mean; about their own line with a trend, N(0, tau^2 (1 + 1/n + x^2 / sum x_i^2))
-        at the new pair's relative covariate x; the best sample: u = 0, the population's typical pair), so
-        repeated draws are simulated once each, as their effects differ.
+        at the new pair's relative covariate x; the best sample: u = 0, the population's typical
+        pair), so repeated draws are simulated once each, as their effects differ.
 
     Returns
     -------

@@ -102,8 +102,9 @@ class PopulationPrior:
         if self.derived is not None and (self.derived != self.effects[-1] or len(self.effects) < 2):
             raise ConfigError("the derived effect must be the last of two or more effects",
                               key="population.derived", value=self.derived)
-        if (self.derived_trend is None) != (self.covariate is None) or (
-                self.derived_trend is not None and (self.derived is None or self.effects[-2:-1] != (self.derived_trend,))):
+        trend_misplaced = self.derived_trend is not None and (
+            self.derived is None or self.effects[-2:-1] != (self.derived_trend,))
+        if (self.derived_trend is None) != (self.covariate is None) or trend_misplaced:
             raise ConfigError("centred effects about a trend derive the second-last effect, after the "
                               "last, and need each effect's covariate", key="population.derived_trend",
                               value=self.derived_trend)

@@ -10,8 +10,9 @@ Three coordinate systems are used throughout the package:
   every draw maps strictly inside the bounds and the proposal needs no truncation correction.
 
 A population with centred effects has derived parameters (its last effect, minus the sum of the
-others; about a trend its last two, :mod:`sintercal.centring`): ``theta`` and ``u`` always carry them, but the normalised coordinates, the proposal and
-the densities are those of the free parameters only (``space.free``).
+others; about a trend its last two, :mod:`sintercal.centring`): ``theta`` and ``u`` always carry
+them, but the normalised coordinates, the proposal and the densities are those of the free
+parameters only (``space.free``).
 """
 
 from __future__ import annotations

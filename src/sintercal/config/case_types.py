@@ -403,8 +403,8 @@ class Population(_Frozen):
     covariate: Covariate | None = None
     #: the shared value is the pairs' mean and the effects sum to zero (the last one derived;
     #: with a covariate the shared value and slope are the pairs' own line, the effects orthogonal
-    #: to the covariate too, the last two derived); None: not centred (left out of the mapping, so that the store key of every other case
-    #: stays what it was)
+    #: to the covariate too, the last two derived); None: not centred (left out of the mapping,
+    #: so that the store key of every other case stays what it was)
     centred: bool | None = None
     model: str | None = None  #: the pooled model parameter
     spread_name: str | None = None  #: the spread parameter's name
