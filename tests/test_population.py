@@ -531,6 +531,9 @@ def test_each_pair_takes_its_own_radius():
      "population.effect_bound", "twice spread.upper"),
     (lambda t: t.replace("  scale: log                        # each", "  scale: exp   # each"),
      "population.scale", "exp"),
+    # centred about a radius trend, the last two pairs of one radius: their effects cannot both be derived
+    (lambda t: t.replace("  centred: true ", "  covariate: {name: radius_m, slope_bound: 5.0}\n  centred: true ")
+     .replace("radius_m: 32.10e-6", "radius_m: 30.44e-6"), "population.covariate", "same covariate"),
 ])
 def test_bad_population_blocks_are_refused_naming_the_key(tmp_path, edit, key, match):
     path = _edited_pooled(tmp_path, edit)
