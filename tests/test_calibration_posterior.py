@@ -187,6 +187,33 @@ def test_resumed_tempered_run_is_bit_identical(tmp_path):
             assert x.beta == y.beta and x.log_evidence == y.log_evidence
 
 
+def test_memoised_proposal_densities_give_the_weights_of_a_fresh_analysis():
+    """The filter's loop keeps the proposals' densities at the pooled samples from one
+    iteration to the next; every iteration's pooled weights, evidence and posterior equal, bit for
+    bit, those of an analysis that evaluates the whole table afresh."""
+    from sintercal.calibration.filter import analyse
+    from sintercal.calibration.posterior import ProposalDensities, log_mixture_density
+
+    space, obs, model, *_ = _linear_problem(sigma=0.01)
+    f = IterativeFilter(space, obs, {"n_samples": 60, "max_num_components": 2}, seed=5)
+    recs = [r for r in f.run(model, 9) if r.analysed]
+    assert len(recs) == 9 and any(r.proposal is not None and r.proposal.n_components > 2
+                                  for r in recs)
+    for k, rec in enumerate(recs):
+        fresh = analyse(space, f.observations, f.settings, rec, history=recs[:k])
+        np.testing.assert_array_equal(fresh.weights, rec.weights)
+        assert fresh.beta == rec.beta and fresh.log_evidence == rec.log_evidence
+        np.testing.assert_array_equal(fresh.posterior.q50_se, rec.posterior.q50_se)
+    # a block is reused only for the same objects: another proposal at the same index is evaluated
+    memo = ProposalDensities()
+    samples = [r.samples for r in recs[:3]]
+    first = log_mixture_density(space, samples, [r.proposal for r in recs[:3]], memo)
+    swapped = [recs[0].proposal, recs[1].proposal, recs[5].proposal]
+    np.testing.assert_array_equal(log_mixture_density(space, samples, swapped, memo),
+                                  log_mixture_density(space, samples, swapped))
+    assert not np.array_equal(first, log_mixture_density(space, samples, swapped, memo))
+
+
 def test_bound_pile_up_is_flagged_and_logged_once(caplog):
     """A box whose upper bound cuts the posterior: at_bound in the summary, one log line per run."""
     x = np.linspace(0.0, 1.0, 12)

@@ -23,7 +23,7 @@ from sintercal.errors import ConfigError, InputError
 
 from .likelihood import Misfit, compute_log_likelihood, compute_misfit, counted_points
 from .observations import Observations
-from .posterior import log_mixture_density, summarize
+from .posterior import ProposalDensities, log_mixture_density, summarize
 from .proposal import PRIOR_DESIGN, draw_samples, fit_proposal, log_proposal_density
 from .record import IterationRecord
 from .settings import FilterSettings
@@ -83,7 +83,7 @@ def _pooled(record, history):
 
 def analyse(space: ParameterSpace, observations: Observations, settings: FilterSettings,
             record: IterationRecord, simulations: dict | None = None,
-            history=()) -> IterationRecord:
+            history=(), densities: ProposalDensities | None = None) -> IterationRecord:
     """Weight one simulated iteration and update the pooled posterior.
 
     All iterations so far are pooled with deterministic-mixture weights
@@ -100,6 +100,9 @@ def analyse(space: ParameterSpace, observations: Observations, settings: FilterS
         ``{experiment: (sim_times[T_sim], curves[N, d, T_sim])}``; default ``record.simulations``.
     history : sequence of IterationRecord
         The analysed previous iterations (their samples, likelihoods and proposals).
+    densities : ProposalDensities, optional
+        Memo of the proposals' densities at the pooled samples, kept by a caller that analyses
+        iteration after iteration (the same weights, without recomputing the earlier blocks).
 
     Returns
     -------
@@ -115,7 +118,8 @@ def analyse(space: ParameterSpace, observations: Observations, settings: FilterS
     samples = [h.samples for h in pool]
     theta = np.concatenate(samples)
     log_prior = space.log_prior(theta)
-    log_base = log_prior - log_mixture_density(space, samples, [h.proposal for h in pool])
+    log_base = log_prior - log_mixture_density(space, samples, [h.proposal for h in pool],
+                                               densities)
     n = record.n_samples
     if settings.likelihood == "bayesian":
         return _analyse_tempered(space, observations, settings, record, sims, pool, theta,
@@ -317,6 +321,7 @@ class IterativeFilter:
         if store is not None and not isinstance(store, DirectoryStore):
             store = DirectoryStore(store)
         records = self._open_store(store) or self.records
+        densities = ProposalDensities()
 
         def save(rec):
             if store is not None:
@@ -338,7 +343,7 @@ class IterativeFilter:
                     rec.simulations = model(rec.samples)
                     save(rec)  # keep expensive simulations even if the analysis fails
                 records[k] = analyse(self.space, self.observations, self.settings, rec,
-                                     history=records[:k])
+                                     history=records[:k], densities=densities)
                 save(records[k])
                 (progress or _log_progress)(records[k], time.perf_counter() - t0)
             if self._done(records[k]):

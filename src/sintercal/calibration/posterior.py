@@ -61,33 +61,74 @@ class PosteriorSummary:
         return d
 
 
+class WeightedCdf:
+    """The weighted empirical CDF of samples ``x[N]`` with weights ``w[N]`` (midpoint rule), sorted
+    once: every quantile and quantile error of one parameter reads the same sort."""
+
+    def __init__(self, x, w):
+        order = np.argsort(x, kind="stable")
+        xs, ws = x[order], w[order]
+        keep = ws > 0
+        self.x, self.w = x, w
+        self.sorted = xs[keep]
+        ws = ws[keep]
+        self.cdf = (np.cumsum(ws) - 0.5 * ws) / ws.sum()
+
+    def quantiles(self, q) -> np.ndarray:
+        """Quantiles ``q`` (linear between the midpoints)."""
+        return np.interp(q, self.cdf, self.sorted)
+
+    def quantile_se(self, p, width=0.025) -> float:
+        """Monte-Carlo standard error of the ``p``-quantile.
+
+        The self-normalised importance-sampling variance of the CDF at the quantile,
+        ``sum w_i^2 (1{x_i <= q} - p)^2``, over the density there squared; the density is the
+        inverse slope of the quantile function over ``p ± width``.
+        """
+        q = self.quantiles([p])[0]
+        lo, hi = self.quantiles([max(p - width, 0.0), min(p + width, 1.0)])
+        if hi <= lo:
+            return 0.0
+        density = (min(p + width, 1.0) - max(p - width, 0.0)) / (hi - lo)
+        var_cdf = float(np.sum(self.w ** 2 * ((self.x <= q) - p) ** 2))
+        return float(np.sqrt(var_cdf) / density)
+
+
 def weighted_quantiles(x, w, q) -> np.ndarray:
     """Quantiles ``q`` of samples ``x[N]`` with weights ``w[N]`` (midpoint-rule CDF, linear)."""
-    order = np.argsort(x, kind="stable")
-    xs, ws = x[order], w[order]
-    keep = ws > 0
-    xs, ws = xs[keep], ws[keep]
-    cdf = (np.cumsum(ws) - 0.5 * ws) / ws.sum()
-    return np.interp(q, cdf, xs)
+    return WeightedCdf(x, w).quantiles(q)
 
 
 def quantile_se(x, w, p, width=0.025) -> float:
-    """Monte-Carlo standard error of the weighted ``p``-quantile of samples ``x[N]``.
+    """Monte-Carlo standard error of the weighted ``p``-quantile of samples ``x[N]``
+    (:meth:`WeightedCdf.quantile_se`)."""
+    return WeightedCdf(x, w).quantile_se(p, width)
 
-    The self-normalised importance-sampling variance of the CDF at the quantile,
-    ``sum w_i^2 (1{x_i <= q} - p)^2``, over the density there squared; the density is the inverse
-    slope of the quantile function over ``p ± width``.
+
+class ProposalDensities:
+    """Memo of ``log q_j`` at the samples of iteration ``i``, for the pooled weights' denominator.
+
+    Every analysis needs every proposal so far at every pooled sample: recomputed, that is
+    k^2 blocks at iteration k (most of a long run's time); memoised, the new proposal's row and
+    the new samples' column. A block is reused only while the same samples and proposal objects
+    (and the same space) ask for it, and its values equal a fresh evaluation bit for bit: the
+    density of a row does not depend on the rows evaluated with it.
     """
-    q = weighted_quantiles(x, w, [p])[0]
-    lo, hi = weighted_quantiles(x, w, [max(p - width, 0.0), min(p + width, 1.0)])
-    if hi <= lo:
-        return 0.0
-    density = (min(p + width, 1.0) - max(p - width, 0.0)) / (hi - lo)
-    var_cdf = float(np.sum(w ** 2 * ((x <= q) - p) ** 2))
-    return float(np.sqrt(var_cdf) / density)
+
+    def __init__(self):
+        self._blocks = {}
+
+    def block(self, space, i, samples, j, proposal) -> np.ndarray:
+        """``log q_j(samples)`` [N_i], from the memo when the same objects asked before."""
+        hit = self._blocks.get((i, j))
+        if hit is not None and hit[0] is space and hit[1] is samples and hit[2] is proposal:
+            return hit[3]
+        values = log_proposal_density(space, proposal, samples)
+        self._blocks[(i, j)] = (space, samples, proposal, values)
+        return values
 
 
-def log_mixture_density(space, samples, proposals) -> np.ndarray:
+def log_mixture_density(space, samples, proposals, memo: ProposalDensities | None = None):
     """``log sum_k (N_k / N_tot) q_k(u_i)`` at the pooled samples (unit coordinates).
 
     Parameters
@@ -97,15 +138,23 @@ def log_mixture_density(space, samples, proposals) -> np.ndarray:
         Physical samples of each iteration.
     proposals : list of (Mixture or None)
         The proposal that generated each iteration (None: uniform initial design).
+    memo : ProposalDensities, optional
+        Densities of earlier calls with the same leading iterations (the same values, computed
+        once).
 
     Because the uniform initial design is one of the components, ``prior / q_mix`` is bounded by
     ``N_tot / N_0`` for a box prior: pooled weights never blow up in a proposal's thin tail. A
     population prior (normal effects of a calibrated spread) is not bounded on the box, so that
     bound does not hold for it.
     """
-    theta = np.concatenate(samples)
     n_k = np.array([len(s) for s in samples], dtype=float)
-    log_q = np.stack([log_proposal_density(space, q, theta) for q in proposals])
+    if memo is None:
+        theta = np.concatenate(samples)
+        log_q = np.stack([log_proposal_density(space, q, theta) for q in proposals])
+    else:
+        log_q = np.stack([np.concatenate([memo.block(space, i, s, j, q)
+                                          for i, s in enumerate(samples)])
+                          for j, q in enumerate(proposals)])
     return logsumexp(log_q + np.log(n_k / n_k.sum())[:, None], axis=0)
 
 
@@ -138,11 +187,10 @@ def summarize(space, theta, log_w, log_target, pileup_edge=0.02, pileup_mass=0.2
     mean = w @ theta
     dev = theta - mean
     var = w @ dev ** 2
-    q = np.stack([weighted_quantiles(theta[:, j], w, [0.05, 0.5, 0.95])
-                  for j in range(space.dim)], axis=1)
+    cdfs = [WeightedCdf(theta[:, j], w) for j in range(space.dim)]
+    q = np.stack([c.quantiles([0.05, 0.5, 0.95]) for c in cdfs], axis=1)
     mean_se = np.sqrt(w ** 2 @ dev ** 2)
-    q_se = np.array([[quantile_se(theta[:, j], w, p) for j in range(space.dim)]
-                     for p in (0.05, 0.5, 0.95)])
+    q_se = np.array([[c.quantile_se(p) for c in cdfs] for p in (0.05, 0.5, 0.95)])
     var_se = np.sqrt(w ** 2 @ (dev ** 2 - var) ** 2)
     u = space.to_unit(theta)
     near = w @ ((u < pileup_edge) | (u > 1 - pileup_edge))
