@@ -117,6 +117,7 @@ class ProposalDensities:
 
     def __init__(self):
         self._blocks = {}
+        self._rows = {}
 
     def block(self, space, i, samples, j, proposal) -> np.ndarray:
         """``log q_j(samples)`` [N_i], from the memo when the same objects asked before."""
@@ -125,6 +126,19 @@ class ProposalDensities:
             return hit[3]
         values = log_proposal_density(space, proposal, samples)
         self._blocks[(i, j)] = (space, samples, proposal, values)
+        return values
+
+    def row(self, space, samples, j, proposal) -> np.ndarray:
+        """``log q_j`` at every sample of ``samples`` (a list of iterations' arrays), extended
+        from the memo's row when it covered the same leading iterations."""
+        hit = self._rows.get(j)
+        n = 0
+        if hit is not None and hit[0] is space and hit[1] is proposal and len(hit[2]) <= len(samples):
+            n = len(hit[2]) if all(a is b for a, b in zip(hit[2], samples)) else 0
+        head = [hit[3]] if n else []
+        values = np.concatenate(head + [self.block(space, i, samples[i], j, proposal)
+                                        for i in range(n, len(samples))])
+        self._rows[j] = (space, proposal, list(samples), values)
         return values
 
 
@@ -152,9 +166,7 @@ def log_mixture_density(space, samples, proposals, memo: ProposalDensities | Non
         theta = np.concatenate(samples)
         log_q = np.stack([log_proposal_density(space, q, theta) for q in proposals])
     else:
-        log_q = np.stack([np.concatenate([memo.block(space, i, s, j, q)
-                                          for i, s in enumerate(samples)])
-                          for j, q in enumerate(proposals)])
+        log_q = np.stack([memo.row(space, samples, j, q) for j, q in enumerate(proposals)])
     return logsumexp(log_q + np.log(n_k / n_k.sum())[:, None], axis=0)
 
 
