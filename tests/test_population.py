@@ -439,6 +439,9 @@ def test_pooled_filter_about_a_trend_recovers_the_exact_line_and_effects():
     differ"); the prior density that the evidence rests on is checked exactly above."""
     space, obs, model, truth = hierarchical.problem_with_trend(centred=True)
     assert space.sampled_dim == space.dim - 2
+    # the quadrature's tau against the one-dimensional marginal (the line integrated out exactly)
+    tau, density = hierarchical.tau_marginal_with_trend()
+    assert abs(tau @ density - truth["tau"]) < 1e-4
     recs = IterativeFilter(space, obs, SETTINGS_WITH_TREND, seed=1).run(model, 80)
     last = [r for r in recs if r.analysed][-1]
     assert last.converged and last.beta == 1.0

@@ -74,6 +74,36 @@ def problem(seed=3, centred=False):
 COVARIATE = np.array([-1.0, -0.6, -0.2, 0.2, 0.6, 1.0])
 
 
+def _trend_data(seed):
+    """sigma and the six groups' data of :func:`problem_with_trend`."""
+    rng = np.random.default_rng(seed)
+    sigma, tau_true, mu_true, beta_true = 0.1, 0.5, 0.3, 0.8
+    sizes = [6, 9, 4, 7, 5, 8]
+    effects = rng.normal(0.0, tau_true, len(sizes))
+    return sigma, [mu_true + beta_true * xj + u + rng.normal(0.0, sigma, n)
+                   for xj, u, n in zip(COVARIATE, effects, sizes)]
+
+
+def tau_marginal_with_trend(seed=5, n_grid=200001):
+    """The exact posterior density of tau in :func:`problem_with_trend` on a fine grid, the line
+    integrated out in closed form (generalised least squares under its flat prior, whose box the
+    data keep far away): ``(tau[n_grid], density[n_grid])``, normalised on the grid."""
+    sigma, data = _trend_data(seed)
+    x = COVARIATE
+    n = np.array([len(y) for y in data])
+    ybar = np.array([np.mean(y) for y in data])
+    tau = np.linspace(1e-6, 2.0, n_grid)
+    w = 1.0 / (tau[:, None] ** 2 + sigma ** 2 / n[None])
+    a11, a12, a22 = w.sum(1), (w * x).sum(1), (w * x * x).sum(1)
+    b1, b2 = (w * ybar).sum(1), (w * x * ybar).sum(1)
+    det = a11 * a22 - a12 ** 2
+    mu, beta = (a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det
+    r = ybar[None] - mu[:, None] - beta[:, None] * x[None]
+    log_p = -0.5 * (w * r * r).sum(1) + 0.5 * np.log(w).sum(1) - 0.5 * np.log(det)
+    p = np.exp(log_p - log_p.max())
+    return tau, p / p.sum()
+
+
 def problem_with_trend(seed=5, centred=False):
     """y_jk = mu + beta x_j + u_j + N(0, sigma^2), u_j ~ N(0, tau^2), six groups at the
     covariates :data:`COVARIATE`, sigma known; mu uniform on (-3, 3), beta on (-4, 4) (the slope
@@ -83,12 +113,9 @@ def problem_with_trend(seed=5, centred=False):
     (intercept m, slope b) and the effects about it (summing to zero and orthogonal to x: the last
     two derived), the population line integrated out under a flat prior; the data keep the
     posterior far from the line's bounds, so it is the same model with (mu, beta) flat."""
-    rng = np.random.default_rng(seed)
-    sigma, tau_true, mu_true, beta_true = 0.1, 0.5, 0.3, 0.8
-    sizes = [6, 9, 4, 7, 5, 8]
+    sigma, data = _trend_data(seed)
     x = COVARIATE
-    effects = rng.normal(0.0, tau_true, len(sizes))
-    data = [mu_true + beta_true * xj + u + rng.normal(0.0, sigma, n) for xj, u, n in zip(x, effects, sizes)]
+    sizes = [len(y) for y in data]
     bound, slope_bound = 8.0, 4.0
     names = [f"u_{j}" for j in range(len(sizes))]
     population = {"spread": "tau", "effects": names, "bound": bound}
