@@ -15,7 +15,9 @@ filter:                             # iteration 0 a draw of the population prior
   # benchmarks/pooled_coverage.py --centred --trend, docs/verification.md)
   n_samples: 400
   max_num_components: 4
-  posterior_ess: 600
+  # more iterations at beta = 1 than the SBC needed: at 600 the spread's upper tail is reached thinly
+  # and log Z came out 0.4 nats low (two seeds; benchmarks/spread_tail.py shows why, docs/verification.md)
+  posterior_ess: 4000
 population:
   parameter: viscosity
   scale: log                        # each pair: eta_g exp(u_i), u_i in natural-log units
