@@ -72,8 +72,10 @@ SLOPE_BOUND = 3.0
 #: ``workflow``: config/config.yaml's filter (80 samples, 2 components, posterior ESS 200), what a
 #: pooled case without a ``filter:`` block of its own runs with; ``components``: light with the
 #: wide setting's 4 mixture components (which of the two wide changes matters);
-#: ``workflow_ess600``: the workflow's with a posterior ESS of 600 (more iterations at beta = 1)
+#: ``workflow_ess600``: the workflow's with a posterior ESS of 600 (more iterations at beta = 1);
+#: ``wide_ess4000``: wide with a posterior ESS of 4000, what the PS pooled case runs with
 SETTINGS = {"wide": ({"n_samples": 400, "max_num_components": 4, "posterior_ess": 600}, 120),
+            "wide_ess4000": ({"n_samples": 400, "max_num_components": 4, "posterior_ess": 4000}, 200),
             "light": ({"n_samples": 120, "max_num_components": 2, "posterior_ess": 300}, 80),
             "components": ({"n_samples": 120, "max_num_components": 4, "posterior_ess": 300}, 80),
             "workflow": ({"n_samples": 80, "max_num_components": 2, "posterior_ess": 200}, 80),
