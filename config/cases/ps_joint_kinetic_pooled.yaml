@@ -10,8 +10,9 @@ name: ps_joint_kinetic_pooled
 description: PS pairs at 19-27 uJ, kinetic law, shared parameters with a per-pair viscosity effect (partial pooling)
 filter:                             # iteration 0 a draw of the population prior: bounded pooled weights
   first_design: prior               # (uniform: the pooled ESS kept collapsing, no posterior in 250 iterations)
-  # the settings under which the simulation-based calibration of this form covers every quantity
-  # inside its binomial band (80 samples and 2 components: tau and the slope at 0.82 for 0.90;
+  # the samples and components under which the simulation-based calibration of this form covers
+  # inside its binomial band (80 samples and 2 components: tau and the slope at 0.82 for 0.90; with
+  # posterior ESS 4000 the slope at 0.835, one replicate of 200 below it;
   # benchmarks/pooled_coverage.py --centred --trend, docs/verification.md)
   n_samples: 400
   max_num_components: 4
