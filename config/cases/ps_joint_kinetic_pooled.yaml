@@ -17,7 +17,7 @@ filter:                             # iteration 0 a draw of the population prior
   n_samples: 400
   max_num_components: 4
   # more iterations at beta = 1 than the SBC needed: at 600 the spread's upper tail is reached thinly
-  # and log Z came out 0.4 nats low (two seeds; benchmarks/spread_tail.py shows why, docs/verification.md)
+  # and log Z came out 0.3-0.4 nats low (two seeds; benchmarks/spread_tail.py shows why, docs/verification.md)
   posterior_ess: 4000
 population:
   parameter: viscosity

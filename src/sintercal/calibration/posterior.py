@@ -106,38 +106,28 @@ def quantile_se(x, w, p, width=0.025) -> float:
 
 
 class ProposalDensities:
-    """Memo of ``log q_j`` at the samples of iteration ``i``, for the pooled weights' denominator.
+    """Memo of each proposal's ``log q_j`` at the pooled samples, for the weights' denominator.
 
     Every analysis needs every proposal so far at every pooled sample: recomputed, that is
-    k^2 blocks at iteration k (most of a long run's time); memoised, the new proposal's row and
-    the new samples' column. A block is reused only while the same samples and proposal objects
-    (and the same space) ask for it, and its values equal a fresh evaluation bit for bit: the
-    density of a row does not depend on the rows evaluated with it.
+    k^2 blocks at iteration k (most of a long run's time); memoised, each proposal's row is
+    extended by the new samples' block and only the new proposal gets a row of its own. A row is
+    extended only while the same space, proposal and leading sample objects ask for it, and its
+    values equal a fresh evaluation bit for bit: the density of a row does not depend on the
+    rows evaluated with it.
     """
 
     def __init__(self):
-        self._blocks = {}
         self._rows = {}
 
-    def block(self, space, i, samples, j, proposal) -> np.ndarray:
-        """``log q_j(samples)`` [N_i], from the memo when the same objects asked before."""
-        hit = self._blocks.get((i, j))
-        if hit is not None and hit[0] is space and hit[1] is samples and hit[2] is proposal:
-            return hit[3]
-        values = log_proposal_density(space, proposal, samples)
-        self._blocks[(i, j)] = (space, samples, proposal, values)
-        return values
-
     def row(self, space, samples, j, proposal) -> np.ndarray:
-        """``log q_j`` at every sample of ``samples`` (a list of iterations' arrays), extended
-        from the memo's row when it covered the same leading iterations."""
+        """``log q_j`` at every sample of ``samples`` (a list of iterations' arrays)."""
         hit = self._rows.get(j)
         n = 0
         if hit is not None and hit[0] is space and hit[1] is proposal and len(hit[2]) <= len(samples):
             n = len(hit[2]) if all(a is b for a, b in zip(hit[2], samples)) else 0
         head = [hit[3]] if n else []
-        values = np.concatenate(head + [self.block(space, i, samples[i], j, proposal)
-                                        for i in range(n, len(samples))])
+        values = np.concatenate(head + [log_proposal_density(space, proposal, s)
+                                        for s in samples[n:]])
         self._rows[j] = (space, proposal, list(samples), values)
         return values
 
