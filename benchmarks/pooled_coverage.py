@@ -14,10 +14,17 @@ a correct posterior covers each quantity at its nominal rate: the share of repli
 lies inside the central 50 % and 90 % intervals must fall inside the binomial 99 % band, for the
 shared parameters, for tau and for the effects.
 
+Each replicate also predicts a sixth pair of its population, never calibrated (radius
+:data:`NEW_RADIUS`, relative covariate :data:`NEW_X`), the way the pipeline predicts a hold-out:
+its points should fall inside the 90 % band of a new measurement 90 % of the time, and its
+``rmse_quantile`` (where its miss falls among the misses its band allows,
+``sintercal.comparison.miss_calibration``) should be uniform over replicates.
+
 Writes ``benchmarks/out/pooled_coverage.csv`` (one row per replicate and quantity: truth, rank,
-inside_50, inside_90, and the replicate's iterations and median per-iteration ESS / N at beta = 1,
-how well each proposal matched the posterior) and ``pooled_coverage_summary.csv`` /
-``pooled_coverage.png``; prints the summary.
+inside_50, inside_90, and the replicate's iterations, median per-iteration ESS / N at beta = 1,
+how well each proposal matched the posterior, and its new pair's ``new_pair_*`` columns),
+``pooled_coverage_summary.csv``, ``pooled_coverage_new_pair.csv`` and ``pooled_coverage.png``;
+prints the summaries.
 
     python benchmarks/pooled_coverage.py                  # 200 replicates, wide settings, 2 processes
     python benchmarks/pooled_coverage.py --settings light # the suite's settings, 200 replicates
@@ -66,6 +73,12 @@ NOMINAL = (0.5, 0.9)
 #: case's) and the slope's box; b x spans +-0.52 at the bound, the size of the effects at tau ~ 0.5
 COVARIATE = (np.array([19.0, 21.0, 23.0, 25.0, 27.0]) - 23.0) / 23.0
 SLOPE_BOUND = 3.0
+#: the new pair each replicate predicts (an unseen pair of the population, as a hold-out): its
+#: radius and its relative covariate (22 uJ, inside the calibrated range)
+NEW_RADIUS = 1.05
+NEW_X = (22.0 - 23.0) / 23.0
+#: equal-weight posterior draws of its prediction (the pipeline's hold-outs draw 400 too)
+NEW_DRAWS = 400
 #: filter settings: ``wide`` (default) samples the 8-parameter pooled posterior closely enough to
 #: cover at the nominal rates; ``light`` (the suite's smoke run) under-covers at 90 % (0.79-0.83
 #: over 200 replicates: the ridge between the shared rate and the effects is explored too thinly)
@@ -135,22 +148,42 @@ def draw_truth(rng, sp):
         from sintercal.centring import residual_projection
 
         residual = residual_projection(len(RADII), COVARIATE)
-        u = residual @ (rng.standard_normal(len(RADII)) * tau)
+        e = rng.standard_normal(len(RADII)) * tau
+        u = residual @ e
         while np.any(np.abs(u[:-2]) >= bound):
-            u = residual @ (rng.standard_normal(len(RADII)) * tau)
+            e = rng.standard_normal(len(RADII)) * tau
+            u = residual @ e
     elif pop.centred:  # i.i.d. normal effects less their mean, free ones inside the box
-        u = rng.standard_normal(len(RADII)) * tau
-        u -= u.mean()
+        e = rng.standard_normal(len(RADII)) * tau
+        u = e - e.mean()
         while np.any(np.abs(u[:-1]) >= bound):
-            u = rng.standard_normal(len(RADII)) * tau
-            u -= u.mean()
+            e = rng.standard_normal(len(RADII)) * tau
+            u = e - e.mean()
     else:
-        u = PopulationPrior("tau", sp.population.effects, bound).draw_new(np.full(len(RADII), tau), rng)
+        u = e = PopulationPrior("tau", sp.population.effects, bound).draw_new(np.full(len(RADII), tau), rng)
     a = NOISE["shape"]
     sigma = np.sqrt(a * NOISE["scale"] ** 2 / rng.gamma(a, 1.0))
     tc = CORRELATION_GRID[rng.integers(len(CORRELATION_GRID))]
     slope = [rng.uniform(-SLOPE_BOUND, SLOPE_BOUND)] if "b" in sp.names else []
-    return np.r_[c, x0, tau, u, slope], sigma, tc
+    return np.r_[c, x0, tau, u, slope], sigma, tc, e
+
+
+def new_pair_truth(rng, sp, truth, e) -> float:
+    """The log-rate offset of a sixth pair of the same population at covariate :data:`NEW_X`,
+    about the line (or mean) the analysis' c and b describe: its population draw e_new ~ N(0, tau^2)
+    less the five pairs' own fit of their draws ``e`` at NEW_X (centred); e_new itself (free)."""
+    tau = truth[2]
+    e_new = tau * rng.standard_normal()
+    while abs(e_new) >= sp.population.bound:
+        e_new = tau * rng.standard_normal()
+    pop = sp.population
+    if pop.centred and pop.covariate is not None:
+        design = np.c_[np.ones(len(RADII)), COVARIATE]
+        line = np.linalg.lstsq(design, e, rcond=None)[0]
+        return float(e_new - line[0] - line[1] * NEW_X)
+    if pop.centred:
+        return float(e_new - e.mean())
+    return float(e_new)
 
 
 def ar1_noise(rng, sigma, tc):
@@ -173,7 +206,7 @@ def replicate(seed: int, settings: str = "wide", centred: bool = False, trend: b
 
     rng = np.random.default_rng([seed, 77])
     sp = space(centred, trend)
-    truth, sigma, tc = draw_truth(rng, sp)
+    truth, sigma, tc, e = draw_truth(rng, sp)
     clean = curves(truth[None])
     noise = {**NOISE, "correlation": "ar1", "correlation_time_s": list(CORRELATION_GRID), "group": "neck"}
     obs = [Experiment(name, TIMES, ("neck_ratio",), x[0, 0] + ar1_noise(rng, sigma, tc), noise=noise)
@@ -187,6 +220,7 @@ def replicate(seed: int, settings: str = "wide", centred: bool = False, trend: b
     pool = pooled(analysed)
     w = np.where(np.isfinite(pool["weights"]), pool["weights"], 0.0)
     w = w / w.sum()
+    new = new_pair_check(np.random.default_rng([seed, 78]), sp, truth, e, sigma, tc, obs, pool["theta"], w)
     rows = []
     for j, name in enumerate(sp.names):
         x = pool["theta"][:, j]
@@ -196,8 +230,46 @@ def replicate(seed: int, settings: str = "wide", centred: bool = False, trend: b
                      "inside_50": bool(q[1] <= truth[j] <= q[2]), "inside_90": bool(q[0] <= truth[j] <= q[3]),
                      "converged": bool(analysed[-1].converged), "sigma": float(sigma),
                      "correlation_time_s": float(tc), "iterations": len(analysed),
-                     "iteration_ess_per_n": efficiency})
+                     "iteration_ess_per_n": efficiency, **new})
     return rows
+
+
+def new_pair_check(rng, sp, truth, e, sigma, tc, obs, theta, w) -> dict:
+    """Predict a sixth pair of the replicate's population the way the pipeline predicts a hold-out
+    (``sintercal.predictive``): 400 equal-weight draws, each with a new effect from the population
+    (``PopulationPrior.draw_new``), the band of a new measurement with the sigma the five pairs'
+    noise group learned at each draw, and the miss against the misses that band allows
+    (``add_miss_calibration``). Returns the replicate's ``new_pair_*`` columns: the RMSE of the
+    median, the band's RMS spread, their ratio, the share of points inside the 90 % band, the
+    ``rmse_quantile`` (uniform over replicates for a calibrated prediction) and the ratio range
+    the band calls typical."""
+    from sintercal.calibration import Experiment, Observations
+    from sintercal.calibration.summary import predictive_table, resample_equal_weights
+    from sintercal.comparison import band_rms, inside_90, median_rmse
+    from sintercal.predictive import add_measurement_band, add_miss_calibration, noise_sums
+
+    slope = truth[-1] if "b" in sp.names else 0.0
+    clean = truth[1] + np.sqrt(truth[0] * np.exp(slope * NEW_X + new_pair_truth(rng, sp, truth, e)) * TIMES / NEW_RADIUS)
+    noise = {**NOISE, "correlation": "ar1", "correlation_time_s": list(CORRELATION_GRID), "group": "neck"}
+    new_exp = Experiment("new", TIMES, ("neck_ratio",), clean + ar1_noise(rng, sigma, tc), noise=noise)
+    draws = resample_equal_weights(w, NEW_DRAWS, rng)
+    th = theta[draws]
+    u_new = sp.population.draw_new(th[:, sp.names.index("tau")], rng, NEW_X if "b" in sp.names else 0.0)
+    rate = th[:, 0:1] * np.exp((th[:, -1:] * NEW_X if "b" in sp.names else 0.0) + u_new[:, None])
+    sims = {"new": (TIMES, (th[:, 1:2] + np.sqrt(rate * TIMES[None] / NEW_RADIUS))[:, None, :])}
+    learned = noise_sums(Observations(obs), curves(th))
+    new_obs = Observations([new_exp])
+    table = predictive_table(new_obs, {"weights": np.full(NEW_DRAWS, 1.0 / NEW_DRAWS), "best_index": 0,
+                                       "curves": sims})
+    measured = add_measurement_band(table, new_obs, sims, np.arange(NEW_DRAWS), rng, learned)
+    add_miss_calibration(table, measured)
+    rmse, spread = median_rmse(table, "neck_ratio"), band_rms(table, "neck_ratio")
+    first = table[table["grid"] == "data"].iloc[0]
+    return {"new_pair_rmse": rmse, "new_pair_band_rms": spread, "new_pair_ratio": rmse / spread,
+            "new_pair_inside_90": inside_90(table, "neck_ratio", ("q05_measured", "q95_measured")),
+            "new_pair_rmse_quantile": float(first["rmse_quantile"]),
+            "new_pair_ratio_q05": float(first["rmse_ratio_q05"]),
+            "new_pair_ratio_q95": float(first["rmse_ratio_q95"])}
 
 
 def iteration_efficiency(space, record) -> float:
@@ -236,6 +308,26 @@ def run(replicates: int, processes: int = 2, settings: str = "wide", centred: bo
     return pd.DataFrame([row for part in parts for row in part])
 
 
+def new_pair_summary(rows: pd.DataFrame) -> pd.DataFrame:
+    """Over replicates, the prediction of each replicate's new pair: the share of its points inside
+    the 90 % band of a new measurement (mean, and its 5-95 % over replicates), the
+    Kolmogorov-Smirnov p-value of ``rmse_quantile`` against uniform, the share of replicates whose
+    RMSE is within a factor 1.5 of the band's RMS spread (what one calibrated pair gives), and the
+    median range of ratios the bands call typical."""
+    per = rows.groupby("replicate").first()
+    q = per["new_pair_rmse_quantile"].to_numpy()
+    ratio = per["new_pair_ratio"].to_numpy()
+    inside = per["new_pair_inside_90"].to_numpy()
+    return pd.DataFrame([{
+        "n": len(per), "inside_90_mean": inside.mean(), "inside_90_q05": np.quantile(inside, 0.05),
+        "inside_90_q95": np.quantile(inside, 0.95), "rmse_quantile_mean": q.mean(),
+        "rmse_quantile_ks_pvalue": stats.kstest(q, "uniform").pvalue,
+        "ratio_within_1p5": float(np.mean((ratio >= 1 / 1.5) & (ratio <= 1.5))),
+        "ratio_median": float(np.median(ratio)),
+        "ratio_q05_median": per["new_pair_ratio_q05"].median(),
+        "ratio_q95_median": per["new_pair_ratio_q95"].median()}])
+
+
 def plot(rows: pd.DataFrame, summary: pd.DataFrame, path: Path) -> None:
     import matplotlib
 
@@ -256,6 +348,9 @@ def plot(rows: pd.DataFrame, summary: pd.DataFrame, path: Path) -> None:
     for name in names:
         g = rows[rows["quantity"].str.startswith("u_")] if name.startswith("u") else rows[rows["quantity"] == name]
         ax2.hist(g["rank"], bins=10, range=(0, 1), histtype="step", density=True, label=name)
+    per = rows.groupby("replicate").first()
+    ax2.hist(per["new_pair_rmse_quantile"], bins=10, range=(0, 1), histtype="step", density=True, color="k",
+             lw=2, label="new pair's miss (rmse_quantile)")
     ax2.axhline(1.0, color="k", ls=":")
     ax2.set(xlabel="posterior rank of the truth", ylabel="density", title="ranks (uniform if calibrated)")
     ax2.legend(fontsize=8)
@@ -293,6 +388,15 @@ def main(argv=None):
     print("90 % coverage of all quantities by the true tau: " + ", ".join(
         f"{lo:.1f}-{min(hi, TAU_MAX):.1f}: {rows[rows['replicate'].isin(tau[(tau >= lo) & (tau < hi)].index)]['inside_90'].mean():.2f}"
         for lo, hi in bands))
+    new = new_pair_summary(rows)
+    new.to_csv(OUT / f"{stem}_new_pair.csv", index=False, float_format="%.6g")
+    n = new.iloc[0]
+    print(f"a new pair at x = {NEW_X:+.3f} predicted from each replicate's posterior: {n['inside_90_mean']:.3f} of "
+          f"its points inside the 90 % band of a new measurement (5-95 % over replicates "
+          f"{n['inside_90_q05']:.2f}-{n['inside_90_q95']:.2f}); rmse_quantile mean {n['rmse_quantile_mean']:.3f}, "
+          f"KS p = {n['rmse_quantile_ks_pvalue']:.3f} against uniform; RMSE within 1.5x of the band's RMS in "
+          f"{n['ratio_within_1p5']:.0%} of replicates (median ratio {n['ratio_median']:.2f}, a band's own "
+          f"5-95 % range {n['ratio_q05_median']:.2f}-{n['ratio_q95_median']:.2f}, medians)")
     plot(rows, summary, OUT / f"{stem}.png")
 
 

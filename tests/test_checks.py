@@ -188,6 +188,54 @@ def test_band_rms_is_the_sigma_of_a_normal_band():
     assert np.isnan(band_rms(table, "temperature"))
 
 
+def _shift_and_noise(rng, m, n_points, shift_sd, noise_sd):
+    """m curves about 0: a shift common to the whole curve (a new pair's effect) plus white noise."""
+    return shift_sd * rng.standard_normal((m, 1)) + noise_sd * rng.standard_normal((m, n_points))
+
+
+def test_miss_calibration_of_a_shift_is_the_folded_normal_and_of_white_noise_near_one():
+    """The RMSE/band-RMS ratios a calibrated band allows: for a shift common to the whole curve the
+    ratio is |z| (5-95 %: 0.0627 and 1.9600, the folded normal's quantiles); for white noise over
+    T = 400 points it concentrates at 1 (sd 1/sqrt(2T) = 0.035)."""
+    from scipy import stats
+
+    from sintercal.comparison import miss_calibration
+
+    rng = np.random.default_rng(11)
+    zero = np.zeros(400)
+    shift = _shift_and_noise(rng, 40000, 400, 0.05, 0.0)
+    _, lo, hi = miss_calibration(zero, zero, shift, np.full(400, 0.05 * stats.norm.ppf(0.95)))
+    assert (lo, hi) == pytest.approx((stats.norm.ppf(0.525), stats.norm.ppf(0.975)), rel=0.03)
+    white = _shift_and_noise(rng, 4000, 400, 0.0, 0.01)
+    _, lo, hi = miss_calibration(zero, zero, white, np.full(400, 0.01 * stats.norm.ppf(0.95)))
+    assert 1 - 2.2 * 0.035 < lo < 1 - 1.1 * 0.035 and 1 + 1.1 * 0.035 < hi < 1 + 2.2 * 0.035
+
+
+def test_miss_quantile_is_uniform_for_an_observation_from_the_band_and_extreme_otherwise():
+    """An observation drawn like the band's own draws falls at a uniform quantile of their RMSEs
+    (Kolmogorov-Smirnov over 400 such observations, fixed seed); the median itself is at 0, and a
+    miss far beyond the band at 1."""
+    from scipy import stats
+
+    from sintercal.comparison import miss_calibration
+
+    rng = np.random.default_rng(5)
+    median, half = np.linspace(0.2, 0.6, 25), np.full(25, 0.03)
+    draws = median + _shift_and_noise(rng, 2000, 25, 0.03, 0.01)
+    q = [miss_calibration(median + _shift_and_noise(rng, 1, 25, 0.03, 0.01)[0], median, draws, half)[0]
+         for _ in range(400)]
+    assert stats.kstest(q, "uniform").pvalue > 0.01
+    assert miss_calibration(median, median, draws, half)[0] == 0.0
+    assert miss_calibration(median + 1.0, median, draws, half)[0] == 1.0
+    # a band too narrow (draws with half the spread of the observations) puts misses high
+    narrow = median + _shift_and_noise(rng, 2000, 25, 0.015, 0.005)
+    q_narrow = [miss_calibration(median + _shift_and_noise(rng, 1, 25, 0.03, 0.01)[0], median, narrow, half)[0]
+                for _ in range(200)]
+    assert np.mean(q_narrow) > 0.75
+    with pytest.raises(ValueError, match="25 observed points"):
+        miss_calibration(median, median, draws[:, :24], half)
+
+
 def test_members_of_a_noise_group_need_one_grid_of_correlation_times():
     from sintercal.calibration.likelihood import grouped_sums
     from sintercal.errors import InputError

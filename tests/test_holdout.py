@@ -134,6 +134,38 @@ def test_holdout_prediction_of_a_twin_is_the_truth(repo_root):
     np.testing.assert_allclose(half, 0.029200, rtol=0.06)
     np.testing.assert_allclose(0.5 * (neck["q95_measured"] + neck["q05_measured"]), twin, atol=2e-3)
     assert table.loc[table["grid"] == "model", "q05_measured"].isna().all()
+    # the twin is the median itself: no draw of the band misses by less (quantile 0). A draw's
+    # RMSE over the n = 39 points is sigma sqrt(chi2_n / n) with sigma^2 = 0.01^2 / E, E ~ Exp(1) =
+    # chi2_2 / 2: RMSE^2 / 0.01^2 ~ F(n, 2), against the band's RMS 2.9200 x 0.01 / 1.6449
+    from scipy import stats
+
+    every = table[table["observable"] == "neck_ratio"]
+    assert (every["rmse_quantile"] == 0.0).all() and len(neck) == 39
+    want = 0.01 * np.sqrt(stats.f.ppf([0.05, 0.95], 39, 2)) / (stats.t.ppf(0.95, 2) * 0.01 / 1.6448536269514722)
+    np.testing.assert_allclose(every[["rmse_ratio_q05", "rmse_ratio_q95"]].iloc[0], want, rtol=0.06)
+
+
+def test_a_holdout_missing_beyond_its_band_is_reported(repo_root):
+    """The twin of the test above shifted by 0.3 (thirty times the prior's sigma scale): a draw of
+    the band misses by as much only where its sigma exceeds about 0.3, sigma^2 = 0.01^2 / E with
+    E ~ Exp(1) below 0.0011 (0.11 % of the draws), so it is reported as too narrow a band; the
+    unshifted twin (the median itself) is not."""
+    from sintercal.predictive import bands_too_narrow
+
+    case = _ungrouped(load_case(repo_root / "config/cases/ps_joint_kinetic_without_e23.yaml"))
+    truth = np.array([[1e13, 10.0, 700.0, 2e-5, 1e7]])
+    held = holdout_case(case)
+    run = simulate_samples(held, truth, scenes(held, CONSTANT_ABSORPTION))["ps_e23"]
+    times = case.holdout_experiment.data["neck_ratio"][0]
+    twin = np.interp(times, run["times_s"], run["neck_ratio"][0])
+    found = {}
+    for shift in (0.0, 0.3):
+        shifted = case.with_experiment(case.holdout_experiment.with_series("neck_ratio", times, twin + shift))
+        table = holdout_table(shifted, np.repeat(truth, 5, axis=0), np.full(5, 0.2), np.zeros(5),
+                              CONSTANT_ABSORPTION, seed=3)
+        found[shift] = bands_too_narrow(table)
+    assert "ps_e23.neck_ratio" not in found[0.0]
+    assert found[0.3]["ps_e23.neck_ratio"] == pytest.approx(1.0 - 0.0011, abs=0.001)
 
 
 def test_holdout_band_takes_sigma_learned_from_its_noise_group(repo_root):
@@ -243,6 +275,7 @@ def test_model_comparison_pools_each_cases_points_and_its_holdouts():
     held = _predictive("a", "neck_ratio", [0.52, 0.65], [0.50, 0.60], q05=np.array([0.49, 0.62]),
                        q95=np.array([0.55, 0.70]), holdout="a")
     held["q05_measured"], held["q95_measured"] = [0.45, 0.55], [0.60, 0.75]  # both points inside
+    held["series"], held["rmse_quantile"] = "a.neck_ratio", 0.7
     table = model_comparison_table(cases, evidence, predictive, {"joint_without_a": held})
     rows = table.set_index("case")
     assert rows.loc["joint", "neck_rmse"] == pytest.approx(0.0353553, rel=1e-5)
@@ -252,6 +285,7 @@ def test_model_comparison_pools_each_cases_points_and_its_holdouts():
         assert rows.loc[name, "holdout_inside_90_model"] == pytest.approx(0.5)
         assert rows.loc[name, "holdout_inside_90"] == pytest.approx(1.0)
         assert rows.loc[name, "holdout_experiments"] == "a"
+        assert rows.loc[name, "holdout_rmse_quantile"] == 0.7  # one held-out series: its own
         assert not rows.loc[name, "holdout_extrapolated"]  # a table without the column: inside
     assert np.isnan(rows.loc["paper", "holdout_rmse"]) and rows.loc["paper", "n_parameters"] == 30
     assert rows.loc["paper", "model"] == "paper" and rows.loc["joint", "log_evidence"] == 10.0

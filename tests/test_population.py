@@ -598,7 +598,10 @@ def test_sbc_smoke_run_of_the_pooled_filter():
     noise's correlation time drawn from the prior the analysis assumes): every run reaches the
     posterior, and the 50 % and 90 % coverage of the shared parameters, the spread and the effects
     lie inside the binomial 99 % band (the 200-replicate runs, free and centred effects:
-    docs/verification.md; centred effects are checked against an exact posterior above)."""
+    docs/verification.md; centred effects are checked against an exact posterior above). A sixth
+    pair of each replicate's population, predicted as the pipeline predicts a hold-out, keeps its
+    points inside the band of a new measurement near the nominal rate, and where its miss falls
+    among those its band allows (``rmse_quantile``) passes a uniformity test."""
     sys.path.insert(0, str(REPO / "benchmarks"))
     import pooled_coverage
 
@@ -610,6 +613,11 @@ def test_sbc_smoke_run_of_the_pooled_filter():
     # each replicate's proposals at beta = 1: a Kish ESS / N of their own samples, in (0, 1]
     per = rows.groupby("replicate")["iteration_ess_per_n"].first()
     assert ((per > 0) & (per <= 1)).all(), per
+    # a sixth pair of each replicate's population, predicted like a hold-out: its points inside
+    # the band of a new measurement near the nominal 90 %, and its miss where the band allows
+    new = pooled_coverage.new_pair_summary(rows).iloc[0]
+    assert 0.8 <= new["inside_90_mean"] <= 0.98, new
+    assert new["rmse_quantile_ks_pvalue"] > 0.01, new
 
 
 def test_a_pair_never_measured_carries_the_spread_between_pairs():

@@ -461,8 +461,11 @@ def test_holdout_case_predicts_its_left_out_energy_and_lands_in_the_comparison(t
     assert cmp.loc["ps_joint_kinetic", "n_experiments"] == 5
     assert cmp.loc["ps_joint_kinetic_without_e23", "n_experiments"] == 4
     rmse = float(np.sqrt(np.mean((neck["q50"] - neck["experiment"]) ** 2)))
+    quantile = neck["rmse_quantile"].iloc[0]
+    assert 0.0 <= quantile <= 1.0 and (neck["rmse_ratio_q05"] < neck["rmse_ratio_q95"]).all()
     for name in cmp.index:
         assert cmp.loc[name, "holdout_rmse"] == pytest.approx(rmse, rel=1e-9)
+        assert cmp.loc[name, "holdout_rmse_quantile"] == pytest.approx(quantile, rel=1e-9)
         assert cmp.loc[name, "model"] == "kinetic" and cmp.loc[name, "holdout_experiments"] == "ps_e23"
 
 

@@ -21,8 +21,8 @@ from .config import Case
 #: model_comparison.csv columns, in order
 COLUMNS = ("case", "model", "population", "n_parameters", "n_experiments", "log_evidence", "mc_error",
            "log_evidence_neck", "mc_error_neck", "at_posterior", "neck_rmse", "temperature_rmse_K",
-           "holdout_rmse", "holdout_band_rms", "holdout_inside_90", "holdout_inside_90_model",
-           "holdout_experiments", "holdout_extrapolated")
+           "holdout_rmse", "holdout_band_rms", "holdout_rmse_quantile", "holdout_inside_90",
+           "holdout_inside_90_model", "holdout_experiments", "holdout_extrapolated")
 #: half-width of a 5-95 % normal band in standard deviations
 Z90 = 1.6448536269514722
 
@@ -41,8 +41,63 @@ def band_rms(predictive: pd.DataFrame, observable: str) -> float:
     rows = predictive[(predictive["grid"] == "data") & (predictive["observable"] == observable)]
     if rows.empty or "q95_measured" not in rows:
         return float("nan")
-    half = (rows["q95_measured"] - rows["q05_measured"]) / (2.0 * Z90)
-    return float(np.sqrt(np.mean(half ** 2)))
+    return _rms_of_band(0.5 * (rows["q95_measured"] - rows["q05_measured"]).to_numpy())
+
+
+def _rms_of_band(half_width) -> float:
+    """RMS standard deviation of a normal band with 5-95 % half-widths ``half_width[T]``."""
+    return float(np.sqrt(np.mean((np.asarray(half_width, dtype=float) / Z90) ** 2)))
+
+
+def miss_calibration(observed, median, pseudo, half_width) -> tuple[float, float, float]:
+    """How a prediction's miss compares with the misses its own band of a new measurement allows.
+
+    A single pair's RMSE about the median is one draw: even for a calibrated prediction it lies
+    anywhere in a range set by what dominates the band (a shift common to the whole curve, such as
+    a new pair's effect, makes the RMSE/band-RMS ratio as wide as |z| for a standard normal z: 0.06
+    to 1.96 at 5-95 %). This gives that range and where the observed miss falls in it.
+
+    Parameters
+    ----------
+    observed, median : ndarray[T]
+        The measured points and the prediction's median at them (one unit).
+    pseudo : ndarray[M, T]
+        Draws of a new measurement at those points: posterior draws of the curve plus noise (the
+        draws the band's quantiles were taken from).
+    half_width : ndarray[T]
+        Half-widths of the band's 5-95 % interval.
+
+    Returns
+    -------
+    quantile : float
+        Share of the draws whose RMSE about the median is below the observed RMSE (ties count
+        half): uniform on (0, 1) for a calibrated prediction; near 1 when the band is too narrow,
+        near 0 when it is too wide.
+    ratio_q05, ratio_q95 : float
+        The 5 % and 95 % quantiles of the draws' RMSE over the band's RMS spread
+        (:func:`band_rms`): the ratios a calibrated prediction gives.
+    """
+    observed, median = np.asarray(observed, dtype=float), np.asarray(median, dtype=float)
+    pseudo = np.atleast_2d(np.asarray(pseudo, dtype=float))
+    if pseudo.shape[1] != observed.size or median.size != observed.size or not observed.size:
+        raise ValueError(f"miss_calibration: {observed.size} observed points, {median.size} medians, "
+                         f"draws of {pseudo.shape[1]} points")
+    rmse_obs = np.sqrt(np.mean((observed - median) ** 2))
+    rmse = np.sqrt(np.mean((pseudo - median) ** 2, axis=1))
+    quantile = (np.sum(rmse < rmse_obs) + 0.5 * np.sum(rmse == rmse_obs)) / rmse.size
+    spread = _rms_of_band(half_width)
+    lo, hi = np.quantile(rmse / spread, [0.05, 0.95]) if spread > 0 else (np.nan, np.nan)
+    return float(quantile), float(lo), float(hi)
+
+
+def rmse_quantile(predictive: pd.DataFrame, observable: str) -> float:
+    """The ``rmse_quantile`` of the one held-out series of ``observable`` in a hold-out table
+    (:func:`miss_calibration`); NaN without it, or for several held-out series pooled (each has
+    its own)."""
+    rows = predictive[(predictive["grid"] == "data") & (predictive["observable"] == observable)]
+    if rows.empty or "rmse_quantile" not in rows or rows["series"].nunique() != 1:
+        return float("nan")
+    return float(rows["rmse_quantile"].iloc[0])
 
 
 def median_rmse(predictive: pd.DataFrame, observable: str) -> float:
@@ -88,7 +143,10 @@ def model_comparison_table(cases: dict, evidence: dict, predictive: dict, holdou
     ``holdout_inside_90`` is the share of held-out neck points inside the band of a new
     measurement (posterior draws plus noise), ``holdout_inside_90_model`` inside the parameters'
     band alone, ``holdout_band_rms`` the RMS spread that band implies (:func:`band_rms`: a
-    prediction whose band is honest has an RMSE near it), ``holdout_extrapolated`` whether a
+    prediction whose band is honest has an RMSE near it on average over pairs), ``holdout_rmse_quantile`` where the
+    held-out neck's RMSE falls among the RMSEs of its band's own draws (:func:`miss_calibration`;
+    uniform over hold-outs when the bands are honest; NaN for the pooled rows of a base case),
+    ``holdout_extrapolated`` whether a
     held-out pair lies outside the covariate range of the pairs that calibrated it (its band then
     assumes the population's trend holds beyond its data).
     """
@@ -114,6 +172,7 @@ def model_comparison_table(cases: dict, evidence: dict, predictive: dict, holdou
             "temperature_rmse_K": median_rmse(predictive[name], "temperature"),
             "holdout_rmse": median_rmse(held, "neck_ratio") if held is not None else float("nan"),
             "holdout_band_rms": band_rms(held, "neck_ratio") if held is not None else float("nan"),
+            "holdout_rmse_quantile": rmse_quantile(held, "neck_ratio") if held is not None else float("nan"),
             "holdout_inside_90": (inside_90(held, "neck_ratio", ("q05_measured", "q95_measured"))
                                   if held is not None else float("nan")),
             "holdout_inside_90_model": inside_90(held, "neck_ratio") if held is not None else float("nan"),

@@ -446,7 +446,7 @@ def predict_holdout(case_path, samples_csv, absorption_path, out_csv, temperatur
     from sintercal.calibration.naming import series_name
     from sintercal.comparison import inside_90
     from sintercal.io.tables import write_csv
-    from sintercal.predictive import case_rmse_table, holdout_table
+    from sintercal.predictive import MISS_QUANTILE_WARN, bands_too_narrow, case_rmse_table, holdout_table
 
     case, theta, weights, log_likelihood = posterior_samples(case_path, samples_csv)
     table = holdout_table(case, theta, weights, log_likelihood, absorption_path, temperature_mode,
@@ -461,6 +461,11 @@ def predict_holdout(case_path, samples_csv, absorption_path, out_csv, temperatur
                  "parameters' band (%d distinct posterior draws)", case.name, row.series,
                  row.observable, row.rmse_q50, row.unit, row.n_points, 100 * measured,
                  100 * row.inside_90, table["n_draws"].iloc[0])
+    for series, quantile in bands_too_narrow(table).items():
+        log.warning("%s: held-out %s misses by more than %.1f %% of its band's own draws of a new "
+                    "measurement do (rmse_quantile %.3f): the band is too narrow for this miss, a "
+                    "misfit the noise model does not carry", case.name, series,
+                    100 * (1.0 - MISS_QUANTILE_WARN), quantile)
     return table
 
 

@@ -250,10 +250,13 @@ def sigma_draws(observations, simulations, draws, rng) -> dict:
     return out
 
 
-def add_measurement_band(table, observations, simulations, draws, rng, learned=None) -> None:
+def add_measurement_band(table, observations, simulations, draws, rng, learned=None) -> dict:
     """Columns ``q05_measured, q95_measured`` on the ``data`` rows of a predictive table: the
     5-95 % band of a new measurement, each equal-weight posterior draw plus ``NOISE_DRAWS`` noise
     draws (the marginal per point, which an AR(1) correlation leaves unchanged).
+
+    Returns ``{series: draws[M, T]}``, the draws of a new measurement the band was taken from, in
+    the table's units at the series' data rows.
 
     Parameters
     ----------
@@ -272,6 +275,7 @@ def add_measurement_band(table, observations, simulations, draws, rng, learned=N
 
     table["q05_measured"] = np.nan
     table["q95_measured"] = np.nan
+    measurements = {}
     for exp in observations:
         times, curves = simulations[exp.name]
         x = interpolate_curves(np.asarray(times, float), np.asarray(curves, float), exp.times)[draws, 0, :]
@@ -292,6 +296,40 @@ def add_measurement_band(table, observations, simulations, draws, rng, learned=N
         offset = report_units(exp.observables[0])[2]
         table.loc[rows, "q05_measured"] = q05 + offset
         table.loc[rows, "q95_measured"] = q95 + offset
+        measurements[exp.name] = noisy + offset
+    return measurements
+
+
+#: a series whose miss exceeds that of all but this share of its band's own draws is reported by
+#: :func:`bands_too_narrow` (a calibrated band puts this share of hold-outs there)
+MISS_QUANTILE_WARN = 0.005
+
+
+def bands_too_narrow(table) -> dict:
+    """``{series: rmse_quantile}`` of the series of a table with :func:`add_miss_calibration`'s
+    columns whose miss exceeds that of more than ``1 - MISS_QUANTILE_WARN`` of their band's own
+    draws: a misfit the band does not carry (model error the noise model does not describe)."""
+    if "rmse_quantile" not in table:
+        return {}
+    q = table.groupby("series", sort=False)["rmse_quantile"].first()
+    return {str(k): float(v) for k, v in q[q > 1.0 - MISS_QUANTILE_WARN].items()}
+
+
+def add_miss_calibration(table, measurements: dict) -> None:
+    """Columns ``rmse_quantile, rmse_ratio_q05, rmse_ratio_q95`` on every row of each series of
+    ``measurements`` (:func:`add_measurement_band`'s draws): where the series' RMSE about its
+    median falls among the RMSEs of the band's own draws, and the range of RMSE/band-RMS ratios
+    a calibrated prediction gives (:func:`sintercal.comparison.miss_calibration`)."""
+    from sintercal.comparison import miss_calibration
+
+    for column in ("rmse_quantile", "rmse_ratio_q05", "rmse_ratio_q95"):
+        table[column] = np.nan
+    for name, draws in measurements.items():
+        series = table["series"] == name
+        rows = table[series & (table["grid"] == "data")]
+        values = miss_calibration(rows["experiment"].to_numpy(), rows["q50"].to_numpy(), draws,
+                                  0.5 * (rows["q95_measured"] - rows["q05_measured"]).to_numpy())
+        table.loc[series, ["rmse_quantile", "rmse_ratio_q05", "rmse_ratio_q95"]] = values
 
 
 def holdout_table(case: Case, theta, weights, log_likelihood, absorption=None,
@@ -321,8 +359,10 @@ def holdout_table(case: Case, theta, weights, log_likelihood, absorption=None,
         calibration's best sample) with ``q05_measured, q95_measured`` (the band of a new
         measurement: the draws plus the series' noise, on the data rows; a noise ``group`` the
         calibration shared gives its sigma as learned there), ``energy_uJ`` [uJ],
-        ``holdout`` (the experiment's name), ``n_draws`` (distinct samples simulated) and
-        ``extrapolated`` (:func:`~sintercal.config.case.covariate_extrapolated`).
+        ``holdout`` (the experiment's name), ``n_draws`` (distinct samples simulated),
+        ``extrapolated`` (:func:`~sintercal.config.case.covariate_extrapolated`) and, per series,
+        ``rmse_quantile, rmse_ratio_q05, rmse_ratio_q95`` (:func:`add_miss_calibration`: the
+        miss against the misses the band itself allows).
     """
     predict = holdout_case(case)
     if predict is None:
@@ -340,13 +380,14 @@ def holdout_table(case: Case, theta, weights, log_likelihood, absorption=None,
                                        log_likelihood, n_draws, seed)
         learned = noise_sums(observations_from_case(case), to_simulations(case, calibrated))
     draws = np.repeat(np.arange(len(row_weights)), row_weights.astype(int))  # the best has weight 0
-    add_measurement_band(table, observations, pool["curves"], draws, np.random.default_rng([seed, 1]),
-                         learned)
+    measurements = add_measurement_band(table, observations, pool["curves"], draws,
+                                        np.random.default_rng([seed, 1]), learned)
     exp = predict.experiments[0]
     table.insert(1, "energy_uJ", experiment_laser_energy_J(case, exp) * 1e6)
     table["holdout"] = exp.name
     table["n_draws"] = len(row_weights) - 1
     table["extrapolated"] = _extrapolated(case, exp)
+    add_miss_calibration(table, measurements)
     return table
 
 

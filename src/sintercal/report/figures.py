@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from .plots import (plot_absorption, plot_corner, plot_iterations, plot_parameters_vs_energy,
                     plot_predictions, plot_predictive, plot_summary)
 
@@ -56,8 +58,14 @@ def case_figures(case_path, predictive_csv, samples_csv, iterations_csv, calibra
 def holdout_figure(case: str, holdout_csv, path) -> Path:
     """A hold-out case's left-out experiment against its prediction (``holdout.csv``)."""
     table = _read_csv(holdout_csv)
-    return plot_predictive(table, path, title=f"{case}: {table['holdout'].iloc[0]} predicted from "
-                           "the other experiments' posterior")
+    title = f"{case}: {table['holdout'].iloc[0]} predicted from the other experiments' posterior"
+    neck = table[(table["observable"] == "neck_ratio") & (table["grid"] == "data")]
+    if "rmse_quantile" in neck and neck["rmse_quantile"].notna().any():
+        rmse = float(np.sqrt(np.mean((neck["q50"] - neck["experiment"]) ** 2)))
+        # where the miss falls among the misses of the band's own draws (uniform when honest)
+        title += (f"\nneck RMSE {rmse:.3g}, above {100 * neck['rmse_quantile'].iloc[0]:.0f} % of the misses "
+                  "its band allows")
+    return plot_predictive(table, path, title=title)
 
 
 def predictions_figure(case: str, predictions_csv, path) -> Path:
