@@ -249,7 +249,8 @@ def new_pair_check(rng, sp, truth, e, sigma, tc, obs, theta, w) -> dict:
     from sintercal.predictive import add_measurement_band, add_miss_calibration, noise_sums
 
     slope = truth[-1] if "b" in sp.names else 0.0
-    clean = truth[1] + np.sqrt(truth[0] * np.exp(slope * NEW_X + new_pair_truth(rng, sp, truth, e)) * TIMES / NEW_RADIUS)
+    log_rate = slope * NEW_X + new_pair_truth(rng, sp, truth, e)
+    clean = truth[1] + np.sqrt(truth[0] * np.exp(log_rate) * TIMES / NEW_RADIUS)
     noise = {**NOISE, "correlation": "ar1", "correlation_time_s": list(CORRELATION_GRID), "group": "neck"}
     new_exp = Experiment("new", TIMES, ("neck_ratio",), clean + ar1_noise(rng, sigma, tc), noise=noise)
     draws = resample_equal_weights(w, NEW_DRAWS, rng)

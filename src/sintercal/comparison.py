@@ -143,12 +143,12 @@ def model_comparison_table(cases: dict, evidence: dict, predictive: dict, holdou
     ``holdout_inside_90`` is the share of held-out neck points inside the band of a new
     measurement (posterior draws plus noise), ``holdout_inside_90_model`` inside the parameters'
     band alone, ``holdout_band_rms`` the RMS spread that band implies (:func:`band_rms`: a
-    prediction whose band is honest has an RMSE near it on average over pairs), ``holdout_rmse_quantile`` where the
-    held-out neck's RMSE falls among the RMSEs of its band's own draws (:func:`miss_calibration`;
-    uniform over hold-outs when the bands are honest; NaN for the pooled rows of a base case),
-    ``holdout_extrapolated`` whether a
-    held-out pair lies outside the covariate range of the pairs that calibrated it (its band then
-    assumes the population's trend holds beyond its data).
+    prediction whose band is honest has an RMSE near it on average over pairs),
+    ``holdout_rmse_quantile`` where the held-out neck's RMSE falls among the RMSEs of its band's
+    own draws (:func:`miss_calibration`; uniform over hold-outs when the bands are honest; NaN for
+    a base case's pooled hold-outs), ``holdout_extrapolated`` whether a held-out pair lies outside
+    the covariate range of the pairs that calibrated it (its band then assumes the population's
+    trend holds beyond its data).
     """
     predictions = {}  # case -> [hold-out tables that predict one of its experiments]
     for name, table in holdout.items():
@@ -172,7 +172,8 @@ def model_comparison_table(cases: dict, evidence: dict, predictive: dict, holdou
             "temperature_rmse_K": median_rmse(predictive[name], "temperature"),
             "holdout_rmse": median_rmse(held, "neck_ratio") if held is not None else float("nan"),
             "holdout_band_rms": band_rms(held, "neck_ratio") if held is not None else float("nan"),
-            "holdout_rmse_quantile": rmse_quantile(held, "neck_ratio") if held is not None else float("nan"),
+            "holdout_rmse_quantile": (rmse_quantile(held, "neck_ratio") if held is not None
+                                      else float("nan")),
             "holdout_inside_90": (inside_90(held, "neck_ratio", ("q05_measured", "q95_measured"))
                                   if held is not None else float("nan")),
             "holdout_inside_90_model": inside_90(held, "neck_ratio") if held is not None else float("nan"),
