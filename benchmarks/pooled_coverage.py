@@ -392,7 +392,8 @@ def main(argv=None):
     new = new_pair_summary(rows)
     new.to_csv(OUT / f"{stem}_new_pair.csv", index=False, float_format="%.6g")
     n = new.iloc[0]
-    print(f"a new pair at x = {NEW_X:+.3f} predicted from each replicate's posterior: {n['inside_90_mean']:.3f} of "
+    where = f" at x = {NEW_X:+.3f}" if args.trend else ""
+    print(f"a new pair{where} predicted from each replicate's posterior: {n['inside_90_mean']:.3f} of "
           f"its points inside the 90 % band of a new measurement (5-95 % over replicates "
           f"{n['inside_90_q05']:.2f}-{n['inside_90_q95']:.2f}); rmse_quantile mean {n['rmse_quantile_mean']:.3f}, "
           f"KS p = {n['rmse_quantile_ks_pvalue']:.3f} against uniform; RMSE within 1.5x of the band's RMS in "
