@@ -50,6 +50,44 @@ def test_ar1_equals_multivariate_normal_with_ou_covariance():
     np.testing.assert_allclose(noise.log_likelihood(r, t), want, rtol=0, atol=1e-10)
 
 
+def test_matern32_equals_multivariate_normal_with_its_covariance_and_breaks():
+    """The whitened form equals the full Gaussian of the Matern-3/2 covariance on an uneven grid,
+    block-diagonal across a break (the two segments independent)."""
+    t = np.array([0.0, 0.1, 0.15, 0.4, 0.41, 1.0, 1.3, 1.32])
+    length, sigma = 0.3, 0.7
+    d = np.sqrt(3.0) * np.abs(t[:, None] - t[None, :]) / length
+    cov = sigma ** 2 * (1.0 + d) * np.exp(-d)
+    cov[(t[:, None] <= 0.5) != (t[None, :] <= 0.5)] = 0.0
+    r = np.random.default_rng(3).multivariate_normal(np.zeros(t.size), cov, size=3)
+    noise = NoiseModel("fixed", sigma=sigma, correlation="matern32", correlation_time_s=length,
+                       correlation_breaks_s=(0.5,))
+    want = stats.multivariate_normal(np.zeros(t.size), cov).logpdf(r)
+    np.testing.assert_allclose(noise.log_likelihood(r, t), want, rtol=0, atol=1e-10)
+    with pytest.raises(ValueError, match="singular"):  # a repeated time: no density
+        NoiseModel("fixed", sigma=sigma, correlation="matern32", correlation_time_s=length).log_likelihood(
+            r[:, :3], np.array([0.0, 0.1, 0.1]))
+
+
+def test_matern32_carries_a_smooth_misfits_size_where_ar1_does_not():
+    """Residuals drawn from a smooth (Matern-3/2, length 0.5 s) process of sigma 3 on a 0.018 s
+    grid: sigma's posterior under that correlation centres on 3, while an AR(1) at 0.1 s reads the
+    smooth path as one of a third of the size (its innovations see only the small steps), so the
+    band of a new measurement it implies would be three times too narrow."""
+    from sintercal.calibration.noise import matern32_factor
+
+    t = np.linspace(0.0, 2.5, 141)
+    r = 3.0 * (np.random.default_rng(1).standard_normal((200, t.size)) @ matern32_factor(t, 0.5).T)
+
+    def sigma_median(noise):
+        s, log_det = noise.sum_of_squares(r, t)
+        return float(np.median(noise.draw_sigma_given(s, t.size, np.random.default_rng(0), log_det)))
+
+    smooth = sigma_median(NoiseModel("estimated", scale=1.5, correlation="matern32", correlation_time_s=0.5))
+    rough = sigma_median(NoiseModel("estimated", scale=1.5, correlation="ar1", correlation_time_s=0.1))
+    assert smooth == pytest.approx(3.0, rel=0.05)
+    assert rough < 0.35 * 3.0
+
+
 def test_ar1_effective_points_limits():
     t = np.linspace(0, 1, 101)
     assert effective_points(t) == 101

@@ -160,7 +160,7 @@ def test_a_bad_grid_of_correlation_times_is_refused():
     for grid in ([0.2], [0.2, 0.2], [-0.1, 0.2]):
         with pytest.raises(ConfigError, match="correlation_time_s"):
             NoiseModel(scale=0.01, correlation="ar1", correlation_time_s=grid)
-    with pytest.raises(ConfigError, match="needs correlation ar1"):
+    with pytest.raises(ConfigError, match="needs a correlation with a time scale"):
         NoiseModel(scale=0.01, correlation_time_s=[0.0, 0.2])
 
 

@@ -19,6 +19,9 @@ MODELS = {
     "estimated": NoiseModel("estimated", scale=0.2, shape=1.5),
     "estimated_ar1": NoiseModel("estimated", scale=0.2, shape=1.0, correlation="ar1",
                                 correlation_time_s=0.3, correlation_breaks_s=(1.0,)),
+    "fixed_matern32": NoiseModel("fixed", sigma=0.4, correlation="matern32", correlation_time_s=0.2),
+    "estimated_matern32_breaks": NoiseModel("estimated", scale=0.2, shape=1.0, correlation="matern32",
+                                            correlation_time_s=0.3, correlation_breaks_s=(1.0,)),
 }
 
 
@@ -76,11 +79,12 @@ def test_group_terms_sum_to_the_joint_likelihood_and_copies_get_none():
                                compute_log_likelihood(one, sims, 3), rtol=0, atol=1e-10)
 
 
-def test_a_grid_groups_terms_sum_to_the_grid_average_of_the_joint_likelihood():
+@pytest.mark.parametrize("correlation", ["ar1", "matern32"])
+def test_a_grid_groups_terms_sum_to_the_grid_average_of_the_joint_likelihood(correlation):
     """A noise group with a grid of correlation times: the chain rule of the grid mixture over the
     group's members in order adds up to the likelihood the filter weights (the grid average of
     each time's joint likelihood), draw by draw, with one term per measured point."""
-    grid = dict(kind="estimated", scale=0.02, shape=1.0, group="necks", correlation="ar1",
+    grid = dict(kind="estimated", scale=0.02, shape=1.0, group="necks", correlation=correlation,
                 correlation_time_s=[0.0, 0.05, 0.3])
     t1, t2 = np.linspace(0, 1, 25), np.linspace(0.1, 0.9, 17)
     obs = Observations([

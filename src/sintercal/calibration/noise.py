@@ -27,6 +27,15 @@ Correlation of neighbouring residuals
     to the next one after it (``phi_i = 0`` there): the segments are independent AR(1) series. A
     jump across a gap much shorter than tau is otherwise one innovation ``~ jump / sqrt(2 dt / tau)``
     that outweighs every other residual of the series.
+    ``matern32``: the Matern-3/2 correlation ``(1 + sqrt(3) |dt| / l) exp(-sqrt(3) |dt| / l)``
+    with ``l = correlation_time_s``, for a misfit that is *smooth* (a model's shape against a
+    smooth curve). An AR(1) path is rough at every scale: it reads a smooth residual of amplitude
+    A as a process of marginal sigma ~ A sqrt((1 - phi) / (1 + phi)), far below A, so the band of
+    a new measurement it gives is too narrow; a Matern-3/2 path is once differentiable and
+    carries A. The residuals are whitened by the Cholesky factor L of the correlation matrix
+    (block-diagonal across breaks): ``e = L^-1 r``, ``S = sum e_i^2``, and the log-determinant
+    adds ``-sum log L_ii``; each e_i is the residual given the earlier ones, so the terms chain
+    as the AR(1) innovations do.
 
 Shared noise level
     ``group``: series with the same group name share one unknown sigma (one instrument, one
@@ -42,8 +51,10 @@ Shared noise level
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 
 import numpy as np
+from scipy.linalg import solve_triangular
 from scipy.special import gammaln, logsumexp
 
 from sintercal.errors import ConfigError
@@ -53,7 +64,9 @@ KINDS = ("fixed", "estimated")
 #: rise by 10-300 K, so 1e-9 is far below any measurement and 1e4 far above any signal, while
 #: sigma^2 and S / sigma^2 stay finite in float64 (1e-300 underflowed to "no finite log-weight").
 NOISE_LEVEL_RANGE = (1e-9, 1e4)
-CORRELATIONS = ("none", "ar1")
+CORRELATIONS = ("none", "ar1", "matern32")
+#: the correlations with a time scale (``correlation_time_s``) and breaks
+TIMED_CORRELATIONS = ("ar1", "matern32")
 
 
 @dataclass(frozen=True)
@@ -71,11 +84,12 @@ class NoiseModel:
         1/scale^2``.
     shape : float
         Inverse-gamma shape ``a`` (> 0; small is weak: 1 means about one pseudo-observation).
-    correlation : {"none", "ar1"}
+    correlation : {"none", "ar1", "matern32"}
     correlation_time_s : float or None
-        ``tau`` of the AR(1) correlation [s] (required for ``"ar1"``).
+        ``tau`` of the AR(1) correlation, or the length ``l`` of the Matern-3/2 one [s] (required
+        for either); a list: a grid the likelihood averages over (0: independent residuals).
     correlation_breaks_s : tuple of float
-        Times [s] across which the AR(1) correlation does not carry (``"ar1"`` only).
+        Times [s] across which the correlation does not carry (``"ar1"`` and ``"matern32"``).
     group : str or None
         Name of the set of series that share this sigma (``kind="estimated"`` only; all members
         need the same kind, scale, shape and ``one_curve``); None: the series has its own.
@@ -115,9 +129,10 @@ class NoiseModel:
         positive("shape")
         grid = self.correlation_time_s
         if isinstance(grid, (list, tuple)):
-            if self.correlation != "ar1":
-                raise ConfigError("a grid of correlation times needs correlation ar1",
-                                  key="noise.correlation_time_s", value=list(grid))
+            if self.correlation not in TIMED_CORRELATIONS:
+                raise ConfigError(f"a grid of correlation times needs a correlation with a time scale "
+                                  f"({', '.join(TIMED_CORRELATIONS)})", key="noise.correlation_time_s",
+                                  value=list(grid))
             ok = all(not isinstance(v, bool) and isinstance(v, (int, float)) and np.isfinite(v) and v >= 0
                      for v in grid)
             if not ok or len(grid) < 2 or len(set(grid)) != len(grid):
@@ -125,14 +140,14 @@ class NoiseModel:
                                   ">= 0 [s] (0: independent residuals)", key="noise.correlation_time_s",
                                   value=list(grid))
             object.__setattr__(self, "correlation_time_s", tuple(sorted(float(v) for v in grid)))
-        elif self.correlation == "ar1":
+        elif self.correlation in TIMED_CORRELATIONS:
             positive("correlation_time_s")
         breaks = self.correlation_breaks_s
         if breaks is None or isinstance(breaks, (str, bytes)) or not hasattr(breaks, "__iter__"):
             raise ConfigError("must be a list of times [s]", key="noise.correlation_breaks_s", value=breaks)
         breaks = tuple(breaks)
-        if breaks and self.correlation != "ar1":
-            raise ConfigError("breaks cut an AR(1) correlation: set correlation ar1 or drop them",
+        if breaks and self.correlation not in TIMED_CORRELATIONS:
+            raise ConfigError("breaks cut a correlation: set correlation ar1 or matern32, or drop them",
                               key="noise.correlation_breaks_s", value=list(breaks))
         for b in breaks:
             if isinstance(b, bool) or not isinstance(b, (int, float)) or not np.isfinite(b):
@@ -215,7 +230,7 @@ class NoiseModel:
         if not self.correlation_grid:
             return innovation_sum_of_squares(residuals, times, self.correlation,
                                              self.correlation_time_s, self.correlation_breaks_s)
-        pairs = [innovation_sum_of_squares(residuals, times, "ar1", tau, self.correlation_breaks_s)
+        pairs = [innovation_sum_of_squares(residuals, times, self.correlation, tau, self.correlation_breaks_s)
                  for tau in self.correlation_grid]
         return np.stack([s for s, _ in pairs], axis=-1), np.array([d for _, d in pairs])
 
@@ -311,14 +326,60 @@ def ar1_steps(times, tau, breaks=()):
 
 def innovation_sum_of_squares(residuals, times, correlation="none", tau=None, breaks=()):
     """``(S[N], log_det)``: the sum of squared (decorrelated) residuals and the correlation's
-    log-determinant term ``-1/2 sum log(1 - phi_i^2)`` (0 without correlation); ``breaks``
-    [s] cut the AR(1) chain (see the module docstring)."""
+    log-determinant term, ``-1/2 log det R`` of the correlation matrix R: ``-1/2 sum log(1 -
+    phi_i^2)`` for AR(1), ``-sum log L_ii`` for Matern-3/2, 0 without correlation or at ``tau``
+    0; ``breaks`` [s] cut the correlation (see the module docstring)."""
     r = np.atleast_2d(np.asarray(residuals, dtype=float))
-    if correlation == "none":
+    if correlation == "none" or float(tau) == 0.0:
         return np.sum(r * r, axis=1), 0.0
+    if correlation == "matern32":
+        factor = matern32_factor(times, tau, breaks)
+        e = whiten(r, factor)
+        return np.sum(e * e, axis=1), -float(np.sum(np.log(np.diag(factor))))
     phi, one_minus = ar1_steps(times, tau, breaks)
     e = decorrelate(r, phi, one_minus)
     return np.sum(e * e, axis=1), -0.5 * float(np.sum(np.log(one_minus)))
+
+
+def matern32_factor(times, length, breaks=()) -> np.ndarray:
+    """Lower Cholesky factor ``L[n, n]`` of the Matern-3/2 correlation matrix of ``times[n]`` [s]
+    with length ``length`` [s], zero between points a break separates (block-diagonal).
+
+    Raises
+    ------
+    ValueError
+        Where the matrix is singular to working precision (repeated times, or points much closer
+        than the length on a long, dense grid), naming the length to shorten.
+    """
+    t = np.asarray(times, dtype=float)
+    cuts = tuple(sorted(float(b) for b in breaks))
+    return _matern32_factor(t.tobytes(), t.size, float(length), cuts)
+
+
+@lru_cache(maxsize=64)
+def _matern32_factor(times_bytes: bytes, n: int, length: float, breaks: tuple) -> np.ndarray:
+    # the likelihood asks for the same series' factor at every iteration: cached by value
+    t = np.frombuffer(times_bytes, dtype=float, count=n)
+    d = np.sqrt(3.0) * np.abs(t[:, None] - t[None, :]) / length
+    k = (1.0 + d) * np.exp(-d)
+    segment = np.searchsorted(np.asarray(breaks, dtype=float), t, side="left")  # breaks before t
+    k[segment[:, None] != segment[None, :]] = 0.0
+    try:
+        factor = np.linalg.cholesky(k)
+    except np.linalg.LinAlgError:
+        factor = None
+    if factor is None or not np.all(np.diag(factor) > 1e-7):
+        raise ValueError(f"the Matern-3/2 correlation of {n} points over {t[0]:g}-{t[-1]:g} s at "
+                         f"correlation_time_s {length:g} is singular to working precision (repeated "
+                         f"or very close times): use a shorter correlation time or fewer points")
+    factor.setflags(write=False)
+    return factor
+
+
+def whiten(r, factor) -> np.ndarray:
+    """``e[N, n]`` with ``L e = r`` for residuals ``r[N, n]`` and a lower factor ``L`` (forward
+    substitution: e_i is r_i less what the earlier points predict, over its conditional sd)."""
+    return solve_triangular(factor, np.atleast_2d(r).T, lower=True, check_finite=False).T
 
 
 def decorrelate(r, phi, one_minus):
@@ -331,10 +392,13 @@ def decorrelate(r, phi, one_minus):
 
 def innovations(residuals, times, correlation="none", tau=None, breaks=()) -> np.ndarray:
     """The independent innovations of residuals ``r[n]`` (or ``[N, n]``) under the correlation
-    model: the residuals themselves without correlation, the AR(1)-decorrelated ones with it."""
+    model: the residuals themselves without correlation, the AR(1)-decorrelated or
+    Matern-whitened ones with it."""
     r = np.asarray(residuals, dtype=float)
-    if correlation == "none":
+    if correlation == "none" or float(tau) == 0.0:
         return r.copy()
+    if correlation == "matern32":
+        return whiten(r, matern32_factor(times, tau, breaks)).reshape(r.shape)
     phi, one_minus = ar1_steps(times, tau, breaks)
     return decorrelate(np.atleast_2d(r), phi, one_minus).reshape(r.shape)
 
@@ -345,5 +409,7 @@ def effective_points(times, correlation="none", tau=None, breaks=()) -> float:
     t = np.asarray(times, dtype=float)
     if correlation == "none":
         return float(t.size)
+    if correlation != "ar1":
+        raise ValueError(f"effective_points counts AR(1) series, not {correlation!r}")
     phi, _ = ar1_steps(t, tau, breaks)
     return float(1.0 + np.sum((1.0 - phi) / (1.0 + phi)))

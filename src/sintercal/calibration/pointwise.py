@@ -8,6 +8,9 @@ weighted:
 * AR(1) correlation: the term of point i is that of its innovation
   ``e_i = (r_i - phi_i r_{i-1}) / sqrt(1 - phi_i^2)`` with its share ``-1/2 log(1 - phi_i^2)`` of
   the log-determinant (point 1 and the first point after a correlation break: ``e_i = r_i``);
+* Matern-3/2 correlation: ``e = L^-1 r`` with L the Cholesky factor of the correlation matrix,
+  e_i the residual given the earlier ones over its conditional sd ``L_ii``, with the share
+  ``-log L_ii``;
 * fixed sigma: ``log N(e_i; 0, sigma^2)``;
 * sigma marginalised under InvGamma(a, b): a Student-t of the innovation given the earlier ones
   of its series (or of its noise group, whose members share sigma, in order),
@@ -32,7 +35,7 @@ import numpy as np
 from scipy.special import gammaln, logsumexp
 
 from .likelihood import interpolate_curves, is_copy, noise_key
-from .noise import ar1_steps, decorrelate
+from .noise import ar1_steps, decorrelate, matern32_factor, whiten
 
 
 def _steps(noise, times) -> tuple[np.ndarray, np.ndarray]:
@@ -47,6 +50,9 @@ def innovations(noise, residuals, times) -> tuple[np.ndarray, np.ndarray]:
     r = np.atleast_2d(np.asarray(residuals, dtype=float))
     if noise.correlation == "none":
         return r, np.zeros(r.shape[1])
+    if noise.correlation == "matern32":
+        factor = matern32_factor(times, noise.correlation_time_s, noise.correlation_breaks_s)
+        return whiten(r, factor), -np.log(np.diag(factor))
     phi, one_minus = _steps(noise, times)
     return decorrelate(r, phi, one_minus), np.r_[0.0, -0.5 * np.log(one_minus)]
 
@@ -57,6 +63,8 @@ def measurement_noise(noise, sigma, times, rng) -> np.ndarray:
     :func:`innovations`)."""
     sigma = np.asarray(sigma, dtype=float)
     out = sigma[:, None] * rng.standard_normal((sigma.size, np.asarray(times).size))
+    if noise.correlation == "matern32":
+        return out @ matern32_factor(times, noise.correlation_time_s, noise.correlation_breaks_s).T
     if noise.correlation == "ar1":
         phi, one_minus = _steps(noise, times)
         for i in range(1, out.shape[1]):
