@@ -340,6 +340,11 @@ def test_an_unbroken_ar1_series_across_a_jump_names_file_and_key(project):
     text = _refusal(project, "unbroken", doc)
     assert "experiments.0.noise.temperature.correlation_breaks_s" in text
     assert "0.8 -> 0.800001" in text
+    doc["experiments"][0]["noise"]["temperature"]["correlation"] = "matern32"  # a smooth one too
+    text = _refusal(project, "unbroken_smooth", doc)
+    assert "experiments.0.noise.temperature.correlation_breaks_s" in text and "(matern32)" in text
+    for name in ("ps_joint_kinetic_smooth_temperature", "ps_joint_kinetic_pooled_smooth_temperature"):
+        observations_from_case(load_case(project / f"{name}.yaml"))
     for name in ("ps_e19", "ps_e23_kinetic", "ps_joint", "ps_joint_kinetic"):  # the shipped ones pass
         observations_from_case(load_case(project / f"{name}.yaml"))
 

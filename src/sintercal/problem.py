@@ -72,10 +72,12 @@ def observations_from_case(case: Case):
     observable's default) and its ``weight`` (``experiments[].weights``: the ``grainlearning``
     likelihood multiplies its chi-square by it; under ``bayesian`` only 0, dropping the series,
     is allowed: :func:`sintercal.config.noise.counted_series`). A noise model the series' times
-    break (an AR(1) step far shorter than its correlation time) or that cannot share its group's
+    break (a step far shorter than its correlation time), a Matern correlation matrix that is
+    singular, or that cannot share its group's
     sigma is refused naming the case file and key.
     """
     from sintercal.calibration import Experiment, Observations
+    from sintercal.calibration.noise import matern32_factor
     from sintercal.config.noise import counted_series, noise_key
     from sintercal.errors import ConfigError
 
@@ -90,13 +92,22 @@ def observations_from_case(case: Case):
         close = noise.close_steps(times) if noise is not None else []
         if len(close):
             k = int(close[0])
-            raise ConfigError(f"AR(1) residuals across {float(times[k])!r} -> {float(times[k + 1])!r} s, "
+            raise ConfigError(f"correlated ({noise.correlation}) residuals across {float(times[k])!r} -> "
+                              f"{float(times[k + 1])!r} s, "
                               f"{float(times[k + 1] - times[k]):.3g} s apart against a correlation "
                               f"time of {noise.correlation_time_s!r} s: a jump there would outweigh "
                               f"every other point of the series; add the time to "
                               f"correlation_breaks_s (a discontinuity) or drop one point",
                               file=case.source_file, key=f"{here}.correlation_breaks_s",
                               value=list(noise.correlation_breaks_s))
+        if noise is not None and noise.correlation == "matern32":
+            for length in noise.correlation_grid or (noise.correlation_time_s,):
+                try:  # a singular correlation matrix has no density: refuse it before any run
+                    if length > 0:
+                        matern32_factor(times, length, noise.correlation_breaks_s)
+                except ValueError as exc:
+                    raise ConfigError(str(exc), file=case.source_file, key=f"{here}.correlation_time_s",
+                                      value=length) from None
         if noise is not None and noise.group is not None:
             first = groups.setdefault(noise.group, (noise, here, np.asarray(times, float)))
             conflict = noise.sharing_conflict(first[0])

@@ -215,9 +215,10 @@ class NoiseModel:
         return self.log_likelihood_of_sums(s, r.shape[1], log_det)
 
     def close_steps(self, times, fraction: float = 1e-3) -> np.ndarray:
-        """Indices i of AR(1) steps ``t_i -> t_{i+1}`` shorter than ``fraction * tau`` that no
-        break cuts: a jump there would be one innovation outweighing the rest of the series."""
-        if self.correlation != "ar1":
+        """Indices i of steps ``t_i -> t_{i+1}`` shorter than ``fraction`` of the (longest)
+        correlation time or length that no break cuts: a jump there would be one innovation
+        outweighing the rest of the series (AR(1) and Matern-3/2 alike)."""
+        if self.correlation not in TIMED_CORRELATIONS:
             return np.zeros(0, dtype=int)
         t = np.asarray(times, dtype=float)
         tau = max(self.correlation_grid or (self.correlation_time_s,))
