@@ -1,5 +1,6 @@
 """The bayesian likelihood: noise models, tempering to beta = 1, evidence, known posteriors."""
 
+import dataclasses
 import logging
 import warnings
 
@@ -250,6 +251,44 @@ def test_memoised_proposal_densities_give_the_weights_of_a_fresh_analysis():
     np.testing.assert_array_equal(log_mixture_density(space, samples, swapped, memo),
                                   log_mixture_density(space, samples, swapped))
     assert not np.array_equal(first, log_mixture_density(space, samples, swapped, memo))
+
+
+def test_stored_density_increments_give_a_job_the_weights_of_a_fresh_analysis(tmp_path, monkeypatch):
+    """The cluster path analyses each iteration in a process of its own, reading the earlier ones
+    from their files: with the share of the proposals' densities each of them stored, a job
+    evaluates the new iteration's block and the new proposal only, (2k + 1) N rows at iteration
+    k instead of (k + 1)^2 N, and its weights, beta and evidence equal the in-process run's, bit
+    for bit; a history without stored densities is evaluated afresh, to the same bits."""
+    from sintercal.calibration import posterior
+    from sintercal.calibration.filter import analyse
+    from sintercal.calibration.posterior import ProposalDensities
+    from sintercal.calibration.store import read_records, write_record
+
+    space, obs, model, *_ = _linear_problem(sigma=0.01)
+    f = IterativeFilter(space, obs, {"n_samples": 60, "max_num_components": 2}, seed=5)
+    recs = [r for r in f.run(model, 9) if r.analysed]
+    evaluated = []
+    real = posterior.log_proposal_density
+    monkeypatch.setattr(posterior, "log_proposal_density",
+                        lambda sp, q, theta: evaluated.append(len(theta)) or real(sp, q, theta))
+    files = []
+    for k, rec in enumerate(recs):
+        history = read_records(files) if files else []
+        memo = ProposalDensities.from_history(space, history)
+        evaluated.clear()
+        done = analyse(space, f.observations, f.settings, rec, history=history, densities=memo)
+        assert sum(evaluated) == (2 * k + 1) * 60
+        np.testing.assert_array_equal(done.weights, rec.weights)
+        assert done.beta == rec.beta and done.log_evidence == rec.log_evidence
+        done.densities = memo.increment(k, done.n_samples)
+        files.append(tmp_path / f"analysed_{k:03d}.h5")
+        write_record(files[-1], done, space)
+    bare = [dataclasses.replace(r, densities=None) for r in read_records(files[:-1])]
+    evaluated.clear()
+    fresh = analyse(space, f.observations, f.settings, recs[-1], history=bare,
+                    densities=ProposalDensities.from_history(space, bare))
+    assert sum(evaluated) == 9 * 9 * 60
+    np.testing.assert_array_equal(fresh.weights, recs[-1].weights)
 
 
 def test_bound_pile_up_is_flagged_and_logged_once(caplog):

@@ -11,6 +11,7 @@ writes them from the store either way.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import logging
@@ -361,6 +362,7 @@ def simulate_step(case_path, samples_path, absorption_path, rows, batch, tempera
 def analyse_step(case_path, filter_cfg, samples_path, batch_paths, history_paths, out_path):
     """Gather an iteration's batches and weight it against the analysed iterations before it."""
     from sintercal.calibration import analyse, iteration_line, read_records
+    from sintercal.calibration.posterior import ProposalDensities
     from sintercal.io.batch import read_batches
     from sintercal.problem import to_simulations
 
@@ -371,7 +373,11 @@ def analyse_step(case_path, filter_cfg, samples_path, batch_paths, history_paths
         raise ValueError(f"{batch_paths[0]}: batch parameters differ from {samples_path}")
     record.simulations = to_simulations(case, runs)
     history = read_records(list(history_paths)) if history_paths else []
-    done = analyse(space, obs, settings, record, history=history)
+    # the proposals' densities at the earlier samples, as the earlier jobs stored them: this job
+    # evaluates the new block and the new proposal only (the same values, bit for bit)
+    densities = ProposalDensities.from_history(space, history)
+    done = analyse(space, obs, settings, record, history=history, densities=densities)
+    done.densities = densities.increment(done.iteration, done.n_samples)
     _atomic_record(out_path, done, space)
     log.info("%s iteration %d: %s", case.name, done.iteration, iteration_line(done))
 
@@ -393,7 +399,7 @@ def store_from_steps(case_path, filter_cfg, root_seed, analysed_paths, store_roo
     store = open_store(store_root, space, obs, settings, root_seed,
                        physics_metadata(case, absorption_path, temperature_mode))
     for rec in read_records(list(analysed_paths)):
-        store.write(rec, space)
+        store.write(dataclasses.replace(rec, densities=None), space)  # the local store keeps none
     return case, space, obs, settings, store
 
 

@@ -119,6 +119,33 @@ class ProposalDensities:
     def __init__(self):
         self._rows = {}
 
+    @classmethod
+    def from_history(cls, space, history) -> "ProposalDensities":
+        """A memo holding every proposal's row at the samples of the analysed iterations
+        ``history`` (0 .. k-1, in order), rebuilt from what each of them stored of the rows
+        (:meth:`increment`), so that a process that reads the iterations from files (the cluster
+        path's analysis job) evaluates only the new iteration's block and proposal. Empty (every
+        row evaluated afresh) when an iteration stored none."""
+        memo = cls()
+        history = sorted(history, key=lambda h: h.iteration)
+        parts = [getattr(h, "densities", None) for h in history]
+        if not history or any(p is None for p in parts) or [h.iteration for h in history] != list(range(len(history))):
+            return memo
+        samples = [h.samples for h in history]
+        for j, h in enumerate(history):
+            row = np.concatenate([parts[j]["row"], *(parts[i]["block"][j] for i in range(j, len(history)))])
+            if row.size != sum(len(x) for x in samples):
+                return cls()  # not this history's rows: evaluate afresh
+            memo._rows[j] = (space, h.proposal, list(samples), row)
+        return memo
+
+    def increment(self, iteration: int, n_new: int) -> dict:
+        """What iteration ``iteration`` (its ``n_new`` samples last) adds to the rows, for
+        :meth:`from_history`: ``block[iteration + 1, n_new]``, every proposal 0 .. iteration at
+        the new samples, and ``row[N_before]``, the new proposal at the earlier samples."""
+        block = np.stack([self._rows[j][3][-n_new:] for j in range(iteration + 1)])
+        return {"block": block, "row": self._rows[iteration][3][:-n_new]}
+
     def row(self, space, samples, j, proposal) -> np.ndarray:
         """``log q_j`` at every sample of ``samples`` (a list of iterations' arrays)."""
         hit = self._rows.get(j)

@@ -53,6 +53,11 @@ class IterationRecord:
     converged : bool or None
         ``bayesian``: beta = 1 and ``ess_pooled >= posterior_ess`` (the run is done);
         ``grainlearning``: sigma below ``sigma_tol`` or the mean settled.
+    densities : dict or None
+        The cluster path's share of the proposals' densities at the pooled samples
+        (:meth:`~sintercal.calibration.posterior.ProposalDensities.increment`: ``block`` and
+        ``row``), so that the next analysis job does not evaluate the earlier ones again; None
+        on the local path, which keeps them in memory.
     """
 
     iteration: int
@@ -77,6 +82,7 @@ class IterationRecord:
     log_likelihood: np.ndarray | None = None
     posterior: PosteriorSummary | None = None
     converged: bool | None = None
+    densities: dict | None = None
 
     @property
     def n_samples(self) -> int:

@@ -183,6 +183,11 @@ def write_record(path, record: IterationRecord, space=None):
             for k in ("chi2", "log_likelihood", "weights"):
                 ag.create_dataset(k, data=getattr(record, k)).attrs["units"] = "1"
             ag.create_dataset("failed", data=~np.isfinite(record.chi2))
+        if record.densities is not None:  # the cluster path's share of the proposals' densities
+            dg = g.create_group("densities")
+            dg.attrs["coordinates"] = "log density in unit coordinates"
+            for k in ("block", "row"):
+                dg.create_dataset(k, data=np.asarray(record.densities[k], dtype=float)).attrs["units"] = "1"
         if record.posterior is not None:
             post = record.posterior
             qg = g.create_group("posterior")
@@ -221,6 +226,8 @@ def _read_group(g) -> IterationRecord:
         for k in _OPTIONAL:
             if k in an.attrs:
                 setattr(rec, k, float(an.attrs[k]))
+    if "densities" in g:
+        rec.densities = {k: g["densities"][k][()] for k in ("block", "row")}
     if "posterior" in g:
         q = g["posterior"]
         rec.posterior = PosteriorSummary(
