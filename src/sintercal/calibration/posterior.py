@@ -128,7 +128,7 @@ class ProposalDensities:
         row evaluated afresh) when an iteration stored none."""
         memo = cls()
         history = sorted(history, key=lambda h: h.iteration)
-        parts = [getattr(h, "densities", None) for h in history]
+        parts = [h.densities for h in history]
         if not history or any(p is None for p in parts) or [h.iteration for h in history] != list(range(len(history))):
             return memo
         samples = [h.samples for h in history]

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
+from sintercal.comparison import median_rmse
 
 from .plots import (plot_absorption, plot_corner, plot_iterations, plot_parameters_vs_energy,
                     plot_predictions, plot_predictive, plot_summary)
@@ -61,7 +61,7 @@ def holdout_figure(case: str, holdout_csv, path) -> Path:
     title = f"{case}: {table['holdout'].iloc[0]} predicted from the other experiments' posterior"
     neck = table[(table["observable"] == "neck_ratio") & (table["grid"] == "data")]
     if "rmse_quantile" in neck and neck["rmse_quantile"].notna().any():
-        rmse = float(np.sqrt(np.mean((neck["q50"] - neck["experiment"]) ** 2)))
+        rmse = median_rmse(table, "neck_ratio")
         # where the miss falls among the misses of the band's own draws (uniform when honest)
         title += (f"\nneck RMSE {rmse:.3g}, above {100 * neck['rmse_quantile'].iloc[0]:.0f} % of the misses "
                   "its band allows")
