@@ -166,6 +166,36 @@ def test_resume_after_crash_in_model(tmp_path, toy_run):
     assert len(calls) - n_before == 3  # only iterations 2, 3, 4 were simulated again
 
 
+def test_an_analysis_that_fails_keeps_its_simulations(tmp_path, toy_run, monkeypatch):
+    """Simulations are written once, with their analysis; when the analysis raises (a bug, an
+    interrupt) they are written alone first, so the resumed run does not simulate them again."""
+    import sintercal.calibration.filter as filter_module
+    from sintercal.calibration import DirectoryStore
+
+    calls, analyses = [], []
+    real = filter_module.analyse
+
+    def counted(theta):
+        calls.append(1)
+        return toy.model(theta)
+
+    def failing_third(*args, **kwargs):
+        analyses.append(1)
+        if len(analyses) == 3:
+            raise KeyboardInterrupt  # what a kill signal becomes
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(filter_module, "analyse", failing_third)
+    with pytest.raises(KeyboardInterrupt):
+        _run(5, store=tmp_path / "c", model=counted)
+    kept = DirectoryStore(tmp_path / "c").read()
+    assert [r.analysed for r in kept] == [True, True, False]
+    assert kept[2].simulations is not None
+    monkeypatch.setattr(filter_module, "analyse", real)
+    n_before = len(calls)
+    _assert_identical(toy_run, _run(5, store=tmp_path / "c", model=counted))
+    assert len(calls) - n_before == 2  # iterations 3 and 4 only: 2's simulations were kept
+
 def test_failed_samples_get_zero_weight_in_a_run():
     def sometimes_fails(theta):
         out = toy.model(theta)

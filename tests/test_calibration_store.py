@@ -229,7 +229,8 @@ def test_engine_diagnostics_are_written_whole_and_a_damaged_one_is_skipped(tmp_p
 
 def test_missing_engine_diagnostics_are_regenerated_on_resume(tmp_path, caplog, repo_root):
     """A dem_NNN.h5 whose write failed (a full disk) is written again when the case resumes, from
-    the same samples: the same curves, and the posterior untouched."""
+    the same samples: the same per-sample diagnostics, and the posterior untouched. The file keeps
+    no time series (the iteration file beside it holds the curves the filter scored)."""
     import logging
 
     import numpy as np
@@ -240,11 +241,15 @@ def test_missing_engine_diagnostics_are_regenerated_on_resume(tmp_path, caplog, 
     cfg = {"n_samples": 4, "posterior_ess": 8}
     _, _, _, _, store = calibrate_case(case, None, cfg, 2, 7, tmp_path)
     lost = store.path / "dem_001.h5"
+    keys = ("status", "handover_s", "lag")
     with h5py.File(lost, "r") as f:
-        before = f["pa12_isothermal/neck_ratio"][()]
+        before = {k: f[f"pa12_isothermal/{k}"][()] for k in keys}
+        assert set(f["pa12_isothermal"]) == set(keys)
+        assert f["pa12_isothermal"].attrs["wall_time_s"] > 0 and f["params"].shape[0] == 4
     lost.unlink()
     with caplog.at_level(logging.INFO, logger="sintercal.pipeline"):
         calibrate_case(case, None, cfg, 2, 7, tmp_path)
     assert "engine diagnostics of iteration 1 were missing; regenerated" in caplog.text
     with h5py.File(lost, "r") as f:
-        np.testing.assert_array_equal(f["pa12_isothermal/neck_ratio"][()], before)
+        for k in keys:
+            np.testing.assert_array_equal(f[f"pa12_isothermal/{k}"][()], before[k])

@@ -302,7 +302,7 @@ def calibrate_case(case_path, absorption_path, filter_cfg, max_iterations, root_
         write_batch(store.path / f"dem_{record.iteration:03d}.h5", case=case.name,
                     iteration=record.iteration, batch=0, rows=slice(0, record.n_samples),
                     samples=record.samples, names=space.names, units=space.units, runs=runs,
-                    temperature_mode=temperature_mode)
+                    temperature_mode=temperature_mode, curves=False)
 
     def progress(record, wall_s):
         log.info("%s iteration %d: %s; %.1f s", case.name, record.iteration,
@@ -318,7 +318,7 @@ def calibrate_case(case_path, absorption_path, filter_cfg, max_iterations, root_
         if record.analysed and not (store.path / f"dem_{record.iteration:03d}.h5").is_file():
             diagnostics(record, model.runs(record.samples))
             log.info("%s: engine diagnostics of iteration %d were missing; regenerated (same samples, "
-                     "same curves)", case.name, record.iteration)
+                     "same statuses)", case.name, record.iteration)
     log.info("%s: filter finished in %.1f s", case.name, time.perf_counter() - t_start)
     return case, space, obs, settings, store
 

@@ -339,11 +339,18 @@ class IterativeFilter:
             rec = records[k]
             if not rec.analysed:
                 t0 = time.perf_counter()
-                if rec.simulations is None:
+                fresh = rec.simulations is None
+                if fresh:
                     rec.simulations = model(rec.samples)
-                    save(rec)  # keep expensive simulations even if the analysis fails
-                records[k] = analyse(self.space, self.observations, self.settings, rec,
-                                     history=records[:k], densities=densities)
+                try:
+                    records[k] = analyse(self.space, self.observations, self.settings, rec,
+                                         history=records[:k], densities=densities)
+                except BaseException:
+                    # keep the expensive simulations when the analysis fails or is interrupted;
+                    # a finished analysis writes them once, with it
+                    if fresh:
+                        save(rec)
+                    raise
                 save(records[k])
                 (progress or _log_progress)(records[k], time.perf_counter() - t0)
             if self._done(records[k]):

@@ -15,7 +15,9 @@ Layout of ``batch_BBB.h5``::
     <experiment> attrs also: dt_s, fidelity (the model requested: auto, dynamic or quasistatic)
 
 These are the pair scene's arrays; another scene kind's runs name theirs in ``run["units"]``
-(array key -> unit), and those are written and read back the same way.
+(array key -> unit), and those are written and read back the same way. The engine diagnostics a
+local run keeps beside its filter store (``dem_NNN.h5``) have this layout without the time
+series: ``params`` and, per experiment, the per-sample arrays and the attributes.
 """
 
 from __future__ import annotations
@@ -48,15 +50,22 @@ def n_batches(n_samples: int, batch_size: int) -> int:
 
 
 def write_batch(path, *, case: str, iteration: int, batch: int, rows: slice, samples: np.ndarray,
-                names, units, runs: dict, temperature_mode: str = "mean") -> None:
+                names, units, runs: dict, temperature_mode: str = "mean", curves: bool = True) -> None:
     """Write one batch (``runs`` from :func:`sintercal.problem.simulate_samples`), atomically: to a
-    temporary file renamed into place, so that a run killed while writing leaves no half file."""
+    temporary file renamed into place, so that a run killed while writing leaves no half file.
+
+    ``curves=False`` keeps only the arrays of one value per sample (``status``, ``handover_s``,
+    ``lag``) beside the wall time, step and fidelity: the engine diagnostics kept beside a filter
+    store, whose iteration files already hold the curves the filter scored (the time series would
+    double the store's size, and the particles' own temperatures triple it).
+    """
     write_atomically(path, lambda tmp: _write_batch_file(
         tmp, case=case, iteration=iteration, batch=batch, rows=rows, samples=samples, names=names,
-        units=units, runs=runs, temperature_mode=temperature_mode))
+        units=units, runs=runs, temperature_mode=temperature_mode, curves=curves))
 
 
-def _write_batch_file(tmp, *, case, iteration, batch, rows, samples, names, units, runs, temperature_mode):
+def _write_batch_file(tmp, *, case, iteration, batch, rows, samples, names, units, runs, temperature_mode,
+                      curves):
     from sintercal.calibration.naming import cf_unit
 
     with h5py.File(tmp, "w") as f:
@@ -70,10 +79,17 @@ def _write_batch_file(tmp, *, case, iteration, batch, rows, samples, names, unit
             g.attrs["dt_s"] = float(run["dt_s"])
             g.attrs["fidelity"] = str(run.get("fidelity", "dynamic"))
             for key, unit in _units(run).items():
+                if not (curves or _per_sample(key, run[key], len(samples))):
+                    continue
                 d = g.create_dataset(key, data=run[key])
                 d.attrs["units"] = unit
             if "pair_temperature_K" in g:
                 g["pair_temperature_K"].attrs["mode"] = temperature_mode
+
+
+def _per_sample(key: str, values, n: int) -> bool:
+    """Whether a run's array holds one value per sample (not the output times, not a series)."""
+    return key != "times_s" and np.ndim(values) == 1 and len(values) == n
 
 
 def _units(run: dict) -> dict:
