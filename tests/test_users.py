@@ -305,6 +305,29 @@ def _pulse_predictive():
     return pd.concat(rows, ignore_index=True)
 
 
+def test_predictive_plot_puts_one_observable_per_row_and_one_experiment_per_column(figures, tmp_path):
+    """A joint case's panels: a row per observable across its experiments (the PS energies side
+    by side), not one row of ten; an experiment without an observable leaves its panel out."""
+    from sintercal.report.plots import plot_predictive, predictive_layout
+
+    one = _pulse_predictive()
+    assert predictive_layout(one) == {("pa", "neck_ratio"): (0, 0), ("pa", "temperature"): (0, 1)}
+    joint = pd.concat([one.assign(dataset=name) for name in ("e19", "e21", "e23")], ignore_index=True)
+    joint = joint[~((joint["dataset"] == "e21") & (joint["observable"] == "temperature"))]
+    layout = predictive_layout(joint)
+    assert layout == {("e19", "neck_ratio"): (0, 0), ("e21", "neck_ratio"): (0, 1),
+                      ("e23", "neck_ratio"): (0, 2), ("e19", "temperature"): (1, 0),
+                      ("e23", "temperature"): (1, 2)}
+    plot_predictive(joint, tmp_path / "j.png")
+    axes = figures[0].axes
+    shown = [ax.get_title() for ax in axes if ax.get_visible()]
+    assert shown == ["e19: neck_ratio", "e21: neck_ratio", "e23: neck_ratio", "e19: temperature",
+                     "e23: temperature"]
+    assert not axes[4].get_visible()  # e21 has no temperature
+    width, height = figures[0].get_size_inches()
+    assert width / height < 2.5  # three columns, two rows
+
+
 def _labels(ax, axis="x"):
     ax.figure.canvas.draw()
     ticks = ax.get_xticklabels() if axis == "x" else ax.get_yticklabels()

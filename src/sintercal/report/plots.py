@@ -154,15 +154,36 @@ def _figure_legend(fig, axes, where="outside lower center", fontsize=7) -> None:
                    ncol=min(len(entries), 4), frameon=False)
 
 
+def predictive_layout(predictive: pd.DataFrame) -> dict:
+    """``{(dataset, observable): (row, column)}`` of the predictive figure's panels: one row per
+    observable and one column per experiment, so that a row compares one observable across the
+    experiments (a joint case's five energies); a single experiment's observables side by side."""
+    datasets = sorted(predictive["dataset"].unique())
+    observables = sorted(predictive["observable"].unique())
+    if len(datasets) == 1:
+        return {(datasets[0], obs): (0, j) for j, obs in enumerate(observables)}
+    present = set(predictive.groupby(["dataset", "observable"]).groups)
+    return {(ds, obs): (i, j) for i, obs in enumerate(observables) for j, ds in enumerate(datasets)
+            if (ds, obs) in present}
+
+
 def plot_predictive(predictive: pd.DataFrame, path, title: str = "") -> Path:
     """Neck ratio and temperature vs time: experiment, posterior median and 5–95 % band, best sample
-    (the model on its own output grid, :func:`sintercal.predictive.case_predictive_table`)."""
-    groups = list(predictive.groupby(["dataset", "observable"], sort=True))
-    fig, axes = plt.subplots(1, len(groups), figsize=(5 * len(groups), 4.4), squeeze=False,
+    (the model on its own output grid, :func:`sintercal.predictive.case_predictive_table`); the
+    panels laid out by :func:`predictive_layout`, a panel no experiment fills left out."""
+    layout = predictive_layout(predictive)
+    rows = 1 + max(r for r, _ in layout.values())
+    cols = 1 + max(c for _, c in layout.values())
+    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.6 * rows + 0.8), squeeze=False,
                              layout="constrained")
-    for ax, ((ds, obs), g) in zip(axes[0], groups):
-        _predictive_axes(ax, g, obs, f"{ds}: {obs}")
-    _figure_legend(fig, axes[0])
+    for (ds, obs), g in predictive.groupby(["dataset", "observable"], sort=True):
+        _predictive_axes(axes[layout[ds, obs]], g, obs, f"{ds}: {obs}")
+    used = set(layout.values())
+    for r in range(rows):
+        for c in range(cols):
+            if (r, c) not in used:
+                axes[r, c].set_visible(False)
+    _figure_legend(fig, [axes[rc] for rc in sorted(used)])
     fig.suptitle(title)
     return _save(fig, path)
 
