@@ -80,6 +80,35 @@ def test_ar1_innovations_are_what_the_likelihood_sums():
     assert np.array_equal(innovations(r[0], t), r[0])
 
 
+def test_correlated_draws_invert_the_innovations_and_carry_the_correlation():
+    """correlate() is the inverse of innovations() (AR(1) and Matern-3/2, a break included), and
+    the residuals it makes from independent draws have the model's correlation matrix; a grid's
+    rows each take their own correlation time."""
+    from sintercal.calibration.noise import correlate, matern32_factor
+
+    rng = np.random.default_rng(12)
+    t = np.sort(rng.uniform(0, 2, 30))
+    e = rng.normal(0, 1, (5, 30))
+    for correlation in ("ar1", "matern32"):
+        r = correlate(e, t, correlation, 0.3, (1.0,))
+        np.testing.assert_allclose(innovations(r, t, correlation, 0.3, (1.0,)), e, atol=1e-10)
+    np.testing.assert_array_equal(correlate(e, t), e)
+    z = rng.standard_normal((40_000, 30))
+    cov = np.cov(correlate(z, t, "ar1", 0.3, (1.0,)), rowvar=False)
+    expected = np.exp(-np.abs(t[:, None] - t[None, :]) / 0.3)
+    across = (t[:, None] <= 1.0) != (t[None, :] <= 1.0)
+    expected[across] = 0.0  # no correlation across the break
+    np.testing.assert_allclose(cov, expected, atol=0.03)
+    factor = matern32_factor(t, 0.3, (1.0,))
+    cov = np.cov(correlate(z, t, "matern32", 0.3, (1.0,)), rowvar=False)
+    np.testing.assert_allclose(cov, factor @ factor.T, atol=0.03)
+    grid = NoiseModel(correlation="ar1", correlation_time_s=[0, 0.1, 0.5], scale=1.0)
+    pick = np.array([0, 2, 1, 2, 0])
+    out = grid.correlated(e, t, pick)
+    for row, g in enumerate(pick):
+        np.testing.assert_array_equal(out[row], correlate(e[row:row + 1], t, "ar1", (0, 0.1, 0.5)[g])[0])
+
+
 def test_runs_and_lag1_of_known_sequences():
     assert runs_test([1, 1, -1, -1, 1])[0] == 3
     runs, mu, z = runs_test([1, -1] * 10)

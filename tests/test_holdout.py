@@ -134,15 +134,28 @@ def test_holdout_prediction_of_a_twin_is_the_truth(repo_root):
     np.testing.assert_allclose(half, 0.029200, rtol=0.06)
     np.testing.assert_allclose(0.5 * (neck["q95_measured"] + neck["q05_measured"]), twin, atol=2e-3)
     assert table.loc[table["grid"] == "model", "q05_measured"].isna().all()
-    # the twin is the median itself: no draw of the band misses by less (quantile 0). A draw's
-    # RMSE over the n = 39 points is sigma sqrt(chi2_n / n) with sigma^2 = 0.01^2 / E, E ~ Exp(1) =
-    # chi2_2 / 2: RMSE^2 / 0.01^2 ~ F(n, 2), against the band's RMS 2.9200 x 0.01 / 1.6449
+    # the twin is the median itself: no draw of the band misses by less (quantile 0). A draw is
+    # a whole new curve: sigma^2 = 0.01^2 / E, E ~ Exp(1), times AR(1) noise at a correlation time
+    # from the case's grid (uniform: no data on it), so its RMSE over the n = 39 points spreads
+    # wider than the F(n, 2) law of independent noise; against the band's RMS 2.9200 x 0.01 / 1.6449
     from scipy import stats
+
+    from sintercal.calibration.noise import correlate
 
     every = table[table["observable"] == "neck_ratio"]
     assert (every["rmse_quantile"] == 0.0).all() and len(neck) == 39
-    want = 0.01 * np.sqrt(stats.f.ppf([0.05, 0.95], 39, 2)) / (stats.t.ppf(0.95, 2) * 0.01 / 1.6448536269514722)
+    band_rms = stats.t.ppf(0.95, 2) * 0.01 / 1.6448536269514722
+    rng = np.random.default_rng(11)
+    grid = (0.0, 0.05, 0.1, 0.2, 0.5, 1.0)
+    pick = rng.integers(len(grid), size=60_000)
+    unit = np.vstack([correlate(rng.standard_normal(((pick == g).sum(), 39)), times, "ar1", tau)
+                      for g, tau in enumerate(grid)])
+    sigma = 0.01 / np.sqrt(rng.exponential(size=len(unit)))
+    rmse = sigma * np.sqrt(np.mean(unit ** 2, axis=1))
+    want = np.quantile(rmse, [0.05, 0.95]) / band_rms
     np.testing.assert_allclose(every[["rmse_ratio_q05", "rmse_ratio_q95"]].iloc[0], want, rtol=0.06)
+    white = 0.01 * np.sqrt(stats.f.ppf([0.05, 0.95], 39, 2)) / band_rms
+    assert want[0] < 0.8 * white[0]  # correlation widens the range, measurably
 
 
 def test_a_holdout_missing_beyond_its_band_is_reported(repo_root):
@@ -245,6 +258,54 @@ def test_posterior_predictive_band_of_a_calibrated_series_is_student_t():
     shared = band("neck")
     for name in shared:  # one sigma for both: the pooled misfit
         np.testing.assert_allclose(shared[name], half_width(30 * 1e-4 + 50 * 9e-4, 80), rtol=0.03)
+
+
+def test_a_new_measurement_of_a_correlated_series_is_drawn_correlated():
+    """The band of a new measurement is the marginal per point, the same whatever the
+    correlation (same draws); the whole new measurements it returns carry the series' AR(1)
+    correlation, so that the miss of a curve whose noise is correlated falls uniformly among
+    theirs, which independent draws would put at the ends."""
+    from scipy import stats
+
+    from sintercal.calibration import Experiment, Observations
+    from sintercal.calibration.noise import correlate
+    from sintercal.calibration.summary import predictive_table
+    from sintercal.comparison import miss_calibration
+    from sintercal.predictive import add_measurement_band
+
+    t = np.linspace(0.05, 4.0, 80)
+    x = 0.2 + 0.1 * t
+    curves = {"a.neck_ratio": (t, np.repeat(x[None, None], 4, axis=0))}
+    pool = {"weights": np.full(4, 1 / 4), "best_index": 0, "curves": curves}
+
+    def measured(correlation):
+        noise = {"kind": "fixed", "sigma": 0.01, "correlation": correlation}
+        if correlation != "none":
+            noise["correlation_time_s"] = 0.5
+        obs = Observations([Experiment("a.neck_ratio", t, ("neck_ratio",), x, noise=noise)])
+        table = predictive_table(obs, pool)
+        draws = add_measurement_band(table, obs, curves, np.repeat(np.arange(4), 100),
+                                     np.random.default_rng(5))["a.neck_ratio"]
+        data = table[table["grid"] == "data"]
+        return data, draws
+
+    white, white_draws = measured("none")
+    ar1, ar1_draws = measured("ar1")
+    np.testing.assert_array_equal(ar1["q05_measured"], white["q05_measured"])  # the marginal band
+    np.testing.assert_array_equal(ar1["q95_measured"], white["q95_measured"])
+
+    def lag1(draws):
+        z = (draws - x) / 0.01
+        return float(np.mean(z[:, 1:] * z[:, :-1]))
+
+    phi = np.exp(-(t[1] - t[0]) / 0.5)
+    assert lag1(ar1_draws) == pytest.approx(phi, abs=0.02) and abs(lag1(white_draws)) < 0.02
+    truths = 0.01 * correlate(np.random.default_rng(100).standard_normal((200, 80)), t, "ar1", 0.5)
+    half = 0.5 * (ar1["q95_measured"] - ar1["q05_measured"]).to_numpy()
+    q_ar1 = [miss_calibration(x + r, x, ar1_draws, half)[0] for r in truths]
+    q_white = [miss_calibration(x + r, x, white_draws, half)[0] for r in truths]
+    assert stats.kstest(q_ar1, "uniform").pvalue > 0.01
+    assert stats.kstest(q_white, "uniform").pvalue < 1e-6
 
 
 def _predictive(dataset, observable, q50, experiment, q05=None, q95=None, holdout=None):

@@ -117,7 +117,8 @@ def case_results(store, problem, *, model, root_seed: int, raytrace_path, absorp
         w = np.where(np.isfinite(pool["weights"]), pool["weights"], 0.0)
         rng = np.random.default_rng([root_seed, 2])
         draws = resample_equal_weights(w / w.sum(), HOLDOUT_DRAWS, rng)
-        add_measurement_band(predictive, obs, pool["curves"], draws, rng, noise_sums(obs, pool["curves"]))
+        add_measurement_band(predictive, obs, pool["curves"], draws, rng, noise_sums(obs, pool["curves"]),
+                             return_draws=False)
     predictive["series"] = predictive["series"].map(series_name)  # the unit is in its own column
     t["predictive"] = predictive
     t["correlation"] = correlation_table(space, pool)

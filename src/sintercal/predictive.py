@@ -250,13 +250,17 @@ def sigma_draws(observations, simulations, draws, rng) -> dict:
     return out
 
 
-def add_measurement_band(table, observations, simulations, draws, rng, learned=None) -> dict:
+def add_measurement_band(table, observations, simulations, draws, rng, learned=None,
+                         return_draws: bool = True) -> dict:
     """Columns ``q05_measured, q95_measured`` on the ``data`` rows of a predictive table: the
     5-95 % band of a new measurement, each equal-weight posterior draw plus ``NOISE_DRAWS`` noise
-    draws (the marginal per point, which an AR(1) correlation leaves unchanged).
+    draws (the marginal per point, which the series' correlation leaves unchanged).
 
-    Returns ``{series: draws[M, T]}``, the draws of a new measurement the band was taken from, in
-    the table's units at the series' data rows.
+    Returns ``{series: draws[M, T]}``, whole new measurements in the table's units at the series'
+    data rows: the same draws with their noise correlated as the series' noise model says (AR(1)
+    or Matern-3/2, at each draw's correlation time where the model has a grid), which the spread
+    of a whole curve's miss needs (:func:`add_miss_calibration`); independent noise would make
+    large misses of a correlated series look rarer than they are.
 
     Parameters
     ----------
@@ -270,6 +274,8 @@ def add_measurement_band(table, observations, simulations, draws, rng, learned=N
         posterior given that row's sums
         (:meth:`~sintercal.calibration.noise.NoiseModel.draw_sigma_given`); any other from its
         noise model before data (:meth:`~sintercal.calibration.noise.NoiseModel.draw_sigma`).
+    return_draws : bool
+        False: the band columns only, and an empty dict (the draws are not correlated).
     """
     from sintercal.calibration.likelihood import interpolate_curves, noise_key
 
@@ -281,21 +287,32 @@ def add_measurement_band(table, observations, simulations, draws, rng, learned=N
         x = interpolate_curves(np.asarray(times, float), np.asarray(curves, float), exp.times)[draws, 0, :]
         sums = (learned or {}).get(noise_key(exp))
         keep = np.all(np.isfinite(x), axis=1)
+        grid = exp.noise.correlation_grid
         if sums is None:
             x = x[keep]
             sigma = exp.noise.draw_sigma(len(x) * NOISE_DRAWS, rng)
+            # no data on the correlation time: the grid's uniform prior, from a stream of its own
+            # so that the band's draws stay those of the series' noise level alone
+            pick = rng.spawn(1)[0].integers(len(grid), size=len(sigma)) if grid else None
         else:
             s = np.asarray(sums[0], dtype=float)[draws]
             keep &= np.all(np.isfinite(s.reshape(len(s), -1)), axis=1)
             x = x[keep]
-            sigma = exp.noise.draw_sigma_given(np.repeat(s[keep], NOISE_DRAWS, axis=0), sums[1], rng,
-                                               sums[2])
-        noisy = np.repeat(x, NOISE_DRAWS, axis=0) + sigma[:, None] * rng.standard_normal((len(sigma), x.shape[1]))
+            s = np.repeat(s[keep], NOISE_DRAWS, axis=0)
+            pick = exp.noise.draw_correlation_given(s, sums[1], rng, sums[2]) if s.ndim == 2 else None
+            sigma = exp.noise.draw_sigma_given(s, sums[1], rng, sums[2], pick=pick)
+        unit_draws = rng.standard_normal((len(sigma), x.shape[1]))
+        mean = np.repeat(x, NOISE_DRAWS, axis=0)
+        noisy = mean + sigma[:, None] * unit_draws
         q05, q95 = np.quantile(noisy, [0.05, 0.95], axis=0)
         rows = (table["series"] == exp.name) & (table["grid"] == "data")
         offset = report_units(exp.observables[0])[2]
         table.loc[rows, "q05_measured"] = q05 + offset
         table.loc[rows, "q95_measured"] = q95 + offset
+        if not return_draws:
+            continue
+        if exp.noise.correlation != "none":
+            noisy = mean + sigma[:, None] * exp.noise.correlated(unit_draws, exp.times, pick)
         measurements[exp.name] = noisy + offset
     return measurements
 

@@ -246,6 +246,22 @@ class NoiseModel:
             tau = self.correlation_grid[int(np.argmax(ll[0]))]
         return innovations(residuals, times, self.correlation, tau, self.correlation_breaks_s)
 
+    def correlated(self, e, times, pick=None) -> np.ndarray:
+        """Unit-variance residuals ``[N, n]`` with this model's correlation from independent unit
+        draws ``e[N, n]`` at ``times[n]`` [s] (:func:`correlate`); with a grid each row at its
+        correlation time ``pick[N]`` (indices into :attr:`correlation_grid`)."""
+        e = np.atleast_2d(np.asarray(e, dtype=float))
+        if not self.correlation_grid:
+            return correlate(e, times, self.correlation, self.correlation_time_s,
+                             self.correlation_breaks_s)
+        pick = np.asarray(pick)
+        out = np.empty_like(e)
+        for g, tau in enumerate(self.correlation_grid):
+            rows = pick == g
+            if rows.any():
+                out[rows] = correlate(e[rows], times, self.correlation, tau, self.correlation_breaks_s)
+        return out
+
     def log_likelihood_of_sums(self, s, n: int, log_det) -> np.ndarray:
         """Log-likelihood ``[N]`` from the (decorrelated) sums of squares ``s[N]`` of ``n`` points
         with the correlation term ``log_det``: one series, or a group's sums added. With a grid of
@@ -402,6 +418,25 @@ def innovations(residuals, times, correlation="none", tau=None, breaks=()) -> np
         return whiten(r, matern32_factor(times, tau, breaks)).reshape(r.shape)
     phi, one_minus = ar1_steps(times, tau, breaks)
     return decorrelate(np.atleast_2d(r), phi, one_minus).reshape(r.shape)
+
+
+def correlate(e, times, correlation="none", tau=None, breaks=()) -> np.ndarray:
+    """Residuals ``r[N, n]`` of unit marginal variance with the model's correlation, made from
+    independent unit innovations ``e[N, n]`` at ``times[n]`` [s]: the inverse of
+    :func:`innovations` (AR(1): ``r_1 = e_1``, ``r_i = phi_i r_{i-1} + sqrt(1 - phi_i^2) e_i``;
+    Matern-3/2: ``r = L e``). ``e`` itself without correlation."""
+    e = np.atleast_2d(np.asarray(e, dtype=float))
+    if correlation == "none" or float(tau) == 0.0:
+        return e.copy()
+    if correlation == "matern32":
+        return e @ matern32_factor(times, tau, breaks).T
+    phi, one_minus = ar1_steps(times, tau, breaks)
+    scale = np.sqrt(one_minus)
+    r = np.empty_like(e)
+    r[:, 0] = e[:, 0]
+    for i in range(1, e.shape[1]):
+        r[:, i] = phi[i - 1] * r[:, i - 1] + scale[i - 1] * e[:, i]
+    return r
 
 
 def effective_points(times, correlation="none", tau=None, breaks=()) -> float:
