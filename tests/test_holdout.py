@@ -347,9 +347,30 @@ def test_model_comparison_pools_each_cases_points_and_its_holdouts():
         assert rows.loc[name, "holdout_inside_90"] == pytest.approx(1.0)
         assert rows.loc[name, "holdout_experiments"] == "a"
         assert rows.loc[name, "holdout_rmse_quantile"] == 0.7  # one held-out series: its own
+        assert np.isnan(rows.loc[name, "holdout_quantile_ks_p"])  # no test on one value
         assert not rows.loc[name, "holdout_extrapolated"]  # a table without the column: inside
     assert np.isnan(rows.loc["paper", "holdout_rmse"]) and rows.loc["paper", "n_parameters"] == 30
     assert rows.loc["paper", "model"] == "paper" and rows.loc["joint", "log_evidence"] == 10.0
+
+
+def test_the_uniformity_of_pooled_holdout_quantiles_is_tested_over_three_or_more():
+    """A base case's row pools its hold-outs: their miss quantiles are tested against the uniform
+    law of honest bands (Kolmogorov-Smirnov; 0.1, 0.5, 0.9 are as uniform as three values get, D =
+    7/30, exact p 0.98578), a pile near 1 fails, and fewer than three series are not tested."""
+    from sintercal.comparison import quantile_uniformity
+
+    def held(quantiles):
+        parts = []
+        for k, q in enumerate(quantiles):
+            part = _predictive(f"e{k}", "neck_ratio", [0.5, 0.6], [0.5, 0.6], holdout=f"e{k}")
+            part["series"], part["rmse_quantile"] = f"e{k}.neck_ratio", q
+            parts.append(part)
+        return pd.concat(parts, ignore_index=True)
+
+    assert quantile_uniformity(held([0.1, 0.5, 0.9]), "neck_ratio") == pytest.approx(0.985778, rel=1e-5)
+    assert quantile_uniformity(held([0.97, 0.99, 0.995]), "neck_ratio") < 1e-3
+    assert np.isnan(quantile_uniformity(held([0.2, 0.7]), "neck_ratio"))
+    assert np.isnan(quantile_uniformity(held([0.1, 0.5, 0.9]), "temperature"))
 
 
 def test_absorbed_energy_is_gain_times_constant_fractions(repo_root):

@@ -21,7 +21,8 @@ from .config import Case
 #: model_comparison.csv columns, in order
 COLUMNS = ("case", "model", "population", "n_parameters", "n_experiments", "log_evidence", "mc_error",
            "log_evidence_neck", "mc_error_neck", "at_posterior", "neck_rmse", "temperature_rmse_K",
-           "holdout_rmse", "holdout_band_rms", "holdout_rmse_quantile", "holdout_inside_90",
+           "holdout_rmse", "holdout_band_rms", "holdout_rmse_quantile", "holdout_quantile_ks_p",
+           "holdout_inside_90",
            "holdout_inside_90_model", "holdout_experiments", "holdout_extrapolated")
 #: half-width of a 5-95 % normal band in standard deviations
 Z90 = 1.6448536269514722
@@ -100,6 +101,24 @@ def rmse_quantile(predictive: pd.DataFrame, observable: str) -> float:
     return float(rows["rmse_quantile"].iloc[0])
 
 
+#: fewest held-out series whose rmse_quantile values a uniformity test is run on
+FEWEST_FOR_KS = 3
+
+
+def quantile_uniformity(predictive: pd.DataFrame, observable: str) -> float:
+    """Kolmogorov-Smirnov p-value of the ``rmse_quantile`` of every held-out series of
+    ``observable`` in a (pooled) hold-out table against the uniform law it follows when the bands
+    are honest: small when the misses pile near 1 (bands too narrow) or near 0 (too wide). NaN
+    for fewer than ``FEWEST_FOR_KS`` series, on which no test says much."""
+    from scipy import stats
+
+    rows = predictive[(predictive["grid"] == "data") & (predictive["observable"] == observable)]
+    if rows.empty or "rmse_quantile" not in rows:
+        return float("nan")
+    q = rows.groupby("series")["rmse_quantile"].first().dropna()
+    return float(stats.kstest(q.to_numpy(), "uniform").pvalue) if len(q) >= FEWEST_FOR_KS else float("nan")
+
+
 def median_rmse(predictive: pd.DataFrame, observable: str) -> float:
     """RMSE of the posterior median over every measured point of ``observable`` (the ``data``
     rows of a predictive or hold-out table; temperatures in the table's degC, a difference in K);
@@ -146,7 +165,8 @@ def model_comparison_table(cases: dict, evidence: dict, predictive: dict, holdou
     prediction whose band is honest has an RMSE near it on average over pairs),
     ``holdout_rmse_quantile`` where the held-out neck's RMSE falls among the RMSEs of its band's
     own draws (:func:`miss_calibration`; uniform over hold-outs when the bands are honest; NaN for
-    a base case's pooled hold-outs), ``holdout_extrapolated`` whether a held-out pair lies outside
+    a base case's pooled hold-outs), ``holdout_quantile_ks_p`` the uniformity test of those
+    quantiles over a base case's pooled hold-outs (:func:`quantile_uniformity`), ``holdout_extrapolated`` whether a held-out pair lies outside
     the covariate range of the pairs that calibrated it (its band then assumes the population's
     trend holds beyond its data).
     """
@@ -173,6 +193,8 @@ def model_comparison_table(cases: dict, evidence: dict, predictive: dict, holdou
             "holdout_rmse": median_rmse(held, "neck_ratio") if held is not None else float("nan"),
             "holdout_band_rms": band_rms(held, "neck_ratio") if held is not None else float("nan"),
             "holdout_rmse_quantile": (rmse_quantile(held, "neck_ratio") if held is not None
+                                      else float("nan")),
+            "holdout_quantile_ks_p": (quantile_uniformity(held, "neck_ratio") if held is not None
                                       else float("nan")),
             "holdout_inside_90": (inside_90(held, "neck_ratio", ("q05_measured", "q95_measured"))
                                   if held is not None else float("nan")),
