@@ -417,9 +417,10 @@ def test_summary_of_many_cases_shows_each_series_fit_as_a_bar(figures, tmp_path)
 
 
 def _iterations(mean, std, q05, q50, q95):
-    return pd.DataFrame({"iteration": [0, 1, 2], "sigma": [1.0, 0.3, 0.1],
-                         "ess_per_iteration_n": [0.3, 0.3, 0.3], "ess_pooled": [9.0, 9.0, 9.0],
-                         "ess_target": [0.3, 0.3, 0.3], "mean_fluidity": mean, "std_fluidity": std,
+    n = len(mean)
+    return pd.DataFrame({"iteration": np.arange(n), "sigma": np.geomspace(1.0, 0.1, n),
+                         "ess_per_iteration_n": np.full(n, 0.3), "ess_pooled": np.full(n, 9.0),
+                         "ess_target": np.full(n, 0.3), "mean_fluidity": mean, "std_fluidity": std,
                          "q05_fluidity": q05, "q50_fluidity": q50, "q95_fluidity": q95})
 
 
@@ -468,6 +469,23 @@ def test_iterations_plot_never_draws_a_log_scale_parameter_negative(figures, tmp
     assert segments[:, 1].min() == pytest.approx(2e-3) and segments[:, 1].max() == pytest.approx(100.0)
     plot_iterations(it, ["fluidity"], tmp_path / "i.png")  # scale not given: the range spans 4.7 decades
     assert figures[1].axes[3].get_yscale() == "log"
+
+
+def test_a_long_run_draws_each_parameter_as_a_band_not_bars(figures, tmp_path):
+    """Beyond 30 iterations the 5-95 % bars of a parameter merge into a block: a band between the
+    same quantiles, with the median line, is drawn instead."""
+    from sintercal.report.plots import MANY_ITERATIONS, plot_iterations
+
+    n = MANY_ITERATIONS + 70
+    lo, hi = np.linspace(1.0, 4.0, n), np.linspace(9.0, 5.0, n)
+    it = _iterations(np.full(n, 5.0), np.ones(n), lo, 0.5 * (lo + hi), hi)
+    plot_iterations(it, ["fluidity"], tmp_path / "i.png", log_scale=[])
+    ax = figures[0].axes[3]
+    (band,) = ax.collections
+    vertices = band.get_paths()[0].vertices
+    assert vertices[:, 1].min() == pytest.approx(1.0) and vertices[:, 1].max() == pytest.approx(9.0)
+    median = next(line for line in ax.get_lines() if line.get_label() == "median")
+    np.testing.assert_allclose(median.get_ydata(), 0.5 * (lo + hi))
 
 
 def test_corner_plot_has_units_and_ticks_that_do_not_overlap(figures, tmp_path):

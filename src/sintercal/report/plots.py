@@ -28,6 +28,8 @@ REGIME_COLOURS = {"no contact": "0.85", "adhesive": "C7", "visco-elastic": "C1",
                   "cap": "C4"}
 #: height of that strip, as a fraction of the axes
 REGIME_STRIP = 0.04
+#: the iterations plot draws a parameter's 5-95 % range as a band rather than bars beyond this
+MANY_ITERATIONS = 30
 #: a log axis spanning less than this ratio is labelled like a linear one
 FEW_DECADES = 30.0
 
@@ -296,7 +298,7 @@ def plot_iterations(iterations: pd.DataFrame, names, path, log_scale=None,
     A parameter is drawn as its median with the 5–95 % range (``q05_``/``q50_``/``q95_`` columns of
     :func:`sintercal.io.tables.iterations_table`),
     which stays inside the calibration box -- a mean minus a standard deviation of a log-scale
-    parameter would go negative. Log-scale parameters (``log_scale``; default: those whose range
+    parameter would go negative: error bars, or a band beyond ``MANY_ITERATIONS``. Log-scale parameters (``log_scale``; default: those whose range
     over the iterations spans more than two decades) are drawn on log axes.
     """
     names = list(names)
@@ -308,22 +310,23 @@ def plot_iterations(iterations: pd.DataFrame, names, path, log_scale=None,
     for ax in grid.ravel()[n_panels:]:
         ax.set_axis_off()
     it = iterations["iteration"].to_numpy()
+    ms = 2.5 if it.size > MANY_ITERATIONS else 6.0  # markers that do not merge on a long run
     ax = axes[0][0]
     beta = iterations["beta"].to_numpy(float) if "beta" in iterations else np.full(it.size, np.nan)
     bayesian = bool(np.all(np.isfinite(beta)))
     if bayesian:  # the tempering exponent, 1 at the posterior
-        ax.plot(it, beta, "o-")
+        ax.plot(it, beta, "o-", ms=ms)
         ax.axhline(1.0, color="k", ls="--", lw=0.8, label="β = 1: the posterior")
         ax.set_ylim(0, 1.05)
         ax.set_ylabel("tempering exponent β [-]")
         ax.legend(fontsize=6, loc="lower right")
     else:  # grainlearning: the ESS-chosen noise multiplier
-        ax.semilogy(it, iterations["sigma"], "o-")
+        ax.semilogy(it, iterations["sigma"], "o-", ms=ms)
         ax.set_ylabel("σ [-]")
     ax.set_xlabel("iteration [-]")
     ax = axes[0][1]  # the tempering rule: each step raises beta until ESS / N falls to the target
     ess = iterations["ess_per_iteration_n"].to_numpy(float)
-    ax.plot(it, ess, "o-", label="ESS / N per iteration")
+    ax.plot(it, ess, "o-", ms=ms, label="ESS / N per iteration")
     ax.plot(it, iterations["ess_target"], "k--", label="tempering target")
     ax.set_ylim(0, max(1.0, float(np.nanmax(ess)) * 1.05))
     ax.set_xlabel("iteration [-]")
@@ -331,9 +334,9 @@ def plot_iterations(iterations: pd.DataFrame, names, path, log_scale=None,
     ax.legend(fontsize=6)
     ax = axes[0][2]  # the stopping rule: beta = 1 and a pooled ESS of posterior_ess samples
     pooled = iterations["ess_pooled"].to_numpy(float)
-    ax.plot(it, pooled, "o-", color="C0", label="pooled ESS")
+    ax.plot(it, pooled, "o-", ms=ms, color="C0", label="pooled ESS")
     at_one = beta == 1.0 if bayesian else np.zeros(it.size, dtype=bool)
-    ax.plot(it[at_one], pooled[at_one], "o", color="C2", label="pooled ESS at β = 1")
+    ax.plot(it[at_one], pooled[at_one], "o", ms=ms, color="C2", label="pooled ESS at β = 1")
     if "posterior_ess" in iterations:
         ax.axhline(float(iterations["posterior_ess"].iloc[0]), color="k", ls="--", lw=0.8,
                    label="stop: ≥ posterior_ess at β = 1")
@@ -353,7 +356,11 @@ def plot_iterations(iterations: pd.DataFrame, names, path, log_scale=None,
             bool(np.all(lo > 0) and np.nanmax(hi) / np.nanmin(lo) > 100)
         if log:
             ax.set_yscale("log")
-        ax.errorbar(it, mid, yerr=[mid - lo, hi - mid], fmt="o-", capsize=2, label="median, 5–95 %")
+        if it.size > MANY_ITERATIONS:  # bars of a long run merge into a block: a band reads
+            ax.fill_between(it, lo, hi, color="C0", alpha=0.3, lw=0, label="5–95 %")
+            ax.plot(it, mid, "-", color="C0", lw=1, label="median")
+        else:
+            ax.errorbar(it, mid, yerr=[mid - lo, hi - mid], fmt="o-", capsize=2, label="median, 5–95 %")
         ax.set_title(name, fontsize=8)
         ax.set_xlabel("iteration [-]")
         ax.set_ylabel(f"[{parameter_unit(name, units) or '-'}]", fontsize=7)
