@@ -22,8 +22,8 @@ from .config import Case
 COLUMNS = ("case", "model", "population", "n_parameters", "n_experiments", "log_evidence", "mc_error",
            "log_evidence_neck", "mc_error_neck", "at_posterior", "neck_rmse", "temperature_rmse_K",
            "holdout_rmse", "holdout_band_rms", "holdout_rmse_quantile", "holdout_quantile_ks_p",
-           "holdout_inside_90",
-           "holdout_inside_90_model", "holdout_experiments", "holdout_extrapolated")
+           "holdout_inside_90", "holdout_inside_90_model", "holdout_experiments",
+           "holdout_extrapolated")
 #: half-width of a 5-95 % normal band in standard deviations
 Z90 = 1.6448536269514722
 
@@ -166,9 +166,9 @@ def model_comparison_table(cases: dict, evidence: dict, predictive: dict, holdou
     ``holdout_rmse_quantile`` where the held-out neck's RMSE falls among the RMSEs of its band's
     own draws (:func:`miss_calibration`; uniform over hold-outs when the bands are honest; NaN for
     a base case's pooled hold-outs), ``holdout_quantile_ks_p`` the uniformity test of those
-    quantiles over a base case's pooled hold-outs (:func:`quantile_uniformity`), ``holdout_extrapolated`` whether a held-out pair lies outside
-    the covariate range of the pairs that calibrated it (its band then assumes the population's
-    trend holds beyond its data).
+    quantiles over a base case's pooled hold-outs (:func:`quantile_uniformity`),
+    ``holdout_extrapolated`` whether a held-out pair lies outside the covariate range of the pairs
+    that calibrated it (its band then assumes the population's trend holds beyond its data).
     """
     predictions = {}  # case -> [hold-out tables that predict one of its experiments]
     for name, table in holdout.items():

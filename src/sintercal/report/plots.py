@@ -298,8 +298,9 @@ def plot_iterations(iterations: pd.DataFrame, names, path, log_scale=None,
     A parameter is drawn as its median with the 5–95 % range (``q05_``/``q50_``/``q95_`` columns of
     :func:`sintercal.io.tables.iterations_table`),
     which stays inside the calibration box -- a mean minus a standard deviation of a log-scale
-    parameter would go negative: error bars, or a band beyond ``MANY_ITERATIONS``. Log-scale parameters (``log_scale``; default: those whose range
-    over the iterations spans more than two decades) are drawn on log axes.
+    parameter would go negative: error bars, or a band beyond ``MANY_ITERATIONS`` iterations.
+    Log-scale parameters (``log_scale``; default: those whose range over the iterations spans
+    more than two decades) are drawn on log axes.
     """
     names = list(names)
     n_panels = 3 + len(names)
