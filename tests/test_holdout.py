@@ -373,6 +373,22 @@ def test_the_uniformity_of_pooled_holdout_quantiles_is_tested_over_three_or_more
     assert np.isnan(quantile_uniformity(held([0.1, 0.5, 0.9]), "temperature"))
 
 
+def test_the_holdout_title_says_where_each_miss_falls_and_marks_a_band_too_narrow():
+    """Neck and temperature each get their RMSE and miss quantile in the hold-out figure's title;
+    a quantile beyond 1 - MISS_QUANTILE_WARN is marked as a band too narrow for its miss."""
+    from sintercal.report.figures import holdout_title
+
+    neck = _predictive("e19", "neck_ratio", [0.30, 0.40], [0.33, 0.36], holdout="e19")
+    neck["series"], neck["rmse_quantile"] = "e19.neck_ratio", 0.42
+    temp = _predictive("e19", "temperature", [60.0, 62.0], [61.0, 65.0], holdout="e19")
+    temp["series"], temp["rmse_quantile"] = "e19.temperature", 0.999
+    title = holdout_title("c_without_e19", pd.concat([neck, temp], ignore_index=True)).split("\n")
+    assert title[0] == "c_without_e19: e19 predicted from the other experiments' posterior"
+    assert title[1] == "neck RMSE 0.0354, above 42 % of the misses its band allows"
+    assert title[2] == "temperature RMSE 2.24 K, above 100 % of the misses its band allows (band too narrow)"
+    assert holdout_title("c", neck.drop(columns="rmse_quantile")).count("\n") == 0
+
+
 def test_absorbed_energy_is_gain_times_constant_fractions(repo_root):
     """With absorbed fractions 0.3 + 0.3 at every overlap, the absorbed laser energy over E_in is
     0.6 x laser_gain exactly; the table's statistics are those of the draws, best the best sample."""

@@ -101,6 +101,10 @@ def rmse_quantile(predictive: pd.DataFrame, observable: str) -> float:
     return float(rows["rmse_quantile"].iloc[0])
 
 
+#: a series whose miss exceeds that of all but this share of its band's own draws is reported as
+#: a band too narrow for its miss (a calibrated band puts this share of hold-outs there)
+MISS_QUANTILE_WARN = 0.005
+
 #: fewest held-out series whose rmse_quantile values a uniformity test is run on
 FEWEST_FOR_KS = 3
 

@@ -15,6 +15,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from sintercal.comparison import MISS_QUANTILE_WARN
 from sintercal.config import Case, experiment_laser_energy_J, experiment_radius_m
 from sintercal.config.case import covariate_extrapolated, covariate_value
 from sintercal.config.case_types import FrozenMap
@@ -315,11 +316,6 @@ def add_measurement_band(table, observations, simulations, draws, rng, learned=N
             noisy = mean + sigma[:, None] * exp.noise.correlated(unit_draws, exp.times, pick)
         measurements[exp.name] = noisy + offset
     return measurements
-
-
-#: a series whose miss exceeds that of all but this share of its band's own draws is reported by
-#: :func:`bands_too_narrow` (a calibrated band puts this share of hold-outs there)
-MISS_QUANTILE_WARN = 0.005
 
 
 def bands_too_narrow(table) -> dict:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sintercal.comparison import median_rmse
+from sintercal.comparison import MISS_QUANTILE_WARN, median_rmse
 
 from .plots import (plot_absorption, plot_corner, plot_iterations, plot_parameters_vs_energy,
                     plot_predictions, plot_predictive, plot_summary)
@@ -55,17 +55,31 @@ def case_figures(case_path, predictive_csv, samples_csv, iterations_csv, calibra
                     out["absorption"], title=case.name)
 
 
+#: how the hold-out figure's title names each observable's miss, and the unit of its RMSE
+_MISS_LABELS = {"neck_ratio": ("neck", ""), "temperature": ("temperature", " K")}
+
+
+def holdout_title(case: str, table) -> str:
+    """The hold-out figure's title: what was predicted and, per observable scored, where its miss
+    falls among the misses of its band's own draws (uniform over hold-outs when the bands are
+    honest), marked where the band is too narrow for it."""
+    title = f"{case}: {table['holdout'].iloc[0]} predicted from the other experiments' posterior"
+    lines = []
+    for observable, (label, unit) in _MISS_LABELS.items():
+        rows = table[(table["observable"] == observable) & (table["grid"] == "data")]
+        if "rmse_quantile" not in rows or not rows["rmse_quantile"].notna().any():
+            continue
+        q = float(rows["rmse_quantile"].iloc[0])
+        line = (f"{label} RMSE {median_rmse(table, observable):.3g}{unit}, above {100 * q:.0f} % of "
+                "the misses its band allows")
+        lines.append(line + (" (band too narrow)" if q > 1.0 - MISS_QUANTILE_WARN else ""))
+    return "\n".join([title, *lines])
+
+
 def holdout_figure(case: str, holdout_csv, path) -> Path:
     """A hold-out case's left-out experiment against its prediction (``holdout.csv``)."""
     table = _read_csv(holdout_csv)
-    title = f"{case}: {table['holdout'].iloc[0]} predicted from the other experiments' posterior"
-    neck = table[(table["observable"] == "neck_ratio") & (table["grid"] == "data")]
-    if "rmse_quantile" in neck and neck["rmse_quantile"].notna().any():
-        rmse = median_rmse(table, "neck_ratio")
-        # where the miss falls among the misses of the band's own draws (uniform when honest)
-        title += (f"\nneck RMSE {rmse:.3g}, above {100 * neck['rmse_quantile'].iloc[0]:.0f} % of the misses "
-                  "its band allows")
-    return plot_predictive(table, path, title=title)
+    return plot_predictive(table, path, title=holdout_title(case, table))
 
 
 def predictions_figure(case: str, predictions_csv, path) -> Path:
