@@ -42,3 +42,23 @@ def test_warm_up_depends_on_the_laws_of_its_group_not_on_cases(repo_root):
         case = load_case(repo_root / f"config/cases/{name}.yaml")
         for group in engine_groups(case):
             assert group in GROUPS and (case.contact.law in group_laws(group))
+
+
+def test_kernel_cache_key_follows_every_engine_module(tmp_path):
+    """numba reuses a cached kernel while its own file is unchanged, even if a function it inlines
+    from another module changed: the cache directory's key must change with any engine module
+    (the step loop's helpers in stepping.py, a module added later), not only with a chosen few."""
+    import shutil
+
+    from sintercal.engine import _numba_cache
+
+    for path in _numba_cache.ENGINE_DIR.glob("*.py"):
+        shutil.copy(path, tmp_path / path.name)
+    key = _numba_cache.source_key(tmp_path)
+    assert key == _numba_cache.source_key(_numba_cache.ENGINE_DIR)
+    stepping = tmp_path / "stepping.py"
+    stepping.write_text(stepping.read_text().replace("SHRINK_MIN = 0.2", "SHRINK_MIN = 0.25"))
+    edited = _numba_cache.source_key(tmp_path)
+    assert edited != key
+    (tmp_path / "three_body.py").write_text("X = 1\n")
+    assert _numba_cache.source_key(tmp_path) not in (key, edited)
