@@ -4,11 +4,10 @@ segment, the scaled error of an order-3 estimate, step-size control after a reje
 acceptance, and cubic Hermite dense output.
 
 Each kernel keeps only its stages (explicit Runge-Kutta for the kinetic law, a Rosenbrock
-W-method for the overdamped pair) between these calls. The loop is not one driver that takes the
-stage function as an argument: numba does not load an entry point with a function argument from
-its on-disk cache (every process recompiles it), which the warm-up relies on. (A cached kernel
-that calls such a driver with a fixed stage function is cached whole, numba 0.68; the two loops
-differ in their state, the kinetic law's lagged neck temperatures, so they stay apart.)
+W-method for the overdamped pair) and the loop's control flow between these calls. One driver
+that takes the stages as functions of the kernel's state gives the same bits but runs and
+compiles markedly slower (docs/engine.md, "One step loop"), so the control flow stays in each
+kernel.
 """
 
 import math
