@@ -62,3 +62,27 @@ def test_kernel_cache_key_follows_every_engine_module(tmp_path):
     assert edited != key
     (tmp_path / "three_body.py").write_text("X = 1\n")
     assert _numba_cache.source_key(tmp_path) not in (key, edited)
+
+
+def test_kernel_cache_is_keyed_under_the_users_folder_and_beside_an_unwritable_one(tmp_path, monkeypatch):
+    """A user's NUMBA_CACHE_DIR chooses where the cache lives, not whether it is keyed: an edited
+    engine module must not load kernels compiled from the old one there either; a folder that
+    cannot be written gives way to the next place."""
+    import numba
+
+    from sintercal.engine import _numba_cache
+
+    before = numba.config.CACHE_DIR
+    try:
+        monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "mine"))
+        got = _numba_cache.configure()
+        assert got == tmp_path / "mine" / _numba_cache.source_key() and got.is_dir()
+        assert numba.config.CACHE_DIR == str(got)
+        blocker = tmp_path / "file"
+        blocker.write_text("not a folder")
+        monkeypatch.setenv("NUMBA_CACHE_DIR", str(blocker / "below"))  # cannot be created
+        monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+        got = _numba_cache.configure()
+        assert got == tmp_path / "xdg" / "sintercal" / "numba" / _numba_cache.source_key()
+    finally:
+        numba.config.CACHE_DIR = before
