@@ -148,3 +148,30 @@ def test_progress_of_a_run_whose_beta_stays_at_zero():
         assert progress(_Record(i, beta, 1), 0.5) is not None
     assert progress.remaining(_Record(1, 0.0, 1)) == 6
     assert all(LINE.match(line) for line in out.getvalue().splitlines())
+
+
+def test_key_changes_with_the_numerics_code_and_not_with_the_plots(repo_root, tmp_path, monkeypatch):
+    """A store simulated or analysed by other engine, scene, case-model or filter code is not
+    resumed (a rerun after a library edit or an upgrade recomputes); an edit of the report code
+    keeps it. Checked on a copy of the package's sources."""
+    from sintercal import sources
+
+    copy = tmp_path / "sintercal"
+    shutil.copytree(sources.PACKAGE_DIR, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(sources, "NUMERICS_SOURCES",
+                        tuple(copy / p.relative_to(sources.PACKAGE_DIR) for p in sources.NUMERICS_SOURCES))
+    case = repo_root / "config/cases/ps_e19.yaml"
+    base = _key(case)
+    assert physics_metadata(load_case(case), None, "mean")["numerics_code"] == sources.numerics_key()
+    _edit(copy / "report/plots.py", "import", "import  ")  # plots: the same store
+    assert _key(case) == base
+    keys = {base}
+    for file, old, new in [("engine/heat.py", "import", "import  "),
+                           ("calibration/likelihood.py", "import", "import  "),
+                           ("scenes/pair.py", "import", "import  "),
+                           ("problem.py", "import", "import  ")]:
+        _edit(copy / file, old, new)
+        keys.add(_key(case))
+    assert len(keys) == 5, "an edit of the numerics code left the key unchanged"
+    (copy / "engine/three_body.py").write_text("X = 1\n")  # a module added
+    assert _key(case) not in keys

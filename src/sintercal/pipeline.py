@@ -175,7 +175,10 @@ def _canonical(value):
 def physics_metadata(case, absorption, temperature_mode) -> dict:
     """What a case's simulations depend on beyond the filter's own settings: the resolved case
     (scene, fixed values, contact law, integration, the material file's values), how the pair
-    temperature is observed, and the absorption table the engine interpolates.
+    temperature is observed, the absorption table the engine interpolates, and the code that
+    simulates and analyses (:func:`sintercal.sources.numerics_key`: a store written by other
+    engine, scene, case-model or filter code is never resumed, so a rerun after an edit of the
+    library, or an upgrade, recomputes instead of reusing stale iterations).
 
     Parameters
     ----------
@@ -189,6 +192,7 @@ def physics_metadata(case, absorption, temperature_mode) -> dict:
         The workflow's ``temperature_observable``.
     """
     from sintercal.io.absorption import engine_absorption
+    from sintercal.sources import numerics_key
 
     table = engine_absorption(case, absorption) if absorption is not None else None
     digest = None
@@ -198,7 +202,8 @@ def physics_metadata(case, absorption, temperature_mode) -> dict:
             h.update(np.ascontiguousarray(part, dtype=float).tobytes())
         digest = h.hexdigest()
     return {"case": json.dumps(_canonical(case.to_mapping()), sort_keys=True),
-            "temperature_observable": str(temperature_mode), "absorption_table": digest}
+            "temperature_observable": str(temperature_mode), "absorption_table": digest,
+            "numerics_code": numerics_key()}
 
 
 def run_key(space, observations, settings, root_seed, physics=None) -> str:
