@@ -71,6 +71,11 @@ def _edit(path, fn):
     (lambda d: d.update(material="pb"), "material", "unknown material"),
     # the trace's seed derives from the workflow's root seed: a case's own would be ignored
     (lambda d: d["absorption"].update(seed=3), "absorption.seed", "unknown key"),
+    # a misspelt series under noise or weights would leave the series at the default noise or weight
+    (lambda d: d["experiments"][0]["noise"].update(temperatures=d["experiments"][0]["noise"].pop("temperature")),
+     "experiments.0.noise.temperatures", "neck_ratio, temperature"),
+    (lambda d: d["experiments"][0].update(weights={"neck": 0.0}), "experiments.0.weights.neck",
+     "no measured series 'neck'"),
 ])
 def test_bad_case_names_file_and_key(case_copy, edit, key, fragment):
     _edit(case_copy, edit)

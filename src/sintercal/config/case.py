@@ -221,6 +221,17 @@ def _add_covariate(case: Case, name: str, unit: str, file: str) -> Case:
                                     upper=bound, scale="linear")))
 
 
+def _check_series_keys(exp: dict, file: str, prefix: str) -> None:
+    """A noise block or weight names one of the experiment's measured series: a misspelt
+    observable would otherwise be ignored and its series keep the default noise or weight."""
+    for block in ("noise", "weights"):
+        for observable in exp.get(block) or {}:
+            if observable not in exp["data"]:
+                raise ConfigError(f"no measured series {observable!r} in this experiment; its series: "
+                                  f"{', '.join(sorted(exp['data'])) or 'none'}",
+                                  file=file, key=f"{prefix}.{block}.{observable}")
+
+
 def _check_scene_overrides(case: Case, file: str) -> None:
     """A per-experiment radius needs an absorption that does not depend on it; a predicted pair
     has a name of its own and valid fixed values."""
@@ -399,6 +410,7 @@ def load_case(path: str | Path) -> Case:
     for i, exp in enumerate(doc["experiments"]):
         _check_fixed(exp.get("fixed", {}), file, f"experiments.{i}.fixed")
         exp["data"] = _read_experiment_series(exp, i, path, doc["scene"]["chamber_temperature_C"])
+        _check_series_keys(exp, file, f"experiments.{i}")
     _split_holdout(doc, file)
     _check_parameters(doc, file)
     if doc["name"] != path.stem:
