@@ -69,3 +69,29 @@ def test_no_table_module_imports_matplotlib():
             + "print('matplotlib' in sys.modules, 'sintercal.report' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"], out.stdout + out.stderr
+
+
+def test_a_shorter_run_on_a_longer_runs_store_reports_its_own_iterations(repo_root, tmp_path):
+    """The iteration cap is no part of the store key (a longer run extends a shorter one), so a
+    store can hold more analysed iterations than the run that reads it made: the filter returns
+    and the tables report the first max_iterations of them, the tables of a fresh run of that
+    length, not the longer run's."""
+    filter_cfg = {"n_samples": 8, "posterior_ess": 1e6}  # never converges: every run uses its cap
+    case_path = repo_root / "config/cases/pa12_isothermal.yaml"
+
+    def tables(store_dir, n, cap=None):
+        problem = calibrate_case(case_path, None, filter_cfg, n, 5, store_dir)
+        results = case_results(problem[4], problem[:4], model=BatchModel(problem[0]), root_seed=5,
+                               raytrace_path=None, absorption_path=None, table_points=7,
+                               max_iterations=cap)
+        return problem[4], results
+
+    store, _ = tables(tmp_path / "long", 4)
+    assert sum(r.analysed for r in store.read()) == 4
+    _, shorter = tables(tmp_path / "long", 2, cap=2)
+    _, fresh = tables(tmp_path / "fresh", 2, cap=2)
+    assert [r.iteration for r in shorter.records] == [0, 1]
+    for name in ("posterior", "samples", "evidence"):
+        pd.testing.assert_frame_equal(shorter.tables[name], fresh.tables[name])
+    _, uncapped = tables(tmp_path / "long", 2)
+    assert len(uncapped.records) == 4  # without the cap: every analysed iteration of the store

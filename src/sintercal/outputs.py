@@ -61,7 +61,7 @@ class CaseResults:
 
 
 def case_results(store, problem, *, model, root_seed: int, raytrace_path, absorption_path,
-                 table_points: int) -> CaseResults:
+                 table_points: int, max_iterations: int | None = None) -> CaseResults:
     """Every table of a case's outputs from its filter store.
 
     Parameters
@@ -81,6 +81,9 @@ def case_results(store, problem, *, model, root_seed: int, raytrace_path, absorp
         None for a scene without a laser pair (its record of the absorption is the zero table).
     table_points : int
         Points of a constant absorption table (a case that does not take the traced one).
+    max_iterations : int, optional
+        The run's iteration cap: a store that a longer run extended holds more analysed
+        iterations than this run made, and the tables are this run's (None: all of them).
     """
     from sintercal.calibration import (correlation_table, evidence_table, iterations_table,
                                        pooled, posterior_table, samples_table)
@@ -95,7 +98,7 @@ def case_results(store, problem, *, model, root_seed: int, raytrace_path, absorp
                                       noise_sums, posterior_runs, regimes_of, sigma_draws)
 
     case, space, obs, settings = problem
-    records = [r for r in store.read() if r.analysed]
+    records = [r for r in store.read() if r.analysed][:max_iterations]
     last, pool = records[-1], pooled(records)
     out = CaseResults(case, space, obs, settings, records, pool)
     r_min = read_raytrace(raytrace_path)["overlap_ratio"].min() if raytrace_path is not None else 0.0

@@ -418,17 +418,19 @@ def _atomic_record(path, record, space):
 # ---------------------------------------------------------------------- outputs
 
 def write_case_outputs(case, space, obs, settings, store, out, *, workflow_config, seed,
-                       root_seed, raytrace_path, absorption_path, table_points):
+                       root_seed, raytrace_path, absorption_path, table_points, max_iterations=None):
     """Every per-case table from the store (:func:`sintercal.outputs.case_results`, then one
     writer per file): ``out`` maps ``h5, iterations, posterior, predictive, samples, rmse,
-    correlation, evidence, energy, netcdf`` to paths. The figures are the plot rules' job."""
+    correlation, evidence, energy, netcdf`` to paths; ``max_iterations`` the run's cap (the
+    tables of its first iterations where a longer run extended the store). The figures are the
+    plot rules' job."""
     from sintercal.outputs import case_results, write_case_tables
     from sintercal.scenes import build_model
 
     model = build_model(case, absorption_path, workflow_config.get("temperature_observable", "mean"))
     results = case_results(store, (case, space, obs, settings), model=model, root_seed=root_seed,
                            raytrace_path=raytrace_path, absorption_path=absorption_path,
-                           table_points=table_points)
+                           table_points=table_points, max_iterations=max_iterations)
     write_case_tables(results, out, workflow_config=workflow_config, seed=seed, root_seed=root_seed,
                       raytrace_path=raytrace_path)
     return results

@@ -11,4 +11,5 @@ problem = calibrate_case(smk.input.case, smk.input.absorption, p.filter, p.max_i
                          p.root_seed, p.store, p.temperature_observable)
 write_case_outputs(*problem, dict(smk.output), workflow_config=dict(smk.config), seed=p.seed,
                    root_seed=p.root_seed, raytrace_path=smk.input.raytrace,
-                   absorption_path=smk.input.absorption, table_points=p.table_points)
+                   absorption_path=smk.input.absorption, table_points=p.table_points,
+                   max_iterations=p.max_iterations)

@@ -8,4 +8,5 @@ problem = store_from_steps(smk.input.case, p.filter, p.root_seed, smk.input.anal
                            smk.input.absorption, p.temperature_observable)
 write_case_outputs(*problem, dict(smk.output), workflow_config=dict(smk.config), seed=p.seed,
                    root_seed=p.root_seed, raytrace_path=smk.input.raytrace,
-                   absorption_path=smk.input.absorption, table_points=p.table_points)
+                   absorption_path=smk.input.absorption, table_points=p.table_points,
+                   max_iterations=p.max_iterations)

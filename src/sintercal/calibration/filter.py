@@ -314,7 +314,8 @@ class IterativeFilter:
         Returns
         -------
         list of IterationRecord
-            The analysed iterations, followed by the proposed next one unless the run converged.
+            The analysed iterations, followed by the proposed next one unless the run converged
+            (at most ``max_iterations`` analysed ones, also from a store that a longer run left).
         """
         if int(max_iterations) != max_iterations or max_iterations < 1:
             raise InputError(f"max_iterations must be a positive integer, got {max_iterations!r}")
@@ -361,6 +362,12 @@ class IterativeFilter:
                                        self.seed))
                 save(records[k + 1])
             k += 1
+        # a store from a longer run holds more: this run's result is its first max_iterations
+        # iterations (and the proposal after them), as a run of this length from scratch gives
+        cap = int(max_iterations)
+        del records[cap + 1:]
+        if len(records) > cap and records[cap].analysed:
+            del records[cap:]
         last = [r for r in records if r.analysed][-1]
         if self.settings.likelihood == "bayesian" and not last.converged:
             log.warning("stopped after %d iterations short of the posterior: %s (beta = 1 with "
