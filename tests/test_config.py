@@ -4,6 +4,7 @@ from pathlib import Path
 import json
 import shutil
 
+import numpy as np
 import pytest
 import yaml
 
@@ -123,3 +124,20 @@ def test_joint_ps_case_gives_each_experiment_its_energy_neck_and_c1(repo_root):
         mapped = model_values(case, values, exp.name)
         assert mapped["fluidity"] == values[f"fluidity_e{energy}"]  # its own C1 only
         assert mapped["surface_tension"] == values["surface_tension"]  # shared
+
+
+def test_a_parameter_the_contact_law_never_reads_is_refused(case_copy):
+    """pa12_e192 runs a spring law (mercurydpm_stable), which never reads a viscosity: calibrated,
+    it would keep its prior as its posterior and show in table5 like a result."""
+    from sintercal.problem import BatchModel
+
+    table = (0.0, 0.05, np.full(12, 0.3), np.full(12, 0.3))
+    BatchModel(load_case(case_copy), table)  # as shipped: every calibrated parameter is read
+    _edit(case_copy, lambda d: d["parameters"].append(
+        {"name": "viscosity", "unit": "Pa s", "lower": 1e3, "upper": 1e6, "scale": "log"}))
+    case = load_case(case_copy)
+    with pytest.raises(ConfigError) as err:
+        BatchModel(case, table)
+    message = str(err.value)
+    assert str(case_copy) in message and f"parameters.{len(case.parameters) - 1}.name" in message
+    assert "'mercurydpm_stable' never reads model parameter 'viscosity'" in message

@@ -123,10 +123,43 @@ class BatchModel(SceneModel):
         self.temperature_mode = temperature_mode
         table = absorption if isinstance(absorption, tuple) else engine_absorption(case, absorption)
         self.scenes = scenes(case, table)
+        refuse_unread_parameters(case, self.scenes)
 
     def runs(self, theta) -> dict:
         """:func:`simulate_samples` of ``theta`` (the engine's full output)."""
         return simulate_samples(self.case, theta, self.scenes, self.temperature_mode)
+
+
+def refuse_unread_parameters(case: Case, scene_by_experiment: dict) -> None:
+    """A calibrated model parameter must reach the engine: one that the case's contact law never
+    reads (a viscosity under a spring law, a spring stiffness under the kinetic law) would come
+    out with its prior as its posterior, in the tables like a result. Read means that two values
+    inside its box (at 30 % and 70 % of it, in its scale) give different parameter matrices in at
+    least one of its experiments.
+
+    Raises
+    ------
+    ConfigError
+        Naming the case file and the parameter's key.
+    """
+    from sintercal.errors import ConfigError
+
+    def inside(par, fraction):
+        if par.scale == "log":
+            return par.lower * (par.upper / par.lower) ** fraction
+        return par.lower + fraction * (par.upper - par.lower)
+
+    for i, par in enumerate(case.parameters):
+        if par.role or par.model is None:  # a population's spread, effects, slope: not the law's
+            continue
+        names = [n for n in scene_by_experiment if par.experiments is None or n in par.experiments]
+        if not any(not np.array_equal(scene_by_experiment[n].matrix({par.model: inside(par, 0.3)}, 1),
+                                      scene_by_experiment[n].matrix({par.model: inside(par, 0.7)}, 1))
+                   for n in names):
+            raise ConfigError(f"contact law {case.contact.law!r} never reads model parameter "
+                              f"{par.model!r}: its posterior would be its prior; calibrate it under a "
+                              f"law that uses it, or drop it", file=case.source_file,
+                              key=f"parameters.{i}.name", value=par.name)
 
 
 def _build(case: Case, absorption=None, temperature_mode: str = "mean") -> BatchModel:
