@@ -253,6 +253,42 @@ def test_memoised_proposal_densities_give_the_weights_of_a_fresh_analysis():
     assert not np.array_equal(first, log_mixture_density(space, samples, swapped, memo))
 
 
+def test_mixture_density_in_column_blocks_is_the_whole_matrix_bit_for_bit():
+    """The pooled mixture density is summed over proposals in column blocks that stay in cache,
+    and a block of samples' coordinates are computed once for all proposals: the values are those
+    of the whole k x N matrix and of each proposal on its own, bit for bit (a long run's weights
+    and tables do not move), over many blocks, a ragged last block and samples outside the box."""
+    from sintercal.calibration.posterior import (BLOCK_ENTRIES, MIN_BLOCK_COLUMNS, ProposalDensities,
+                                                 log_mixture_density)
+    from sintercal.calibration.proposal import Mixture, log_proposal_density
+    from sintercal.calibration.weights import logsumexp as plain_logsumexp
+
+    rng = np.random.default_rng(11)
+    space = ParameterSpace([{"name": f"x{i}", "lower": 0.0, "upper": 1.0} for i in range(3)])
+    proposals = [None]
+    for _ in range(7):
+        a = rng.normal(size=(2, 3, 3))
+        proposals.append(Mixture(rng.dirichlet([1.0, 1.0]), rng.normal(size=(2, 3)),
+                                 a @ a.transpose(0, 2, 1) + 0.1 * np.eye(3)))
+    samples = [rng.uniform(size=(int(rng.integers(2300, 3300)), 3)) for _ in proposals]
+    samples[3][:5] = 1.5  # outside: -inf under every mixture, 0 under the uniform design
+    n_total = sum(len(s) for s in samples)
+    assert n_total > 2 * max(MIN_BLOCK_COLUMNS, BLOCK_ENTRIES // len(proposals))  # several blocks
+    theta = np.concatenate(samples)
+    n_k = np.array([len(s) for s in samples], dtype=float)
+    whole = plain_logsumexp(np.stack([log_proposal_density(space, q, theta) for q in proposals])
+                            + np.log(n_k / n_k.sum())[:, None], axis=0)
+    for memo in (None, ProposalDensities()):
+        got = log_mixture_density(space, samples, proposals, memo)
+        assert got.tobytes() == whole.tobytes()
+    assert np.isfinite(whole).all()  # the uniform design keeps the outside samples finite
+    # a mixture's density with its normalising constants computed once: the textbook formula
+    q, z = proposals[4], rng.normal(size=(50, 3))
+    direct = [np.log(q.weights[k]) + stats.multivariate_normal(q.means[k], q.covariances[k]).logpdf(z)
+              for k in range(q.n_components)]
+    np.testing.assert_allclose(q.log_pdf(z), logsumexp(direct, axis=0), rtol=1e-12)
+
+
 def test_stored_density_increments_give_a_job_the_weights_of_a_fresh_analysis(tmp_path, monkeypatch):
     """The cluster path analyses each iteration in a process of its own, reading the earlier ones
     from their files: with the share of the proposals' densities each of them stored, a job
@@ -270,7 +306,7 @@ def test_stored_density_increments_give_a_job_the_weights_of_a_fresh_analysis(tm
     evaluated = []
     real = posterior.log_proposal_density
     monkeypatch.setattr(posterior, "log_proposal_density",
-                        lambda sp, q, theta: evaluated.append(len(theta)) or real(sp, q, theta))
+                        lambda sp, q, theta, *free: evaluated.append(len(theta)) or real(sp, q, theta, *free))
     files = []
     for k, rec in enumerate(recs):
         history = read_records(files) if files else []

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .proposal import log_proposal_density
+from .proposal import log_proposal_density, proposal_free_part
 from .weights import logsumexp, effective_sample_size, normalize_log_weights
 
 
@@ -105,6 +105,11 @@ def quantile_se(x, w, p, width=0.025) -> float:
     return WeightedCdf(x, w).quantile_se(p, width)
 
 
+#: entries (proposals x samples) of one block of the mixture density's final sum, and its least width
+BLOCK_ENTRIES = 1 << 16
+MIN_BLOCK_COLUMNS = 256
+
+
 class ProposalDensities:
     """Memo of each proposal's ``log q_j`` at the pooled samples, for the weights' denominator.
 
@@ -118,6 +123,7 @@ class ProposalDensities:
 
     def __init__(self):
         self._rows = {}
+        self._free_parts = {}  # id of a block of samples -> (the block, its proposal_free_part)
 
     @classmethod
     def from_history(cls, space, history) -> "ProposalDensities":
@@ -153,10 +159,19 @@ class ProposalDensities:
         if hit is not None and hit[0] is space and hit[1] is proposal and len(hit[2]) <= len(samples):
             n = len(hit[2]) if all(a is b for a, b in zip(hit[2], samples)) else 0
         head = [hit[3]] if n else []
-        values = np.concatenate(head + [log_proposal_density(space, proposal, s)
+        values = np.concatenate(head + [log_proposal_density(space, proposal, s, self._free_part(space, s))
                                         for s in samples[n:]])
         self._rows[j] = (space, proposal, list(samples), values)
         return values
+
+    def _free_part(self, space, block):
+        """:func:`~.proposal.proposal_free_part` of a block of samples, computed once for all
+        the proposals evaluated at it (the same values as each computing its own)."""
+        hit = self._free_parts.get(id(block))
+        if hit is None or hit[0] is not block or hit[1] is not space:
+            hit = (block, space, proposal_free_part(space, block))
+            self._free_parts[id(block)] = hit
+        return hit[2]
 
 
 def log_mixture_density(space, samples, proposals, memo: ProposalDensities | None = None):
@@ -181,10 +196,19 @@ def log_mixture_density(space, samples, proposals, memo: ProposalDensities | Non
     n_k = np.array([len(s) for s in samples], dtype=float)
     if memo is None:
         theta = np.concatenate(samples)
-        log_q = np.stack([log_proposal_density(space, q, theta) for q in proposals])
+        rows = [log_proposal_density(space, q, theta) for q in proposals]
     else:
-        log_q = np.stack([memo.row(space, samples, j, q) for j, q in enumerate(proposals)])
-    return logsumexp(log_q + np.log(n_k / n_k.sum())[:, None], axis=0)
+        rows = [memo.row(space, samples, j, q) for j, q in enumerate(proposals)]
+    log_share = np.log(n_k / n_k.sum())[:, None]
+    # column blocks that stay in cache (a long run's k x N_tot matrix does not); every value is
+    # the one the whole matrix gives: the sum over proposals runs in the same order
+    n_total = rows[0].size
+    width = max(MIN_BLOCK_COLUMNS, BLOCK_ENTRIES // len(rows))
+    out = np.empty(n_total)
+    for a in range(0, n_total, width):
+        block = np.stack([r[a:a + width] for r in rows])
+        out[a:a + width] = logsumexp(block + log_share, axis=0)
+    return out
 
 
 def deterministic_mixture_log_weights(space, samples, proposals, log_likelihood):

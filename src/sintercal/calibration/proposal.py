@@ -62,6 +62,10 @@ class Mixture:
         self.covariances = np.asarray(self.covariances, dtype=float).reshape(
             self.means.shape + (self.means.shape[1],))
         self._chol = np.linalg.cholesky(self.covariances)
+        # each component's log weight and normalising constant, once (as the factor above)
+        p = self.means.shape[1]
+        self._log_weights = [np.log(w) for w in self.weights]
+        self._log_norms = [0.5 * (2 * np.sum(np.log(np.diag(c))) + p * np.log(2 * np.pi)) for c in self._chol]
 
     @property
     def n_components(self) -> int:
@@ -71,12 +75,12 @@ class Mixture:
         """Log density at ``z[M, p]`` computed from the arrays alone."""
         z = np.atleast_2d(np.asarray(z, dtype=float))
         p = z.shape[1]
+        if p != self.means.shape[1]:
+            raise ValueError(f"points have {p} coordinates, the mixture {self.means.shape[1]}")
         out = np.empty((self.n_components, z.shape[0]))
         for k in range(self.n_components):
             r = np.linalg.solve(self._chol[k], (z - self.means[k]).T)  # triangular; tiny p
-            log_det = 2 * np.sum(np.log(np.diag(self._chol[k])))
-            out[k] = (np.log(self.weights[k]) - 0.5 * np.sum(r * r, axis=0)
-                      - 0.5 * (log_det + p * np.log(2 * np.pi)))
+            out[k] = self._log_weights[k] - 0.5 * np.sum(r * r, axis=0) - self._log_norms[k]
         return logsumexp(out, axis=0)
 
     def sample(self, m, rng) -> np.ndarray:
@@ -240,22 +244,34 @@ class PriorDesign:
 PRIOR_DESIGN = PriorDesign()
 
 
-def log_proposal_density(space, mixture, theta) -> np.ndarray:
+def proposal_free_part(space, theta):
+    """What a proposal's density at physical ``theta[N, p]`` needs that no proposal changes:
+    ``(z, log |dz/du|, inside)``, the normalised coordinates, the log Jacobian from unit to
+    normalised coordinates per row, and the rows strictly inside the bounds. Computed once for a
+    block of samples that many proposals are evaluated at (:func:`log_proposal_density`)."""
+    u = space.free_unit(theta)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = np.log(u) - np.log1p(-u)
+        log_jacobian = space.log_jacobian_unit_to_normalized(u)
+    return z, log_jacobian, space.inside(theta)
+
+
+def log_proposal_density(space, mixture, theta, free_part=None) -> np.ndarray:
     """Log density in unit coordinates of ``theta[N, p]`` under a proposal.
 
     ``mixture=None`` denotes the initial uniform design (density 1 on the unit cube),
-    :data:`PRIOR_DESIGN` an initial design drawn from the prior (its density).
+    :data:`PRIOR_DESIGN` an initial design drawn from the prior (its density). ``free_part``:
+    :func:`proposal_free_part` of ``theta``, when already at hand.
     """
     theta = np.asarray(theta, dtype=float)
     if mixture is PRIOR_DESIGN:
         return space.log_prior_draw(theta)
     if mixture is None:
         return np.zeros(theta.shape[0])
-    u = space.free_unit(theta)
+    z, log_jacobian, inside = proposal_free_part(space, theta) if free_part is None else free_part
     with np.errstate(divide="ignore", invalid="ignore"):
-        z = np.log(u) - np.log1p(-u)
-        out = mixture.log_pdf(z) + space.log_jacobian_unit_to_normalized(u)
-    return np.where(space.inside(theta), out, -np.inf)
+        out = mixture.log_pdf(z) + log_jacobian
+    return np.where(inside, out, -np.inf)
 
 
 def draw_samples(space, mixture, n, rng) -> np.ndarray:
