@@ -394,6 +394,12 @@ def test_tiny_real_run_rerun_and_moved_project(tiny_run, tmp_path):
         run = pd.read_csv(out)
         best = np.interp(model["time_s"], run["time_s"], run["neck_ratio"])
         assert np.max(np.abs(best - model["best"].to_numpy())) < tol, source
+    # from a calibration.h5 the table is the one stored in it, the run's own, without --absorption
+    assert cli(["simulate", case_file, "--from", str(d / "calibration.h5"), "--stat", "best",
+                "--out", str(out)]) == 0
+    run = pd.read_csv(out)
+    best = np.interp(model["time_s"], run["time_s"], run["neck_ratio"])
+    assert np.max(np.abs(best - model["best"].to_numpy())) < 1e-9
     used = pd.read_csv(tmp_path / "best.parameters.csv")
     post = pd.read_csv(d / "posterior_summary.csv")
     assert len(used) == 1 and used.shape[1] == 1 + len(post)

@@ -66,8 +66,9 @@ def register(sub) -> None:
     p.add_argument("--absorption", metavar="FILE",
                    help="the absorption table to use (an absorption_fit.h5, e.g. the one a pipeline run "
                         "wrote under results/materials/): a run's curves again, with the table that run "
-                        "traced under its own ray settings; default: traced with the default settings "
-                        "and cached")
+                        "traced under its own ray settings; default: with --from a calibration.h5, the "
+                        "table stored in it (the one its run used), otherwise traced with the default "
+                        "settings and cached")
     p.add_argument("--allow-outside-box", action="store_true",
                    help="simulate values outside the case's box (lower, upper of its parameters); still "
                         "refused: values outside a parameter's physical range (e.g. emissivity > 1)")
@@ -278,7 +279,16 @@ def run(args: argparse.Namespace) -> int:
     if not args.allow_outside_box:
         _check_box(case, values, source)
     if traced:
-        table = absorption_table(case) if args.absorption is None else _read_table(args.absorption)
+        if args.absorption is not None:
+            table = _read_table(args.absorption)
+        elif args.from_file is not None and args.from_file.endswith(".h5"):
+            # a calibration.h5 holds the table its run's engine used (its trace settings and seed)
+            from ..io.absorption import read_table
+
+            table = read_table(args.from_file, group="absorption_fit")
+            log.info("absorption table: the one stored in %s", args.from_file)
+        else:
+            table = absorption_table(case)
         scenes = {exp: replace(scene, absorption=table) for exp, scene in scenes.items()}
     frames, failed = [], 0
     for exp, scene in scenes.items():
