@@ -253,13 +253,12 @@ def test_memoised_proposal_densities_give_the_weights_of_a_fresh_analysis():
     assert not np.array_equal(first, log_mixture_density(space, samples, swapped, memo))
 
 
-def test_mixture_density_in_column_blocks_is_the_whole_matrix_bit_for_bit():
-    """The pooled mixture density is summed over proposals in column blocks that stay in cache,
-    and a block of samples' coordinates are computed once for all proposals: the values are those
-    of the whole k x N matrix and of each proposal on its own, bit for bit (a long run's weights
-    and tables do not move), over many blocks, a ragged last block and samples outside the box."""
-    from sintercal.calibration.posterior import (BLOCK_ENTRIES, MIN_BLOCK_COLUMNS, ProposalDensities,
-                                                 log_mixture_density)
+def test_mixture_density_with_shared_coordinates_is_each_proposal_on_its_own_bit_for_bit():
+    """A block of samples' coordinates are computed once for all the proposals evaluated at it,
+    and a mixture's normalising constants once: the pooled density equals, bit for bit, the one
+    built from each proposal evaluated on its own (a long run's weights and tables do not move),
+    with the memo and without, samples outside the box included."""
+    from sintercal.calibration.posterior import ProposalDensities, log_mixture_density
     from sintercal.calibration.proposal import Mixture, log_proposal_density
     from sintercal.calibration.weights import logsumexp as plain_logsumexp
 
@@ -270,10 +269,8 @@ def test_mixture_density_in_column_blocks_is_the_whole_matrix_bit_for_bit():
         a = rng.normal(size=(2, 3, 3))
         proposals.append(Mixture(rng.dirichlet([1.0, 1.0]), rng.normal(size=(2, 3)),
                                  a @ a.transpose(0, 2, 1) + 0.1 * np.eye(3)))
-    samples = [rng.uniform(size=(int(rng.integers(2300, 3300)), 3)) for _ in proposals]
+    samples = [rng.uniform(size=(int(rng.integers(300, 700)), 3)) for _ in proposals]
     samples[3][:5] = 1.5  # outside: -inf under every mixture, 0 under the uniform design
-    n_total = sum(len(s) for s in samples)
-    assert n_total > 2 * max(MIN_BLOCK_COLUMNS, BLOCK_ENTRIES // len(proposals))  # several blocks
     theta = np.concatenate(samples)
     n_k = np.array([len(s) for s in samples], dtype=float)
     whole = plain_logsumexp(np.stack([log_proposal_density(space, q, theta) for q in proposals])

@@ -105,11 +105,6 @@ def quantile_se(x, w, p, width=0.025) -> float:
     return WeightedCdf(x, w).quantile_se(p, width)
 
 
-#: entries (proposals x samples) of one block of the mixture density's final sum, and its least width
-BLOCK_ENTRIES = 1 << 16
-MIN_BLOCK_COLUMNS = 256
-
-
 class ProposalDensities:
     """Memo of each proposal's ``log q_j`` at the pooled samples, for the weights' denominator.
 
@@ -199,16 +194,7 @@ def log_mixture_density(space, samples, proposals, memo: ProposalDensities | Non
         rows = [log_proposal_density(space, q, theta) for q in proposals]
     else:
         rows = [memo.row(space, samples, j, q) for j, q in enumerate(proposals)]
-    log_share = np.log(n_k / n_k.sum())[:, None]
-    # column blocks that stay in cache (a long run's k x N_tot matrix does not); every value is
-    # the one the whole matrix gives: the sum over proposals runs in the same order
-    n_total = rows[0].size
-    width = max(MIN_BLOCK_COLUMNS, BLOCK_ENTRIES // len(rows))
-    out = np.empty(n_total)
-    for a in range(0, n_total, width):
-        block = np.stack([r[a:a + width] for r in rows])
-        out[a:a + width] = logsumexp(block + log_share, axis=0)
-    return out
+    return logsumexp(np.stack(rows) + np.log(n_k / n_k.sum())[:, None], axis=0)
 
 
 def deterministic_mixture_log_weights(space, samples, proposals, log_likelihood):
