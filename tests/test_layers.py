@@ -16,7 +16,7 @@ PACKAGE = SRC / "sintercal"
 #: within a unit, and to a strictly lower one between units. The engine and the calibration share
 #: a rank and never import each other: the filter calibrates any batch model.
 RANK = {
-    "__init__": 0, "errors": 0, "atomic": 0,
+    "__init__": 0, "errors": 0, "atomic": 0, "sources": 0,
     "centring": 1,
     "config": 2, "plausibility": 2,
     "optics": 3, "comparison": 3,
