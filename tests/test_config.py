@@ -141,3 +141,14 @@ def test_a_parameter_the_contact_law_never_reads_is_refused(case_copy):
     message = str(err.value)
     assert str(case_copy) in message and f"parameters.{len(case.parameters) - 1}.name" in message
     assert "'mercurydpm_stable' never reads model parameter 'viscosity'" in message
+
+
+def test_a_parameter_of_other_experiments_is_not_refused_where_they_are_absent(repo_root):
+    """ps_joint calibrates one fluidity per energy: checked on one experiment's scene alone, the
+    other energies' fluidities reach no scene of it and are no reason to refuse the case."""
+    from sintercal.engine import build_scene
+    from sintercal.scenes.pair import refuse_unread_parameters
+
+    case = load_case(repo_root / "config/cases/ps_joint.yaml")
+    table = (0.0, 0.05, np.full(12, 0.3), np.full(12, 0.3))
+    refuse_unread_parameters(case, {"ps_e19": build_scene(case, experiment="ps_e19", absorption=table)})

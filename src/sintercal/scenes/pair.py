@@ -153,7 +153,7 @@ def refuse_unread_parameters(case: Case, scene_by_experiment: dict) -> None:
         if par.role or par.model is None:  # a population's spread, effects, slope: not the law's
             continue
         names = [n for n in scene_by_experiment if par.experiments is None or n in par.experiments]
-        if not any(not np.array_equal(scene_by_experiment[n].matrix({par.model: inside(par, 0.3)}, 1),
+        if names and not any(not np.array_equal(scene_by_experiment[n].matrix({par.model: inside(par, 0.3)}, 1),
                                       scene_by_experiment[n].matrix({par.model: inside(par, 0.7)}, 1))
                    for n in names):
             raise ConfigError(f"contact law {case.contact.law!r} never reads model parameter "
