@@ -4,6 +4,7 @@ import numpy as np
 import pandas as pd
 
 from sintercal.cli import main
+from sintercal.config import load_case
 
 
 def test_simulate_isothermal_matches_reference_row_by_row(repo_root, data_dir, tmp_path):
@@ -168,3 +169,57 @@ def test_draws_from_a_posterior_file_span_it(repo_root, tmp_path):
     assert len(set(values["fluidity"])) == 10  # ten different samples, where the first 10 are 3
     values, n = _read_calibrated(str(path), case, "q50", 1000)
     assert n == 400 and np.array_equal(values["fluidity"], ordered[0])
+
+
+def test_out_over_an_input_is_refused_before_computing(iso, tmp_path, capsys, no_compute):
+    """--out (or the values file beside it) naming the case file, the batch or the calibrated set
+    would overwrite that input: refused, the input left as it was."""
+    import shutil
+
+    case = tmp_path / "pa12_isothermal.yaml"
+    shutil.copy(iso, case)
+    text = case.read_text()
+    assert main(["simulate", str(case), "--param", "fluidity=1", "--out", str(case)]) == 2
+    assert "is the input case" in capsys.readouterr().err and case.read_text() == text
+    params = _csv(tmp_path / "p.csv", fluidity=[0.1, 1.0], separation_distance=[1e-6, 2e-6])
+    assert main(["simulate", iso, "--params-csv", params, "--out", params]) == 2
+    assert "is the input --params-csv" in capsys.readouterr().err
+    beside = str(tmp_path / "run.parameters.csv")  # the values file of --out run.csv
+    _csv(beside, fluidity=[0.1], separation_distance=[1e-6])
+    assert main(["simulate", iso, "--params-csv", beside, "--out", str(tmp_path / "run.csv")]) == 2
+    assert "is the input --params-csv" in capsys.readouterr().err
+
+
+def test_a_calibrated_set_of_another_case_is_refused(repo_root, tmp_path, capsys, no_compute):
+    """pa12_e192's summary shares parameter names with ps_e19's but calibrates pulse_start too:
+    run on ps_e19 it would take that case's values for the shared names and drop the rest."""
+    import h5py
+
+    ps, pa12 = (load_case(repo_root / f"config/cases/{n}.yaml") for n in ("ps_e19", "pa12_e192"))
+    names = [p.name for p in pa12.parameters]
+    summary = _csv(tmp_path / "posterior_summary.csv", parameter=names, q50=np.ones(len(names)))
+    out = str(tmp_path / "o.csv")
+    case = str(repo_root / "config/cases/ps_e19.yaml")
+    assert main(["simulate", case, "--from", summary, "--out", out]) == 2
+    err = capsys.readouterr().err
+    assert "of another case than 'ps_e19'" in err and "calibrates ['pulse_start']" in err
+    h5 = tmp_path / "calibration.h5"  # ps_e19's own parameters, but another case's file
+    ps_names = [p.name for p in ps.parameters]
+    with h5py.File(h5, "w") as f:
+        f.attrs["case"] = "ps_e21"
+        f.create_dataset("posterior/q50", data=np.ones(len(ps_names))).attrs["names"] = ps_names
+    assert main(["simulate", case, "--from", str(h5), "--out", out]) == 2
+    assert "a calibration of case 'ps_e21', not of 'ps_e19'" in capsys.readouterr().err
+
+
+def test_a_parameter_given_twice_in_a_batch_is_refused(iso, tmp_path, capsys, no_compute):
+    """Two columns of one parameter (the same name twice, or bare and with its unit suffix): one of
+    them would have been run and the other ignored."""
+    out = str(tmp_path / "o.csv")
+    twice = tmp_path / "twice.csv"
+    twice.write_text("fluidity,fluidity,separation_distance\n1,5,1e-6\n")
+    assert main(["simulate", iso, "--params-csv", str(twice), "--out", out]) == 2
+    assert "column(s) ['fluidity'] given more than once" in capsys.readouterr().err
+    both = _csv(tmp_path / "both.csv", fluidity=[1.0], fluidity_1_per_pa_s=[7.0], separation_distance=[1e-6])
+    assert main(["simulate", iso, "--params-csv", both, "--out", out]) == 2
+    assert "parameter 'fluidity' given twice, as columns ['fluidity', 'fluidity_1_per_pa_s']" in capsys.readouterr().err

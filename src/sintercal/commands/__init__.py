@@ -17,9 +17,11 @@ def plain(doc: str) -> str:
     return _ROLE.sub(r"\1", line).replace("``", "")
 
 
-def check_output(option: str, path: str | None, suffixes: tuple[str, ...] = ()) -> None:
+def check_output(option: str, path: str | None, suffixes: tuple[str, ...] = (), inputs=()) -> None:
     """Refuse an output path before anything is computed: its directory must exist (nothing is
-    created), it must not be a directory, and its suffix must be one of ``suffixes`` (if given).
+    created), it must not be a directory, its suffix must be one of ``suffixes`` (if given), and it
+    must not be one of the command's ``inputs`` (``(option, path)`` pairs; a None path is skipped),
+    which the output would overwrite.
 
     Raises
     ------
@@ -35,3 +37,6 @@ def check_output(option: str, path: str | None, suffixes: tuple[str, ...] = ()) 
         raise InputError(f"{option} {path}: expected a file name ending in {' or '.join(suffixes)}")
     if not out.parent.is_dir():
         raise InputError(f"{option} {path}: directory {str(out.parent)!r} does not exist; create it first")
+    for name, given in inputs:
+        if given is not None and Path(given).exists() and out.exists() and out.samefile(given):
+            raise InputError(f"{option} {path}: is the input {name} {given}; writing would overwrite it")

@@ -8,10 +8,12 @@ not after the absorption trace or the kernels' compilation.
 from __future__ import annotations
 
 import argparse
+import csv
 import logging
 import math
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -129,18 +131,21 @@ def _read_params_csv(path: str, case: Case, given: dict) -> tuple[dict, int]:
                          "into several files (each row is a full simulation in the output)")
     params = case.parameters
     names = [p.name for p in params]
+    from ..calibration.summary import column_name
+
+    header = next(csv.reader([Path(path).read_text().splitlines()[0]]))
+    twice = sorted({c for c in header if header.count(c) > 1})
+    if twice:  # pandas would keep the first and rename the others, which are then ignored
+        raise InputError(f"--params-csv {path}: column(s) {twice} given more than once; give each once")
     columns = {}
     for p in params:
-        if p.name in frame.columns:
-            columns[p.name] = p.name
-    if len(columns) < len(params):
-        # the pipeline's samples.csv names its columns with a unit suffix (only needed then)
-        from ..calibration.summary import column_name
-
-        for p in params:
-            suffixed = column_name(p.name, p.unit)
-            if p.name not in columns and suffixed in frame.columns:
-                columns[p.name] = suffixed
+        # the pipeline's samples.csv names its columns with a unit suffix
+        found = [c for c in (p.name, column_name(p.name, p.unit)) if c in frame.columns]
+        if len(found) > 1:
+            raise InputError(f"--params-csv {path}: parameter {p.name!r} given twice, as columns {found}; "
+                             f"give it once")
+        if found:
+            columns[p.name] = found[0]
     both = sorted(set(columns) & set(given))
     if both:
         raise InputError(f"--params-csv {path}: {both} given both as column(s) and as --param; give each "
@@ -176,6 +181,18 @@ def draw_indices(n: int, k: int) -> np.ndarray:
     return np.rint(np.linspace(0, n - 1, k)).astype(np.int64) if k > 1 else np.array([n // 2] * k, dtype=np.int64)
 
 
+def _same_parameters(path: str, found, case: Case) -> None:
+    """A calibrated set must be of this case's parameters, no fewer and no more: another case's
+    file that shares some names would run with its values for those and drop the rest."""
+    names = {p.name for p in case.parameters}
+    found = {str(n) for n in found}
+    if found != names:
+        missing, extra = sorted(names - found), sorted(found - names)
+        raise InputError(f"--from {path}: the file is of another case than {case.name!r}"
+                         + (f"; it lacks {missing}" if missing else "")
+                         + (f"; it calibrates {extra}, which {case.name!r} does not" if extra else ""))
+
+
 def _read_calibrated(path: str, case: Case, stat: str, draws: int) -> tuple[dict, int]:
     """Parameter values of a calibrated case: a ``posterior_summary.csv`` column or a
     ``calibration.h5``'s ``posterior/<stat>`` (one set), or ``draws`` equal-weight draws of a
@@ -192,10 +209,7 @@ def _read_calibrated(path: str, case: Case, stat: str, draws: int) -> tuple[dict
             raise InputError(f"--from {path}: not a posterior_summary.csv (needs the columns 'parameter' "
                              f"and {stat!r})")
         by = frame.set_index("parameter")[stat]
-        missing = [n for n in names if n not in by.index]
-        if missing:
-            raise InputError(f"--from {path}: no row for {missing}: the summary is of another case than "
-                             f"{case.name!r}")
+        _same_parameters(path, by.index, case)
         return {n: float(by[n]) for n in names}, 1
     if path.endswith(".nc"):
         if draws < 1:
@@ -207,10 +221,8 @@ def _read_calibrated(path: str, case: Case, stat: str, draws: int) -> tuple[dict
         except (FileNotFoundError, OSError, ValueError) as exc:
             raise InputError(f"--from {path}: cannot read its posterior group ({exc})") from None
         with post:
-            missing = [n for n in names if n not in post]
-            if missing:
-                raise InputError(f"--from {path}: no posterior variable {missing}: the file is of another "
-                                 f"case than {case.name!r}")
+            # one variable per calibrated parameter, and sigma_<series> per noise model (io.netcdf)
+            _same_parameters(path, [v for v in post.data_vars if not str(v).startswith("sigma_")], case)
             values = {n: np.asarray(post[n].values, dtype=float).ravel() for n in names}
         total = len(next(iter(values.values())))
         if draws < total:
@@ -223,12 +235,13 @@ def _read_calibrated(path: str, case: Case, stat: str, draws: int) -> tuple[dict
             with h5py.File(path, "r") as f:
                 ds = f[f"posterior/{stat}"]
                 by = dict(zip([str(n) for n in ds.attrs["names"]], np.asarray(ds[()], dtype=float)))
+                recorded = str(f.attrs.get("case", "")) or None
         except (FileNotFoundError, OSError, KeyError) as exc:
             raise InputError(f"--from {path}: not a calibration.h5 with posterior/{stat} ({exc})") from None
-        missing = [n for n in names if n not in by]
-        if missing:
-            raise InputError(f"--from {path}: no posterior value for {missing}: the file is of another "
-                             f"case than {case.name!r}")
+        if recorded is not None and recorded != case.name:
+            raise InputError(f"--from {path}: a calibration of case {recorded!r}, not of {case.name!r} "
+                             f"(its parameters and absorption table belong to that case)")
+        _same_parameters(path, by, case)
         return {n: float(by[n]) for n in names}, 1
     raise InputError(f"--from {path}: expected a posterior_summary.csv, a calibration.h5 or a posterior.nc")
 
@@ -248,7 +261,10 @@ def run(args: argparse.Namespace) -> int:
     from ..engine import build_scene, model_values, simulate
     from ..io.absorption import absorption_table
 
-    check_output("--out", args.out)
+    inputs = (("case", args.case), ("--params-csv", args.params_csv), ("--from", args.from_file),
+              ("--absorption", args.absorption))
+    check_output("--out", args.out, inputs=inputs)
+    check_output("--out", _parameters_path(args.out), inputs=inputs)  # the values beside the curves
     given = _parse_params(args.param)
     case = load_case(args.case)
     model_values(case, given)  # unknown names: refused now, before tracing or compiling
@@ -321,6 +337,13 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parameters_path(out: str | None) -> str | None:
+    """``<out stem>.parameters.csv``, the file of the values beside an output ``out``."""
+    if out is None:
+        return None
+    return out[:-4] + ".parameters.csv" if out.endswith(".csv") else out + ".parameters.csv"
+
+
 def _write_parameters(out: str, case: Case, values: dict, n: int, batch: bool) -> None:
     """``<out stem>.parameters.csv`` beside the output: the values every sample ran with (the case's
     calibratable parameters; the others are the case's fixed values), one row per sample."""
@@ -329,6 +352,6 @@ def _write_parameters(out: str, case: Case, values: dict, n: int, batch: bool) -
     frame = pd.DataFrame({column_name(p.name, p.unit): np.broadcast_to(
         np.asarray(values[p.name], dtype=float), (n,)) for p in case.parameters if p.name in values})
     frame.insert(0, "sample", np.arange(n))
-    path = out[:-4] + ".parameters.csv" if out.endswith(".csv") else out + ".parameters.csv"
+    path = _parameters_path(out)
     frame.to_csv(path, index=False, float_format="%.17g")
     log.info("parameter values of the %d sample(s) written to %s", n, path)
