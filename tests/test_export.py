@@ -216,3 +216,21 @@ def test_explicit_case_keeps_its_time_step_unchecked(repo_root):
     scene = build_scene(case)
     check = X.check_time_step(scene, {}, {"neck_ratio": scene.times_s})
     assert not check.checked and check.dt == scene.dt and check.n_steps == scene.n_steps
+
+
+def test_bad_tolerance_and_truncated_calibration_are_refused_before_any_work(repo_root, tmp_path, monkeypatch,
+                                                                             capsys):
+    """A non-positive tolerance is refused at once (it used to search time steps for minutes, then
+    report a miss of '<= -1'); a truncated calibration.h5 gives an error naming it, not a traceback."""
+    monkeypatch.chdir(repo_root)
+    case = load_case(repo_root / "config" / "cases" / "pa12_e192.yaml")
+    results = _results(tmp_path, case, PA12_MEDIAN)
+    for option in ("--neck-tolerance", "--temperature-tolerance"):
+        assert main(["export", "mercurydpm", str(results), option, "-1", "--out", str(tmp_path / "x")]) == 2
+        assert f"{option} must be > 0, got -1.0" in capsys.readouterr().err
+    h5 = results / "calibration.h5"
+    h5.write_bytes(b"\x89HDF\r\n\x1a\n" + bytes(200))  # an HDF5 signature, then nothing
+    assert main(["export", "mercurydpm", str(results), "--draws", "0", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert f"{h5}: not a readable calibration.h5" in err and "Traceback" not in err
+    assert not (tmp_path / "x").exists()

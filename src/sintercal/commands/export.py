@@ -62,8 +62,11 @@ def _case_file(results: Path, given: str | None) -> tuple[Path, str | None]:
     if h5.is_file():
         import h5py
 
-        with h5py.File(h5, "r") as f:
-            recorded = str(f.attrs.get("case", "")) or None
+        try:
+            with h5py.File(h5, "r") as f:
+                recorded = str(f.attrs.get("case", "")) or None
+        except OSError as exc:
+            raise InputError(f"{h5}: not a readable calibration.h5 ({exc}); rerun the case's calibration") from None
     if given:
         return Path(given), recorded
     name = recorded or results.resolve().name
@@ -106,6 +109,10 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"{results}: no posterior_summary.csv (is it a calibrated case's results directory?)")
     if args.draws < 0:
         raise InputError(f"--draws must be >= 0, got {args.draws}")
+    for option, value in (("--neck-tolerance", args.neck_tolerance),
+                          ("--temperature-tolerance", args.temperature_tolerance)):
+        if not value > 0:  # NaN too
+            raise InputError(f"{option} must be > 0, got {value}")
     if Path(args.out).exists() and not Path(args.out).is_dir():
         raise InputError(f"--out {args.out}: is a file; expected a directory (created if missing)")
     case_path, recorded = _case_file(results, args.case)
