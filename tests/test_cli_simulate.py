@@ -223,3 +223,15 @@ def test_a_parameter_given_twice_in_a_batch_is_refused(iso, tmp_path, capsys, no
     both = _csv(tmp_path / "both.csv", fluidity=[1.0], fluidity_1_per_pa_s=[7.0], separation_distance=[1e-6])
     assert main(["simulate", iso, "--params-csv", both, "--out", out]) == 2
     assert "parameter 'fluidity' given twice, as columns ['fluidity', 'fluidity_1_per_pa_s']" in capsys.readouterr().err
+
+
+def test_draws_without_a_posterior_file_are_refused(repo_root, iso, tmp_path, capsys, no_compute):
+    """--draws only means something with a posterior.nc: asked of a summary (one set) or of no
+    file at all it would have run one sample without a word."""
+    out = str(tmp_path / "o.csv")
+    assert main(["simulate", iso, "--param", "fluidity=1", "--draws", "7", "--out", out]) == 2
+    assert "--draws 7: draws come from --from a posterior.nc; none is given" in capsys.readouterr().err
+    summary = _csv(tmp_path / "posterior_summary.csv", parameter=["fluidity", "separation_distance"],
+                   q50=[1.0, 1e-6])
+    assert main(["simulate", iso, "--from", summary, "--draws", "7", "--out", out]) == 2
+    assert "draws come from a posterior.nc only" in capsys.readouterr().err

@@ -41,6 +41,9 @@ def test_raytrace_writes_the_columns(tmp_path, capsys):
     (["--material", "ps", "--overlap", "-1.5", "--rays", "10"], "overlap_ratio = -1.5"),
     (["--material", "ps", "--overlap", "0", "--rays", "0"], "n_rays = 0"),
     (["--material", "ps", "--overlap", "a,b", "--rays", "10"], "--overlap = 'a,b'"),
+    # the exact method never steps, but a fraction outside its range is a mistake all the same
+    (["--material", "ps", "--overlap", "0", "--rays", "10", "--step-fraction", "5"],
+     "--step-fraction must lie in (0, 1], got 5.0"),
 ])
 def test_raytrace_bad_input_is_one_line(argv, needle, tmp_path, capsys):
     rc = main(["raytrace", *argv, "--out", str(tmp_path / "x.csv")])
@@ -61,3 +64,19 @@ def test_absorption_fit_outputs(tmp_path):
     assert np.max(np.abs([float(x["residual_particle1"]) for x in rows])) < 0.01
     assert png.stat().st_size > 10_000
     assert len(list(csv.DictReader(open(t6)))) == 5
+
+
+@pytest.mark.parametrize("argv,needle", [
+    ([], "nothing to write"),
+    (["--plot", "fit.png", "--table-points", "0"], "--table-points must be an integer >= 2, got 0"),
+])
+def test_absorption_fit_refuses_before_the_sweep(argv, needle, tmp_path, capsys, monkeypatch):
+    """A fit that would write nothing, or whose table cannot be built, is refused before the
+    sweep's seconds to minutes, not after them."""
+    def refuse(*args, **kwargs):
+        raise AssertionError("swept before the arguments were checked")
+
+    monkeypatch.setattr("sintercal.optics.fit.absorption_fit_for_material", refuse)
+    monkeypatch.chdir(tmp_path)
+    rc = main(["absorption-fit", "--material", "ps", "--rays", "100", *argv])
+    assert rc == 2 and needle in capsys.readouterr().err

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 
+from ..errors import InputError
 from . import check_output, plain
 from .raytrace import add_optics_arguments
 
@@ -21,6 +22,11 @@ def run(args) -> int:
                                    ("--plot", args.plot, (".png", ".pdf", ".svg")),
                                    ("--table6-csv", args.table6_csv, (".csv",))):
         check_output(option, path, suffixes)
+    if not any((args.out_h5, args.out_csv, args.plot, args.table6_csv)):
+        raise InputError("nothing to write: give --out-h5, --out-csv, --plot or --table6-csv (the sweep "
+                         "takes seconds to minutes and its result would be lost)")
+    if args.table_points < 2:  # refused now, not after the sweep
+        raise InputError(f"--table-points must be an integer >= 2, got {args.table_points}")
     material = load_material(args.material)
     fit = absorption_fit_for_material(material, n_rays=args.rays, seed=args.seed, method=args.method,
                                       angle_deg=args.angle, sampling=args.sampling)

@@ -46,6 +46,11 @@ def run(args) -> int:
     from ..optics.tracer import DoubletOptics, trace_doublet
 
     check_output("--out", args.out, (".csv",))
+    if not 0.0 < args.step_fraction <= 1.0:
+        raise InputError(f"--step-fraction must lie in (0, 1], got {args.step_fraction}")
+    if args.method == "exact" and args.step_fraction != 0.1:
+        log.warning("--step-fraction %g is ignored by the exact method (only --method marching steps)",
+                    args.step_fraction)
     overlaps = parse_overlaps(args.overlap)
     optics = DoubletOptics.from_material(load_material(args.material), angle_deg=args.angle)
     rows = [trace_doublet(r, optics, args.rays, args.seed, args.method, args.sampling,

@@ -23,6 +23,8 @@ from ..errors import InputError, SintercalError
 from . import check_output
 
 log = logging.getLogger("sintercal.simulate")
+#: posterior draws run from a posterior.nc when --draws is not given
+DEFAULT_DRAWS = 100
 
 #: Meaning of :attr:`sintercal.engine.SimulationResult.status` codes, for the failure message.
 STATUS_TEXT = {1: "non-finite state", 2: "too many adaptive steps", 3: "step-size underflow",
@@ -62,7 +64,7 @@ def register(sub) -> None:
     p.add_argument("--stat", choices=["q50", "mean", "best", "q05", "q95"], default="q50",
                    help="with a posterior_summary.csv: which column to run (default q50, the marginal "
                         "medians; 'best' is the best sample, whose curve is predictive.csv's 'best')")
-    p.add_argument("--draws", type=int, default=100, metavar="N",
+    p.add_argument("--draws", type=int, default=None, metavar="N",
                    help="with a posterior.nc: the number of equal-weight posterior draws to run, evenly spaced "
                         "through the file (default 100)")
     p.add_argument("--absorption", metavar="FILE",
@@ -198,6 +200,9 @@ def _read_calibrated(path: str, case: Case, stat: str, draws: int) -> tuple[dict
     ``calibration.h5``'s ``posterior/<stat>`` (one set), or ``draws`` equal-weight draws of a
     ``posterior.nc``'s posterior group, evenly spaced through it (:func:`draw_indices`; all of
     them where it holds no more)."""
+    if draws is not None and not path.endswith(".nc"):
+        raise InputError(f"--draws {draws}: draws come from a posterior.nc only; --from {path} gives one "
+                         f"parameter set")
     names = [p.name for p in case.parameters]
     if path.endswith(".csv"):
         try:
@@ -212,6 +217,7 @@ def _read_calibrated(path: str, case: Case, stat: str, draws: int) -> tuple[dict
         _same_parameters(path, by.index, case)
         return {n: float(by[n]) for n in names}, 1
     if path.endswith(".nc"):
+        draws = DEFAULT_DRAWS if draws is None else draws
         if draws < 1:
             raise InputError(f"--draws must be at least 1, got {draws}")
         import xarray as xr
@@ -227,6 +233,8 @@ def _read_calibrated(path: str, case: Case, stat: str, draws: int) -> tuple[dict
         total = len(next(iter(values.values())))
         if draws < total:
             values = {n: v[draw_indices(total, draws)] for n, v in values.items()}
+        elif draws > total:
+            log.warning("--draws %d: %s holds %d posterior draws; running all of them", draws, path, total)
         return values, len(next(iter(values.values())))
     if path.endswith(".h5"):
         import h5py
@@ -271,6 +279,8 @@ def run(args: argparse.Namespace) -> int:
     batch = args.params_csv is not None
     values, n = dict(given), 1
     source = dict.fromkeys(given, "--param")
+    if args.draws is not None and args.from_file is None:
+        raise InputError(f"--draws {args.draws}: draws come from --from a posterior.nc; none is given")
     if args.from_file is not None:
         if batch:
             raise InputError("give either --from or --params-csv, not both")
