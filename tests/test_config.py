@@ -152,3 +152,16 @@ def test_a_parameter_of_other_experiments_is_not_refused_where_they_are_absent(r
     case = load_case(repo_root / "config/cases/ps_joint.yaml")
     table = (0.0, 0.05, np.full(12, 0.3), np.full(12, 0.3))
     refuse_unread_parameters(case, {"ps_e19": build_scene(case, experiment="ps_e19", absorption=table)})
+
+
+def test_messages_show_numbers_as_numbers(repo_root):
+    """A numpy scalar in a message reads as the number (-0.5, nan), not as np.float64(-0.5)."""
+    from sintercal.engine import build_scene
+    from sintercal.errors import InputError
+
+    err = ConfigError("non-finite value in row 3", file="f.csv", key="neck_ratio", value=np.float64("nan"))
+    assert "value nan" in str(err) and "np.float64" not in str(err)
+    case = load_case(repo_root / "config/cases/pa12_isothermal.yaml")
+    with pytest.raises(InputError) as bad:
+        build_scene(case).matrix({"emissivity": np.array([-0.5])}, 1)
+    assert "must be >= 0, got -0.5" in str(bad.value) and "np.float64" not in str(bad.value)

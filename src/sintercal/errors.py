@@ -28,7 +28,10 @@ class ConfigError(SintercalError, ValueError):
         if key is not None:
             where.append(f"key '{key}'")
         if value is not None:
-            where.append(f"value {value!r}")
+            # a numpy scalar as the number it is (its repr reads np.float64(nan))
+            scalar = type(value).__module__ == "numpy" and getattr(value, "ndim", None) == 0
+            shown = value.item() if scalar else value
+            where.append(f"value {shown!r}")
         prefix = ": ".join([", ".join(where)]) + ": " if where else ""
         super().__init__(prefix + message)
 

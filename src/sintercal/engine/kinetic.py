@@ -326,15 +326,15 @@ def check(v: dict, scene) -> None:
     for name in ("viscosity", "surface_tension", "viscosity_reference_temperature", "wlf_c2",
                  "separation_distance"):
         if np.any(v[name] <= 0):
-            raise InputError(f"{where}: parameter {name!r} must be > 0, got {v[name][v[name] <= 0][0]!r}")
+            raise InputError(f"{where}: parameter {name!r} must be > 0, got {float(v[name][v[name] <= 0][0])!r}")
     for name in ("activation_energy", "wlf_c1", "neck_lag_length", "neck_heating", "convection", "emissivity",
                  "laser_gain"):
         if np.any(v[name] < 0):
-            raise InputError(f"{where}: parameter {name!r} must be >= 0, got {v[name][v[name] < 0][0]!r}")
+            raise InputError(f"{where}: parameter {name!r} must be >= 0, got {float(v[name][v[name] < 0][0])!r}")
     x0 = v["initial_neck_ratio"]
     if np.any((x0 <= 0) | (x0 >= TWO_POW_ONE_THIRD)):
         bad = x0[(x0 <= 0) | (x0 >= TWO_POW_ONE_THIRD)][0]
-        raise InputError(f"{where}: initial_neck_ratio must lie in (0, 2^(1/3)) for the kinetic law, got {bad!r}")
+        raise InputError(f"{where}: initial_neck_ratio must lie in (0, 2^(1/3)) for the kinetic law, got {float(bad)!r}")
     if scene.neck_law not in NECK_LAWS:
         raise InputError(f"{where}: contact.neck_law {scene.neck_law!r}; known: {', '.join(NECK_LAWS)}")
 

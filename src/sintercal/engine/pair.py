@@ -34,14 +34,14 @@ def check(v: dict, scene) -> None:
     where = f"case {scene.case_name!r}"
     for name, arr in v.items():
         if MODEL_PARAMETERS[name].positive and np.any(arr < 0):
-            raise InputError(f"{where}: parameter {name!r} must be >= 0, got {arr[arr < 0][0]!r} "
+            raise InputError(f"{where}: parameter {name!r} must be >= 0, got {float(arr[arr < 0][0])!r} "
                              f"[{MODEL_PARAMETERS[name].unit}]")
     for name in ("stiffness", "surface_tension", "sinter_adhesion_ratio", "compliance", "plasticity_depth"):
         if np.any(v[name] <= 0):
-            raise InputError(f"{where}: parameter {name!r} must be > 0, got {v[name][v[name] <= 0][0]!r}")
+            raise InputError(f"{where}: parameter {name!r} must be > 0, got {float(v[name][v[name] <= 0][0])!r}")
     e = v["restitution"]
     if np.any((e <= 0) | (e > 1)):
-        raise InputError(f"{where}: restitution must lie in (0, 1], got {e[(e <= 0) | (e > 1)][0]!r}")
+        raise InputError(f"{where}: restitution must lie in (0, 1], got {float(e[(e <= 0) | (e > 1)][0])!r}")
     eps = v["emissivity"]
     if np.any(eps > 1):  # a grey body emits at most as a black one
         raise InputError(f"{where}: emissivity must lie in [0, 1], got {float(eps[eps > 1][0])!r}")
@@ -49,7 +49,7 @@ def check(v: dict, scene) -> None:
         raise InputError(f"{where}: k2max_ratio must exceed 1, got {v['k2max_ratio'].min()!r}")
     x0 = v["initial_neck_ratio"]
     if np.any((x0 < 0) | (x0 >= 1)):
-        raise InputError(f"{where}: initial_neck_ratio must lie in [0, 1), got {x0[(x0 < 0) | (x0 >= 1)][0]!r}")
+        raise InputError(f"{where}: initial_neck_ratio must lie in [0, 1), got {float(x0[(x0 < 0) | (x0 >= 1)][0])!r}")
     if scene.sinter_type == "viscoelastic":
         if np.any(v["separation_distance"] <= 0) or np.any(v["fluidity"] < 0):
             raise InputError(f"{where}: separation_distance must be > 0 and fluidity >= 0")

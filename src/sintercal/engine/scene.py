@@ -107,7 +107,7 @@ class PairScene:
         where = f"case {self.case_name!r}"
         for name, arr in v.items():
             if not np.all(np.isfinite(arr)):
-                raise InputError(f"{where}: parameter {name!r} has a non-finite value {arr[~np.isfinite(arr)][0]!r}")
+                raise InputError(f"{where}: parameter {name!r} has a non-finite value {float(arr[~np.isfinite(arr)][0])!r}")
         record.check(v, self)
         P = np.zeros((n, L.N_PARAMS + record.columns))
         k1 = v["stiffness"]
