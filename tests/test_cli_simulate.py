@@ -235,3 +235,10 @@ def test_draws_without_a_posterior_file_are_refused(repo_root, iso, tmp_path, ca
                    q50=[1.0, 1e-6])
     assert main(["simulate", iso, "--from", summary, "--draws", "7", "--out", out]) == 2
     assert "draws come from a posterior.nc only" in capsys.readouterr().err
+
+
+def test_a_missing_absorption_file_is_named_as_missing(repo_root, tmp_path, capsys):
+    case = str(repo_root / "config/cases/ps_e23.yaml")
+    missing = str(tmp_path / "absorption_fit.h5")
+    assert main(["simulate", case, "--absorption", missing, "--out", str(tmp_path / "o.csv")]) == 2
+    assert f"--absorption {missing}: file not found" in capsys.readouterr().err

@@ -93,7 +93,7 @@ def test_missing_and_malformed_data_files(case_copy):
     with pytest.raises(ConfigError, match="pa12_e192_neck.csv.*not found"):
         load_case(case_copy)
     (case_copy.parents[2] / "data/experimental/pa12_e192_neck.csv").write_text("time_s,neck_ratio\n0.0,0.1\n0.5,abc\n")
-    with pytest.raises(ConfigError, match="non-numeric"):
+    with pytest.raises(ConfigError, match=r"neck_ratio.*value .abc.: non-numeric entry in data row 2"):
         load_case(case_copy)
     (case_copy.parents[2] / "data/experimental/pa12_e192_neck.csv").write_text("time_s,neck_ratio\n0.0,0.1\n0.5,0.2\n0.4,0.3\n")
     with pytest.raises(ConfigError, match="increase strictly"):

@@ -260,8 +260,8 @@ def _read_table(path: str):
 
     try:
         return read_table(path)
-    except (FileNotFoundError, OSError, KeyError) as exc:
-        raise InputError(f"--absorption {path}: not an absorption_fit.h5 ({exc})") from None
+    except InputError as exc:  # it names the file and what is wrong with it
+        raise InputError(f"--absorption {exc}") from None
 
 
 def run(args: argparse.Namespace) -> int:

@@ -65,11 +65,14 @@ def read_series(path: str | Path, observable: str, column: str | None = None) ->
         raise ConfigError(f"{len(frame)} rows, more than {MAX_DATA_ROWS}; thin the series (every row "
                           "becomes a point of each simulation's output grid)", file=str(path), key=column,
                           value=len(frame))
-    try:
-        times = frame["time_s"].to_numpy(dtype=float)
-        values = frame[column].to_numpy(dtype=float)
-    except ValueError as exc:
-        raise ConfigError(f"non-numeric entry: {exc}", file=str(path)) from None
+    for col in ("time_s", column):  # the first entry that is no number, by its data row
+        numbers = pd.to_numeric(frame[col], errors="coerce")
+        bad = np.flatnonzero(numbers.isna().to_numpy() & frame[col].notna().to_numpy())
+        if bad.size:
+            raise ConfigError(f"non-numeric entry in data row {bad[0] + 1}", file=str(path), key=col,
+                              value=str(frame[col].iloc[bad[0]]))
+    times = frame["time_s"].to_numpy(dtype=float)
+    values = frame[column].to_numpy(dtype=float)
     if len(times) < 2:
         raise ConfigError(f"needs at least 2 rows, has {len(times)}", file=str(path))
     for name, arr in (("time_s", times), (column, values)):

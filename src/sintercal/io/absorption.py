@@ -296,6 +296,9 @@ def read_table(path, group: str = "/"):
         If the file cannot be read as such a table (naming it), or its grid is not uniform (the
         engine needs r = r0 + k dr).
     """
+    if not Path(path).is_file():
+        raise InputError(f"{path}: file not found (an absorption table: an absorption_fit.h5 or a "
+                         f"calibration.h5)")
     try:
         with h5py.File(path, "r") as f:
             t = {k: f[group]["table"][k][()] for k in ("overlap_ratio", "e_abs_particle1", "e_abs_particle2")}
