@@ -195,14 +195,12 @@ def _same_parameters(path: str, found, case: Case) -> None:
                          + (f"; it calibrates {extra}, which {case.name!r} does not" if extra else ""))
 
 
-def _read_calibrated(path: str, case: Case, stat: str, draws: int) -> tuple[dict, int]:
+def _read_calibrated(path: str, case: Case, stat: str, draws: int | None) -> tuple[dict, int]:
     """Parameter values of a calibrated case: a ``posterior_summary.csv`` column or a
     ``calibration.h5``'s ``posterior/<stat>`` (one set), or ``draws`` equal-weight draws of a
     ``posterior.nc``'s posterior group, evenly spaced through it (:func:`draw_indices`; all of
-    them where it holds no more)."""
-    if draws is not None and not path.endswith(".nc"):
-        raise InputError(f"--draws {draws}: draws come from a posterior.nc only; --from {path} gives one "
-                         f"parameter set")
+    them where it holds no more; None: :data:`DEFAULT_DRAWS`). ``draws`` is not read for the
+    other formats."""
     names = [p.name for p in case.parameters]
     if path.endswith(".csv"):
         try:
@@ -281,6 +279,9 @@ def run(args: argparse.Namespace) -> int:
     source = dict.fromkeys(given, "--param")
     if args.draws is not None and args.from_file is None:
         raise InputError(f"--draws {args.draws}: draws come from --from a posterior.nc; none is given")
+    if args.draws is not None and not args.from_file.endswith(".nc"):
+        raise InputError(f"--draws {args.draws}: draws come from a posterior.nc only; --from "
+                         f"{args.from_file} gives one parameter set")
     if args.from_file is not None:
         if batch:
             raise InputError("give either --from or --params-csv, not both")
