@@ -284,6 +284,11 @@ def test_mixture_density_with_shared_coordinates_is_each_proposal_on_its_own_bit
     direct = [np.log(q.weights[k]) + stats.multivariate_normal(q.means[k], q.covariances[k]).logpdf(z)
               for k in range(q.n_components)]
     np.testing.assert_allclose(q.log_pdf(z), logsumexp(direct, axis=0), rtol=1e-12)
+    with warnings.catch_warnings():  # an emptied component weighs nothing and warns of nothing
+        warnings.simplefilter("error")
+        emptied = Mixture(np.array([1.0, 0.0]), q.means, q.covariances)
+        np.testing.assert_allclose(emptied.log_pdf(z),
+                                   stats.multivariate_normal(q.means[0], q.covariances[0]).logpdf(z), rtol=1e-12)
 
 
 def test_stored_density_increments_give_a_job_the_weights_of_a_fresh_analysis(tmp_path, monkeypatch):

@@ -64,7 +64,8 @@ class Mixture:
         self._chol = np.linalg.cholesky(self.covariances)
         # each component's log weight and normalising constant, once (as the factor above)
         p = self.means.shape[1]
-        self._log_weights = [np.log(w) for w in self.weights]
+        with np.errstate(divide="ignore"):  # an emptied component: log weight -inf, no warning
+            self._log_weights = [np.log(w) for w in self.weights]
         self._log_norms = [0.5 * (2 * np.sum(np.log(np.diag(c))) + p * np.log(2 * np.pi)) for c in self._chol]
 
     @property
