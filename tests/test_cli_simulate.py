@@ -242,3 +242,13 @@ def test_a_missing_absorption_file_is_named_as_missing(repo_root, tmp_path, caps
     missing = str(tmp_path / "absorption_fit.h5")
     assert main(["simulate", case, "--absorption", missing, "--out", str(tmp_path / "o.csv")]) == 2
     assert f"--absorption {missing}: file not found" in capsys.readouterr().err
+
+
+def test_a_misspelt_unit_suffix_is_named(iso, tmp_path, capsys, no_compute):
+    """A column with another unit suffix than the parameter's own is not taken for it: the error
+    says which column was not recognised and how the parameter is spelt."""
+    params = _csv(tmp_path / "p.csv", fluidity_K=[0.1], separation_distance=[1e-6])
+    assert main(["simulate", iso, "--params-csv", params, "--out", str(tmp_path / "o.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "missing column(s) ['fluidity']" in err
+    assert "'fluidity_K' is no spelling of 'fluidity' (give 'fluidity' or 'fluidity_1_per_pa_s')" in err

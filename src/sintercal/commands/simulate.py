@@ -154,8 +154,12 @@ def _read_params_csv(path: str, case: Case, given: dict) -> tuple[dict, int]:
                          f"parameter once")
     missing = [n for n in names if n not in columns and n not in given]
     if missing:
+        by_name = {p.name: p for p in params}
+        near = [f"{c!r} is no spelling of {n!r} (give {n!r} or {column_name(n, by_name[n].unit)!r})"
+                for n in missing for c in frame.columns if str(c).startswith(n + "_")]
         raise InputError(f"--params-csv {path}: missing column(s) {missing} for case {case.name!r} "
-                         f"(it calibrates {names}); add them, or set them for every row with --param NAME=VALUE")
+                         f"(it calibrates {names}); add them, or set them for every row with --param NAME=VALUE"
+                         + ("; " + "; ".join(near) if near else ""))
     ignored = sorted(set(frame.columns) - set(columns.values()))
     if ignored:
         log.info("--params-csv %s: ignoring column(s) %s (not parameters of case %s)", path, ignored, case.name)
