@@ -13,7 +13,7 @@ import pytest
 
 from sintercal.config import load_case
 from sintercal.engine import build_scene, simulate
-from sintercal.engine.layout import REGIME_VISCOELASTIC
+from sintercal.engine.layout import REGIME_CAP, REGIME_VISCOELASTIC
 
 CONSTANT_ABSORPTION = (0.0, 1.0, np.full(2, 0.45), np.full(2, 0.45))
 
@@ -130,7 +130,7 @@ def test_quasistatic_newton_cooling_matches_exponential(cases):
     after = np.flatnonzero(t >= 2e-3)
     i0 = after[0]
     expected = t_f + (T[i0] - t_f) * np.exp(-(t[after] - t[i0]) / tau)
-    # 1e-5 of the rise: the cubic Hermite output between adaptive steps, not the steps, limits it
+    # 1e-5 of the rise: the dense output between adaptive steps, not the steps, limits it
     np.testing.assert_allclose(T[after] - t_f, expected - t_f, rtol=1e-5)
     # the pulse energy arrived exactly: 2 x 0.45 x gain x E_in
     assert res.ledger_J[0, -1, 0] == pytest.approx(0.9 * 5.0 * scene.laser_energy_J, rel=1e-12)
@@ -164,3 +164,31 @@ def test_hybrid_tail_does_not_drift(cases):
     err = np.max(np.abs(res.neck_ratio - ref.neck_ratio), axis=1)
     assert np.all(err <= 2 * scene.quasistatic["max_lag"]), err  # 2x: the reference's own dt error is ~1.5e-4
     assert np.all(res.lag <= scene.quasistatic["max_lag"])
+
+
+def test_quasistatic_meets_the_cap_as_an_event(repo_root):
+    """The plastic overlap's cap delta* is a kink in the sinter rate. Cut off inside the stages, the
+    rate let a PA12 replicate pair creep up to the cap in ever shorter steps (34 378 steps, above the
+    default 20 000: the sample ran dynamic throughout under auto), and the cubic Hermite output of a
+    long step at the cap dipped a/R by up to 0.013 below it. Met as an event and held there, the pair
+    takes < 1500 steps, its neck never shrinks (after the dynamic start's rebound), stays at the cap once there, and the hybrid run agrees
+    with the dynamic one (measured: 7e-6)."""
+    case = load_case(repo_root / "config/cases/pa12_isothermal_pooled.yaml")
+    scene = build_scene(case, "pa12_r25p8")
+    values = {"fluidity": [1.3913255, 1.4089117], "separation_distance": [3.1983491e-08, 2.0982742e-08],
+              "sinter_adhesion_ratio": [0.07371019, 0.07629817]}
+    qs = simulate(scene, values, fidelity="quasistatic")
+    auto = simulate(scene, values, fidelity="auto")
+    dyn = simulate(scene, values, fidelity="dynamic")
+    assert np.all(qs.status == 0) and np.all(qs.qs_steps < 1500), qs.qs_steps
+    assert list(auto.model) == ["hybrid"] * 2
+    late = scene.times_s > 0.01  # after the dynamic pair's rebound from its start at rest
+    for res in (qs, auto, dyn):
+        x = res.neck_ratio
+        assert np.all(np.diff(x[:, late], axis=1) >= -1e-9)         # sintering only: no dip
+        capped = res.regime == REGIME_CAP
+        assert np.all(capped[:, -1]) and np.all(np.diff(capped.astype(int), axis=1) >= 0)  # held once reached
+        for i in range(2):
+            held = x[i, capped[i]]
+            assert np.ptp(held) <= 1e-9 * held[0]
+    assert np.max(np.abs(auto.neck_ratio - dyn.neck_ratio)) <= 1e-4

@@ -13,11 +13,11 @@ paper law's own rate), and only the state y = (delta_p, T1, T2) and the energy l
 velocity-Verlet steps. Same contact laws, same heat model, same outputs as the dynamic kernel.
 
 Integrator: the L-stable Rosenbrock (W-)method of Shampine & Reichelt (1997; MATLAB's ode23s),
-order 2 with an order-3 error estimate, finite-difference Jacobian, cubic Hermite dense output at
-the requested times, the laser pulse's start and end as segment boundaries (the forcing jumps
-there). The ledger is a set of quadratures that the method integrates with the same stages; since
-the energy balance is a linear invariant of the ODE and the Jacobian respects it (column by
-column), absorbed = stored + convected + radiated holds to rounding, as in the dynamic kernel.
+order 2 with an order-3 error estimate, finite-difference Jacobian, the formula's own continuous
+extension as dense output at the requested times, the laser pulse's start and end as segment
+boundaries (the forcing jumps there), the cap of the plastic overlap as an event. The ledger is a
+set of quadratures that the method integrates with the same stages; since the energy balance is a
+linear invariant of the ODE and the Jacobian respects it (column by column), absorbed = stored + convected + radiated holds to rounding, as in the dynamic kernel.
 
 Validity (docs/model.md section 6; docs/engine.md "Fidelity"): the dynamic pair carries the inertial force
 m x'' that this model drops (x: half the centre distance). It moves the pair by m |x''| / (2 k2hat)
@@ -38,7 +38,7 @@ import numpy as np
 from numba import njit, prange
 
 from . import layout as L
-from .stepping import (clipped_step, finite_error, grown_step, hermite_point, pulse_segments, scaled_error, segment,
+from .stepping import (clipped_step, finite_error, grown_step, pulse_segments, scaled_error, segment,
                        segment_first_step, shrunk_step)
 from .contact import elastic_force, mercurydpm_sinter_gain, paper_sinter_rate, plastic_limits, sinter_constants
 from .heat import heat_constants, laser_powers, pair_heat_flows, thermal_state
@@ -49,6 +49,9 @@ N_STIFF = 4          # the states the right-hand side depends on (the ledger doe
 ROS_D = 1.0 / (2.0 + math.sqrt(2.0))
 ROS_E32 = 6.0 + math.sqrt(2.0)
 JACOBIAN_REUSE = 8    # accepted steps per finite-difference Jacobian
+# how the right-hand side treats the cap delta* of the plastic overlap: by the state (output rows,
+# the start), free (the law's rate even past the cap, within a step) or held (at the cap: no rate)
+CAP_BY_STATE, CAP_FREE, CAP_HELD = range(3)
 
 # per-sample statistics stats[N, N_STATS]: the validity number Lambda [-], steps tried, steps rejected
 STAT_LAG, STAT_STEPS, STAT_REJECTED, N_STATS = range(4)
@@ -59,7 +62,7 @@ LAG_INSTANT, LAG_DRIFT, N_LAG = range(3)
 # called, not inlined: copied into each of its eight call sites it doubled the kernel's compile
 # time, for no gain in speed
 @njit(cache=True, error_model="numpy")
-def _state(y, p, law, sc, hc, laser_on, table, f):
+def _state(y, p, law, sc, hc, laser_on, table, f, cap):
     """Right-hand side f = dy/dt of the overdamped pair at state y; returns the derived state.
 
     y = (s, delta_p, T1, T2, absorbed, convected, radiated), s = 2 R0 - 2 x the overlap at the
@@ -67,11 +70,16 @@ def _state(y, p, law, sc, hc, laser_on, table, f):
     Inertia dropped: f_n = f_el - gamma_n v_n = f_s D, so the approach velocity is
     v_n = (f_el - f_s D) / gamma_n (ds/dt = -v_n) and the sinter rate sees f_n = f_s D.
 
+    The cap delta* of the plastic overlap is a kink in the rate; ``cap`` (``CAP_*``) says which side
+    of it the step integrates: the integrator keeps one side within a step and meets the cap as an
+    event (a rate cut off at the cap inside the stages creeps up to it in ever shorter steps).
+
     Returns
     -------
-    delta, delta_p, k2hat, regime, rbar
-        Overlap [m], plastic overlap after the history maximum and the cap [m], unloading stiffness
-        [N/m], regime code, mean radius [m].
+    delta, delta_p, k2hat, regime, rbar, delta_star
+        Overlap [m], plastic overlap after the history maximum (and the cap, under
+        ``CAP_BY_STATE``) [m], unloading stiffness [N/m], regime code, mean radius [m], the cap [m]
+        (inf out of contact).
     """
     r_ref = p[L.RADIUS]
     diameter = r_ref  # D = 2R* with the reference radius, as the dynamic kernel's sinter laws
@@ -85,12 +93,14 @@ def _state(y, p, law, sc, hc, laser_on, table, f):
     dp = 0.0
     k2hat = k1
     regime = L.REGIME_NONE
+    delta_star = math.inf
     if delta > 0.0:
         delta_star, dk = plastic_limits(k1, p[L.K2MAX], p[L.PHI_F], diameter)
         f_el, dp, k2hat, _ = elastic_force(delta, y[1], k1, p[L.KC], delta_star, dk)
         f[0] = (pull - f_el) / p[L.DAMPING]  # ds/dt = -v_n
-        if dp >= delta_star:
-            dp = delta_star
+        if cap == CAP_HELD or (cap == CAP_BY_STATE and dp >= delta_star):
+            if cap == CAP_BY_STATE:
+                dp = delta_star
             regime = L.REGIME_CAP
         elif law == L.LAW_PAPER:
             rate, regime, _ = paper_sinter_rate(delta, r_ref, sc.x_jkr, sc.x_visc, sc.paper_ve, sc.k_rate, 0.0)
@@ -109,7 +119,19 @@ def _state(y, p, law, sc, hc, laser_on, table, f):
         f[4] = e_in_1 + e_in_2
         f[5] = -(qc1 + qc2)
         f[6] = -(qr1 + qr2)
-    return delta, dp, k2hat, regime, 0.5 * (rad_1 + rad_2)
+    return delta, dp, k2hat, regime, 0.5 * (rad_1 + rad_2), delta_star
+
+
+@njit(cache=True, inline="always")
+def _rosenbrock_point(y0, k1, k2, h, sig, out):
+    """The formula's continuous extension (Shampine & Reichelt 1997, eq. 4.2; MATLAB's ntrp23s) at
+    the fraction ``sig`` of a step of length ``h`` from ``y0`` with stages ``k1``, ``k2``: second
+    order, and it damps the stiff modes as the step does (y0 + h k2 at ``sig`` = 1)."""
+    c = 1.0 / (1.0 - 2.0 * ROS_D)
+    w1 = sig * (1.0 - sig) * c
+    w2 = sig * (sig - 2.0 * ROS_D) * c
+    for i in range(out.shape[0]):
+        out[i] = y0[i] + h * (w1 * k1[i] + w2 * k2[i])
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -149,7 +171,7 @@ def _solve_w(w, rhs, jl, hd, a, b, out):
 
 @njit(cache=True, error_model="numpy")
 def _write_row(row, y, p, law, sc, hc, t_init, table, f):
-    delta, dp, _, regime, rbar = _state(y, p, law, sc, hc, False, table, f)
+    delta, dp, _, regime, rbar, _ = _state(y, p, law, sc, hc, False, table, f, CAP_BY_STATE)
     return write_row(row, delta, rbar, y[2], y[3], dp, regime, y[4], hc.mcp * (y[2] + y[3] - 2.0 * t_init),
                      y[5], y[6])
 
@@ -220,13 +242,15 @@ def _run_one_qs(p, law, t_out, t_start, y_start, rtol, max_steps, table, rows, s
     steps = 0
     rejected = 0
     h = 0.0
+    at_cap = _state(y, p, law, sc, hc, False, table, f0, CAP_BY_STATE)[3] == L.REGIME_CAP
     for seg in range(nb - 1):
         t_a, t_b, laser_on = segment(bounds, seg, has_laser)
         if t_b <= t_a:
             continue
         jac_age = JACOBIAN_REUSE
         t = t_a
-        _state(y, p, law, sc, hc, laser_on, table, f0)
+        cap = CAP_HELD if at_cap else CAP_FREE
+        _state(y, p, law, sc, hc, laser_on, table, f0, cap)
         h = segment_first_step(h, t_a, t_b, 1e-6)
         h_min = 1e-15 * max(t_b, 1.0)
         while t < t_b:
@@ -245,7 +269,7 @@ def _run_one_qs(p, law, t_out, t_start, y_start, rtol, max_steps, table, rows, s
                 for i in range(N_STATE):
                     yt[i] = y[i]
                 yt[c] += eps
-                _state(yt, p, law, sc, hc, laser_on, table, fj)
+                _state(yt, p, law, sc, hc, laser_on, table, fj, cap)
                 for i in range(N_STATE):
                     jac[i, c] = (fj[i] - f0[i]) / eps
             hd = h * ROS_D
@@ -259,14 +283,14 @@ def _run_one_qs(p, law, t_out, t_start, y_start, rtol, max_steps, table, rows, s
             _solve_w(w, f0, jl, hd, wa, wb, k1v)
             for i in range(N_STATE):
                 yt[i] = y[i] + 0.5 * h * k1v[i]
-            _state(yt, p, law, sc, hc, laser_on, table, f1)
+            _state(yt, p, law, sc, hc, laser_on, table, f1, cap)
             for i in range(N_STATE):
                 rhs[i] = f1[i] - k1v[i]
             _solve_w(w, rhs, jl, hd, wa, wb, k2v)
             for i in range(N_STATE):
                 k2v[i] += k1v[i]
                 ynew[i] = y[i] + h * k2v[i]
-            d_new, dp_new, k2_new, _, rbar_new = _state(ynew, p, law, sc, hc, laser_on, table, f2)
+            d_new, dp_new, k2_new, _, rbar_new, dstar_new = _state(ynew, p, law, sc, hc, laser_on, table, f2, cap)
             for i in range(N_STATE):
                 rhs[i] = f2[i] - ROS_E32 * (k2v[i] - f1[i]) - 2.0 * (k1v[i] - f0[i])
             _solve_w(w, rhs, jl, hd, wa, wb, k3v)
@@ -283,11 +307,22 @@ def _run_one_qs(p, law, t_out, t_start, y_start, rtol, max_steps, table, rows, s
                 if h < h_min:
                     return L.STATUS_STEP_UNDERFLOW
                 continue
-            # accepted: dense output (cubic Hermite) at the requested times in (t, t + h]
+            # the cap as an event: a step that passes it by more than the tolerance is retried up
+            # to the crossing (linear in delta_p); one that ends within the tolerance of it holds
+            cap_tol = rtol * (scale[1] + dstar_new)
+            if cap == CAP_FREE and dp_new > dstar_new + cap_tol and dstar_new > y[1]:
+                frac = (dstar_new - y[1]) / (dp_new - y[1])
+                if frac * h >= h_min:
+                    rejected += 1
+                    h *= frac
+                    continue
+            # accepted: dense output at the requested times in (t, t + h], the formula's own
+            # interpolant of its stages (not the cubic Hermite of the end slopes, whose h f term
+            # amplifies the stiff overlap's residual after a long step into a slow wiggle)
             t_new = t + h
             while j < n_out and t_out[j] <= t_new:
                 sig = (t_out[j] - t) / h
-                hermite_point(y, f0, ynew, f2, h, sig, yt)
+                _rosenbrock_point(y, k1v, k2v, h, sig, yt)
                 if not _write_row(rows[j], yt, p, law, sc, hc, t_init, table, fj):
                     return L.STATUS_NONFINITE
                 j += 1
@@ -307,7 +342,17 @@ def _run_one_qs(p, law, t_out, t_start, y_start, rtol, max_steps, table, rows, s
             for i in range(N_STATE):
                 y[i] = ynew[i]
                 f0[i] = f2[i]
-            y[1] = dp_new  # the history maximum and the cap, as the dynamic kernel applies them
+            y[1] = dp_new  # the history maximum, as the dynamic kernel applies it
+            # held at the cap while delta_p reaches it (clipped where delta* falls, as the dynamic
+            # kernel clips); freed where delta* rises above it (thermal stiffening)
+            held = dp_new >= dstar_new - cap_tol
+            if held:
+                y[1] = dstar_new
+            if held != at_cap:
+                at_cap = held
+                cap = CAP_HELD if held else CAP_FREE
+                _state(y, p, law, sc, hc, laser_on, table, f0, cap)
+                jac_age = JACOBIAN_REUSE  # the rate's derivatives change across the kink
             t = t_new
             if not (math.isfinite(y[0]) and math.isfinite(y[1]) and math.isfinite(y[2])):
                 return L.STATUS_NONFINITE
