@@ -188,7 +188,7 @@ def test_derived_cases_leave_the_original_unchanged(project):
     # the original is what it was, to the last hashed value
     assert json.dumps(physics_metadata(case, None, "mean"), sort_keys=True) == before
     assert case == load_case(POOLED) and case.experiments[0] is first
-    assert case.scene.end_time_s == 15.0 and len(case.parameters) == 8 and case.integration.fidelity == "dynamic"
+    assert case.scene.end_time_s == 15.0 and len(case.parameters) == 8 and case.integration.fidelity == "auto"
     # the held-out pair of a file: its own effect, the trend at its own radius
     pooled = project["pooled"]
     held = holdout_case(pooled)
