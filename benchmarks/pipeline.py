@@ -11,6 +11,10 @@ into a temporary directory, and runs, alternating the commits so that both see t
 Each clone runs its own library (``PYTHONPATH=<clone>/src``); the Python packages are the
 installed ones. The load average before and after every run is recorded: the machine is shared.
 
+After each run the clone's ``results/`` is deleted (a long config writes gigabytes), its tables
+(every ``*.csv``) first copied to ``--keep-tables DIR/<ref>-<mode>-<repeat>/`` where that is given,
+for comparing the commits' results.
+
 Writes ``benchmarks/out/pipeline.csv`` (``ref, commit, mode, cores, n_jobs, wall_s, cpu_s, load_before,
 load_after, returncode``) and ``pipeline.png``; prints the table and the wall-time ratios.
 
@@ -66,6 +70,16 @@ def run_once(root: Path, caches: Path, cores: int, extra) -> dict:
             "returncode": res.returncode, "tail": out[-2000:] if res.returncode else ""}
 
 
+def keep_tables(results: Path, keep: Path | None, label: str) -> None:
+    """Copy the run's tables under ``keep/label`` (if ``keep``), then delete its results."""
+    if keep is not None and results.is_dir():
+        for src in results.rglob("*.csv"):
+            dst = keep / label / src.relative_to(results)
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dst)
+    shutil.rmtree(results, ignore_errors=True)
+
+
 def plot(table, path, config):
     import matplotlib
     matplotlib.use("Agg")
@@ -100,6 +114,8 @@ def main(argv=None):
     ap.add_argument("--modes", nargs="+", choices=("cold", "warm"), default=["cold", "warm"],
                     help="which runs (default both; a long config: cold alone)")
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--keep-tables", type=Path, default=None,
+                    help="copy each run's results/**/*.csv to DIR/<ref>-<mode>-<repeat>/")
     args = ap.parse_args(argv)
     refs = args.refs or ["HEAD", args.baseline]
     extra = ["--configfile", args.configfile] if args.configfile else []
@@ -118,6 +134,7 @@ def main(argv=None):
                     row = run_once(root, caches, args.cores, extra)
                     row.update(ref=ref, commit=commits[ref], mode=mode, repeat=repeat)
                     rows.append(row)
+                    keep_tables(root / "results", args.keep_tables, f"{ref}-{mode}-{repeat}")
                     print(f"{ref} ({commits[ref]}) {mode}: {row['wall_s']} s, {row['n_jobs']} "
                           f"jobs, load {row['load_before']} -> {row['load_after']}"
                           + (f", FAILED:\n{row['tail']}" if row["returncode"] else ""),
