@@ -192,3 +192,22 @@ def test_quasistatic_meets_the_cap_as_an_event(repo_root):
             held = x[i, capped[i]]
             assert np.ptp(held) <= 1e-9 * held[0]
     assert np.max(np.abs(auto.neck_ratio - dyn.neck_ratio)) <= 1e-4
+
+
+@pytest.mark.parametrize("law", ["mercurydpm_stable", "mercurydpm", "paper"])
+def test_dynamic_run_resumes_bit_for_bit(cases, law):
+    """auto's retries resume the dynamic run where the last hand-over left it (the kernel's
+    ``final`` carries every variable it keeps between steps): a run stopped half-way through the
+    laser pulse and resumed gives the same bits as one run from the start."""
+    from sintercal.engine.pair import _Runner
+
+    scene = build_scene(cases["ps_e23"], absorption=CONSTANT_ABSORPTION)
+    values = _box_samples(cases["ps_e23"], 6, seed=5)
+    runner = _Runner(scene, scene.matrix(values, law=law), law)
+    whole = runner.dynamic(np.full(6, scene.n_steps))
+    half = np.array([1, 2, 5, 10, 20, 40]) * scene.n_steps // 100  # during and after the pulse
+    first = runner.dynamic(half)
+    resumed = runner.dynamic(np.full(6, scene.n_steps), resume=(half, first["final"], first["rows"]))
+    assert np.all(whole["status"] == 0) and np.all(resumed["status"] == 0)
+    assert np.array_equal(resumed["rows"], whole["rows"], equal_nan=True)
+    assert np.array_equal(resumed["final"], whole["final"], equal_nan=True)

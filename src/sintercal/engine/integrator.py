@@ -48,12 +48,14 @@ def write_row(row, delta, rbar, t1, t2, delta_p, regime, absorbed, stored, conve
 
 
 @njit(cache=True, error_model="numpy")
-def _run_one(p, law, dt, n_steps, out_steps, table, rows, final):
-    """Integrate one pair for ``n_steps`` steps; returns a ``STATUS_*`` code.
+def _run_one(p, law, dt, n_steps, out_steps, table, rows, final, start_step, start):
+    """Integrate one pair up to ``n_steps`` completed steps; returns a ``STATUS_*`` code.
 
-    Fills ``rows[j]`` (columns ``ROW_*``) at the completed-step counts ``out_steps[j] <= n_steps``
-    and ``final`` (layout ``FINAL_*``) with the state after the last step, from which the
-    quasi-static kernel can continue the run.
+    Fills ``rows[j]`` (columns ``ROW_*``) at the completed-step counts
+    ``start_step < out_steps[j] <= n_steps`` and ``final`` (layout ``FINAL_*``) with the state after
+    the last step, from which the quasi-static kernel can continue the run, or this one: with
+    ``start_step`` > 0 the run resumes from ``start``, another run's ``final`` after that many
+    steps, and gives the same bits as a run from the start.
     """
     sc = sinter_constants(p)
     hc = heat_constants(p)
@@ -88,8 +90,30 @@ def _run_one(p, law, dt, n_steps, out_steps, table, rows, final):
     n_out = out_steps.shape[0]
     j = 0
     force = 0.0
+    first = 0
+    if start_step > 0:
+        x = start[L.FINAL_HALF_DISTANCE]
+        v = start[L.FINAL_VELOCITY]
+        delta_p = start[L.FINAL_PLASTIC]
+        temp_1 = start[L.FINAL_T1]
+        temp_2 = start[L.FINAL_T2]
+        absorbed = start[L.FINAL_ABSORBED]
+        convected = start[L.FINAL_CONVECTED]
+        radiated = start[L.FINAL_RADIATED]
+        stored = start[L.FINAL_STORED]
+        force = start[L.FINAL_FORCE]
+        theta = start[L.FINAL_THETA]
+        w_fp = start[L.FINAL_W_FP]
+        regime = int(start[L.FINAL_REGIME])
+        if hc.on:  # what the last step's after-force hook left (without heat: the start's values)
+            rad_1, rad_2, k1 = thermal_state(hc, temp_1, temp_2)
+            delta_star, dk = plastic_limits(k1, k2max, phi_f, diameter)
+        delta = rad_1 + rad_2 - 2.0 * x
+        first = start_step + 1
+        while j < n_out and out_steps[j] <= start_step:
+            j += 1  # rows up to the start belong to the run that reached it
 
-    for step in range(n_steps + 1):
+    for step in range(first, n_steps + 1):
         # ---- forces (the initial evaluation at rest for step == 0) ----------------------------
         if step > 0:
             v += force * half_dt_over_m
@@ -165,11 +189,16 @@ def _run_one(p, law, dt, n_steps, out_steps, table, rows, final):
     final[L.FINAL_ABSORBED] = absorbed
     final[L.FINAL_CONVECTED] = convected
     final[L.FINAL_RADIATED] = radiated
+    final[L.FINAL_STORED] = stored
+    final[L.FINAL_FORCE] = force
+    final[L.FINAL_THETA] = theta
+    final[L.FINAL_W_FP] = w_fp
+    final[L.FINAL_REGIME] = regime
     return L.STATUS_OK
 
 
 @njit(parallel=True, cache=True, error_model="numpy")
-def run_batch(P, law, dt, n_steps, out_steps, table, rows, final, status):
+def run_batch(P, law, dt, n_steps, out_steps, table, rows, final, status, start_steps, start):
     """Integrate every row of ``P`` into the caller's arrays; see :func:`sintercal.engine.simulate`.
 
     Parameters
@@ -192,6 +221,12 @@ def run_batch(P, law, dt, n_steps, out_steps, table, rows, final, status):
         Filled with each sample's state after its last step.
     status : ndarray[N] of int64
         Filled with each sample's ``STATUS_*`` code.
+    start_steps : ndarray[N] of int64
+        Each sample's completed steps before this call: 0 from the scene's start, otherwise the
+        run resumes from ``start[i]`` (rows at later steps only).
+    start : ndarray[N, N_FINAL]
+        The state to resume from (a previous call's ``final``; unread where ``start_steps`` is 0).
     """
     for i in prange(P.shape[0]):
-        status[i] = _run_one(P[i], law, dt, n_steps[i], out_steps, table, rows[i], final[i])
+        status[i] = _run_one(P[i], law, dt, n_steps[i], out_steps, table, rows[i], final[i], start_steps[i],
+                             start[i])

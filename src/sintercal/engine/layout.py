@@ -92,7 +92,9 @@ ROW_REGIME = 5         # REGIME_* code
 ROW_LEDGER = 6         # first of the N_LEDGER energy-ledger columns [J]
 N_ROW = ROW_LEDGER + N_LEDGER
 
-# the dynamic kernel's state after its last step, final[N, N_FINAL] (the hand-over to the quasi-static one)
+# the dynamic kernel's state after its last step, final[N, N_FINAL]: the hand-over to the quasi-static
+# kernel, and every variable the dynamic kernel carries from step to step, so that a run resumes
+# from it bit for bit
 FINAL_HALF_DISTANCE = 0  # x, half the centre distance [m]
 FINAL_VELOCITY = 1       # dx/dt [m/s]
 FINAL_PLASTIC = 2        # delta_p [m]
@@ -101,4 +103,9 @@ FINAL_T2 = 4             # [K]
 FINAL_ABSORBED = 5       # ledger [J]
 FINAL_CONVECTED = 6
 FINAL_RADIATED = 7
-N_FINAL = 8
+FINAL_STORED = 8         # ledger [J]
+FINAL_FORCE = 9          # the last step's force on particle 2 [N] (its closing half kick)
+FINAL_THETA = 10         # paper law: the last Newton solution
+FINAL_W_FP = 11          # mercurydpm laws: the last Frenkel-Pokluda cube root
+FINAL_REGIME = 12        # REGIME_* code
+N_FINAL = 13

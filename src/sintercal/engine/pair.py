@@ -157,13 +157,20 @@ class _Runner:
         self.table = (float(r0), float(dr), np.ascontiguousarray(e1, dtype=float),
                       np.ascontiguousarray(e2, dtype=float))
 
-    def dynamic(self, n_steps: np.ndarray, rows=None) -> dict:
+    def dynamic(self, n_steps: np.ndarray, rows=None, resume=None) -> dict:
+        """The dynamic kernel up to ``n_steps`` completed steps per sample; ``resume``
+        ``(start_steps, start, rows)`` continues runs that reached ``start_steps`` in state ``start``
+        (their ``final``), writing the later output rows into their ``rows`` (bit for bit the run
+        from the start)."""
         P = self.P if rows is None else self.P[rows]
         n, k = len(P), len(self.scene.out_steps)
-        out = {"rows": _allocate_rows(n, k), "status": np.zeros(n, dtype=np.int64),
-               "final": np.full((n, L.N_FINAL), np.nan)}
+        if resume is None:
+            resume = (np.zeros(n, dtype=np.int64), np.full((n, L.N_FINAL), np.nan), _allocate_rows(n, k))
+        start_steps, start, out_rows = resume
+        out = {"rows": out_rows, "status": np.zeros(n, dtype=np.int64), "final": np.full((n, L.N_FINAL), np.nan)}
         run_batch(P, self.law, self.scene.dt, np.asarray(n_steps, dtype=np.int64), self.scene.out_steps,
-                  self.table, out["rows"], out["final"], out["status"])
+                  self.table, out["rows"], out["final"], out["status"], np.asarray(start_steps, dtype=np.int64),
+                  start)
         out["handover"] = np.full(n, np.inf)  # never handed over: dynamic throughout
         out["lag"] = np.full(n, np.nan)
         out["qs_steps"] = np.zeros(n, dtype=np.int64)
@@ -192,16 +199,20 @@ class _Runner:
         need = np.flatnonzero((out["lag"] > self.max_lag) | (out["status"] != L.STATUS_OK) | ~np.isfinite(out["lag"]))
         # each sample that violates the criterion runs dynamic until the rest of its run satisfies it
         # (and the ringing of the last violation has decayed), then quasi-static; a tail that
-        # violates it again moves the hand-over on (at most MAX_HANDOVERS tries, then dynamic throughout)
+        # violates it again moves the hand-over on (at most MAX_HANDOVERS tries, then dynamic
+        # throughout), the dynamic run resumed where it stopped, not rerun from the start
         t_handover = self._handover_times(need, out["lag_inst"][need], out["lag_acc"][need], out["status"][need])
+        k = len(scene.out_steps)
+        resume = (np.zeros(need.size, dtype=np.int64), np.full((need.size, L.N_FINAL), np.nan),
+                  _allocate_rows(need.size, k))
         for attempt in range(MAX_HANDOVERS + 1):
             if not need.size:
                 break
             if attempt == MAX_HANDOVERS:
                 t_handover[:] = np.inf
-            n_h = np.minimum(np.ceil(t_handover / scene.dt), scene.n_steps).astype(np.int64)
-            dyn = self.dynamic(n_h, rows=need)
-            whole = n_h >= scene.n_steps
+            n_h = np.maximum(np.minimum(np.ceil(t_handover / scene.dt), scene.n_steps).astype(np.int64), resume[0])
+            dyn = self.dynamic(n_h, rows=need, resume=resume)
+            whole = (n_h >= scene.n_steps) | (dyn["status"] != L.STATUS_OK)  # done, or failed on the way
             for key in self._KEYS:
                 out[key][need[whole]] = dyn[key][whole]
             part = np.flatnonzero(~whole)
@@ -210,19 +221,19 @@ class _Runner:
             handover = n_h[part] * scene.dt
             tail = self.quasistatic(rows=need[part], t_start=handover, y_start=self._handover_state(need[part],
                                                                                                   dyn["final"][part]))
-            late = scene.times_s[None, :] > handover[:, None]
-            dyn["rows"][part] = np.where(late[..., None], tail["rows"], dyn["rows"][part])
-            dyn["status"][part] = np.maximum(dyn["status"][part], tail["status"])
-            dyn["lag"][part] = tail["lag"]
-            dyn["qs_steps"][part] = tail["qs_steps"]
-            dyn["handover"][part] = handover
             ok = (tail["lag"] <= self.max_lag) & (tail["status"] == L.STATUS_OK)
-            for key in self._KEYS:
-                out[key][need[part[ok]]] = dyn[key][part[ok]]
+            done = need[part[ok]]
+            late = scene.times_s[None, :] > handover[ok, None]
+            out["rows"][done] = np.where(late[..., None], tail["rows"][ok], dyn["rows"][part[ok]])
+            out["status"][done] = L.STATUS_OK
+            out["lag"][done] = tail["lag"][ok]
+            out["qs_steps"][done] = tail["qs_steps"][ok]
+            out["handover"][done] = handover[ok]
             retry = part[~ok]
             t_handover = np.maximum(self._handover_times(need[retry], tail["lag_inst"][~ok], tail["lag_acc"][~ok],
                                                          tail["status"][~ok]), handover[~ok] + scene.dt)
             need = need[retry]
+            resume = (n_h[retry], dyn["final"][retry], dyn["rows"][retry])
         n_qs = int(np.sum(out["handover"] == 0.0))
         n_dyn = int(np.sum(~np.isfinite(out["handover"])))
         log.info("case %s: fidelity auto: %d quasi-static, %d dynamic then quasi-static, %d dynamic "
