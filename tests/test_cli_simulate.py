@@ -252,3 +252,21 @@ def test_a_misspelt_unit_suffix_is_named(iso, tmp_path, capsys, no_compute):
     err = capsys.readouterr().err
     assert "missing column(s) ['fluidity']" in err
     assert "'fluidity_K' is no spelling of 'fluidity' (give 'fluidity' or 'fluidity_1_per_pa_s')" in err
+
+
+def test_another_materials_absorption_table_is_refused(repo_root, tmp_path, capsys, no_compute):
+    """A traced table records its material (the fit's meta_material): PA12's table on a PS case
+    ran PS with PA12's absorbed fractions without a word."""
+    import h5py
+
+    from sintercal.io.absorption import write_table_group
+
+    table = tmp_path / "absorption_fit.h5"
+    r = np.linspace(0.0, 1.0, 11)
+    with h5py.File(table, "w") as f:
+        write_table_group(f, (r, np.full_like(r, 0.3), np.full_like(r, 0.2)), "test")
+        f.create_group("fit").attrs["meta_material"] = "pa12"
+    case = str(repo_root / "config/cases/ps_e23.yaml")
+    assert main(["simulate", case, "--absorption", str(table), "--out", str(tmp_path / "o.csv")]) == 2
+    assert (f"--absorption {table}: traced for material 'pa12' (fit attribute meta_material), but case "
+            f"'ps_e23' is of material 'ps'") in capsys.readouterr().err

@@ -72,7 +72,7 @@ def register(sub) -> None:
                         "wrote under results/materials/): a run's curves again, with the table that run "
                         "traced under its own ray settings; default: with --from a calibration.h5, the "
                         "table stored in it (the one its run used), otherwise traced with the default "
-                        "settings and cached")
+                        "settings and cached; a table traced for another material is refused")
     p.add_argument("--allow-outside-box", action="store_true",
                    help="simulate values outside the case's box (lower, upper of its parameters); still "
                         "refused: values outside a parameter's physical range (e.g. emissivity > 1)")
@@ -256,14 +256,20 @@ def _read_calibrated(path: str, case: Case, stat: str, draws: int | None) -> tup
     raise InputError(f"--from {path}: expected a posterior_summary.csv, a calibration.h5 or a posterior.nc")
 
 
-def _read_table(path: str):
-    """The ``(r0, dr, e1, e2)`` table of an ``absorption_fit.h5``, or a clear error."""
-    from ..io.absorption import read_table
+def _read_table(path: str, case):
+    """The ``(r0, dr, e1, e2)`` table of an ``absorption_fit.h5``, or a clear error (also for a
+    table traced for another material than the case's)."""
+    from ..io.absorption import read_table, table_material
 
     try:
-        return read_table(path)
+        table = read_table(path)
     except InputError as exc:  # it names the file and what is wrong with it
         raise InputError(f"--absorption {exc}") from None
+    traced_for, material = table_material(path), str(case.material["name"])
+    if traced_for is not None and traced_for != material:
+        raise InputError(f"--absorption {path}: traced for material {traced_for!r} (fit attribute "
+                         f"meta_material), but case {case.name!r} is of material {material!r}")
+    return table
 
 
 def run(args: argparse.Namespace) -> int:
@@ -278,6 +284,8 @@ def run(args: argparse.Namespace) -> int:
     given = _parse_params(args.param)
     case = load_case(args.case)
     model_values(case, given)  # unknown names: refused now, before tracing or compiling
+    traced = uses_traced_absorption(case)
+    given_table = _read_table(args.absorption, case) if traced and args.absorption is not None else None
     batch = args.params_csv is not None
     values, n = dict(given), 1
     source = dict.fromkeys(given, "--param")
@@ -303,15 +311,14 @@ def run(args: argparse.Namespace) -> int:
     experiments = [e.name for e in case.experiments] or [None]
     # the values are checked against each scene before the material's table is traced (a first
     # run of a material traces for several seconds): the check does not depend on the table
-    traced = uses_traced_absorption(case)
     scenes = {exp: build_scene(case, experiment=exp, absorption=UNTRACED if traced else None) for exp in experiments}
     for exp, scene in scenes.items():
         scene.matrix(model_values(case, values, exp), n, law=args.law)  # physically impossible values: always refused
     if not args.allow_outside_box:
         _check_box(case, values, source)
     if traced:
-        if args.absorption is not None:
-            table = _read_table(args.absorption)
+        if given_table is not None:
+            table = given_table
         elif args.from_file is not None and args.from_file.endswith(".h5"):
             # a calibration.h5 holds the table its run's engine used (its trace settings and seed)
             from ..io.absorption import read_table

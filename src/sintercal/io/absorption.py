@@ -307,6 +307,15 @@ def read_table(path, group: str = "/"):
     return _engine_table(t["overlap_ratio"], t["e_abs_particle1"], t["e_abs_particle2"], path)
 
 
+def table_material(path, group: str = "/") -> str | None:
+    """The material an absorption table was traced for (the fit's ``meta_material`` attribute
+    under ``group``), or ``None`` for a table without a fit (constants) or a file that does not say."""
+    with h5py.File(path, "r") as f:
+        fit = f[group].get("fit")
+        value = None if fit is None else fit.attrs.get("meta_material")
+    return None if value is None else str(value.decode() if isinstance(value, bytes) else value)
+
+
 def _engine_table(r, e1, e2, where):
     r = np.asarray(r, dtype=float)
     dr = np.diff(r)
