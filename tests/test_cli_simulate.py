@@ -270,3 +270,12 @@ def test_another_materials_absorption_table_is_refused(repo_root, tmp_path, caps
     assert main(["simulate", case, "--absorption", str(table), "--out", str(tmp_path / "o.csv")]) == 2
     assert (f"--absorption {table}: traced for material 'pa12' (fit attribute meta_material), but case "
             f"'ps_e23' is of material 'ps'") in capsys.readouterr().err
+    # a PS table is taken for the PS case, and so is a table that names no material (constants)
+    from sintercal.commands.simulate import _read_table
+
+    with h5py.File(table, "a") as f:
+        f["fit"].attrs["meta_material"] = "ps"
+    assert _read_table(str(table), load_case(case))[0] == 0.0
+    with h5py.File(table, "a") as f:
+        del f["fit"]
+    assert np.all(_read_table(str(table), load_case(case))[2] == 0.3)

@@ -211,3 +211,37 @@ def test_dynamic_run_resumes_bit_for_bit(cases, law):
     assert np.all(whole["status"] == 0) and np.all(resumed["status"] == 0)
     assert np.array_equal(resumed["rows"], whole["rows"], equal_nan=True)
     assert np.array_equal(resumed["final"], whole["final"], equal_nan=True)
+
+
+def test_dynamic_run_resumes_bit_for_bit_in_a_chain_without_heat(cases):
+    """The isothermal pair (no heat: the radii and k1 are the start's): resumed three times, once
+    by no step at all, it ends where one run from the start ends, to the bit."""
+    from sintercal.engine.pair import _Runner
+
+    scene = build_scene(cases["pa12_isothermal"].with_changes({"scene.end_time_s": 1.0}))
+    values = {"fluidity": [0.5, 2.0, 8.0], "separation_distance": [1e-7, 1e-5, 1e-3]}
+    runner = _Runner(scene, scene.matrix(values), "mercurydpm")
+    whole = runner.dynamic(np.full(3, scene.n_steps))
+    stops = [np.array([0.1, 0.3, 0.05]), np.array([0.1, 0.6, 0.5]), np.array([0.7, 0.6, 0.9]), np.ones(3)]
+    done = np.zeros(3, dtype=np.int64)
+    resume = None
+    for stop in stops:
+        n = (stop * scene.n_steps).astype(np.int64)
+        part = runner.dynamic(n, resume=resume)
+        resume, done = (n, part["final"], part["rows"]), n
+    assert np.all(part["status"] == 0) and np.all(done == scene.n_steps)
+    assert np.array_equal(part["rows"], whole["rows"], equal_nan=True)
+    assert np.array_equal(part["final"], whole["final"], equal_nan=True)
+
+
+def test_a_cap_crossing_in_the_last_step_of_a_run_is_met(repo_root):
+    """A step clipped to the run's end that passes the cap is retried to the crossing; where the
+    crossing lies in the last 1 % of the step, the sliver rule stretched the retry back to the end,
+    and the same step overshot again until max_steps (found at end_time_s = 8.5425 s). Scanned
+    over end times about that crossing, every run is met in < 1500 steps."""
+    case = load_case(repo_root / "config/cases/pa12_isothermal_pooled.yaml")
+    values = {"fluidity": [1.3913255], "separation_distance": [3.1983491e-08], "sinter_adhesion_ratio": [0.07371019]}
+    for end in np.linspace(8.53, 8.55, 41):
+        scene = build_scene(case.with_changes({"scene.end_time_s": float(end)}), "pa12_r25p8")
+        res = simulate(scene, values, fidelity="quasistatic")
+        assert res.status[0] == 0 and res.qs_steps[0] < 1500, (end, res.status[0], res.qs_steps[0])

@@ -25,7 +25,7 @@ contact:
   softening: false
 integration:
   fidelity: auto                    # dynamic through the start at rest (the first ~8 ms), then quasi-static:
-                                    # within 3e-4 in a/R of the dynamic run, 2-26x cheaper (docs/engine.md)
+                                    # within 3e-4 in a/R of the dynamic run, 1.8-26x cheaper (docs/engine.md)
   steps_per_collision: 50
   max_time_step_s: 1.0
 fixed:

@@ -308,10 +308,15 @@ def _run_one_qs(p, law, t_out, t_start, y_start, rtol, max_steps, table, rows, s
                     return L.STATUS_STEP_UNDERFLOW
                 continue
             # the cap as an event: a step that passes it by more than the tolerance is retried up
-            # to the crossing (linear in delta_p); one that ends within the tolerance of it holds
+            # to the crossing (linear in delta_p); one that ends within the tolerance of it holds.
+            # A retry that the sliver rule of clipped_step would stretch back to the segment's end
+            # (to overshoot again, without end) is cut to 0.98 of the step. Accepted and clipped
+            # instead: a crossing closer than h_min, and a cap that fell below the step's start
             cap_tol = rtol * (scale[1] + dstar_new)
             if cap == CAP_FREE and dp_new > dstar_new + cap_tol and dstar_new > y[1]:
                 frac = (dstar_new - y[1]) / (dp_new - y[1])
+                if t + 1.01 * frac * h >= t_b:
+                    frac = min(frac, 0.98)
                 if frac * h >= h_min:
                     rejected += 1
                     h *= frac
@@ -348,11 +353,13 @@ def _run_one_qs(p, law, t_out, t_start, y_start, rtol, max_steps, table, rows, s
             held = dp_new >= dstar_new - cap_tol
             if held:
                 y[1] = dstar_new
-            if held != at_cap:
+            switched = held != at_cap
+            if switched:
                 at_cap = held
                 cap = CAP_HELD if held else CAP_FREE
-                _state(y, p, law, sc, hc, laser_on, table, f0, cap)
                 jac_age = JACOBIAN_REUSE  # the rate's derivatives change across the kink
+            if switched or (held and ynew[1] != dstar_new):  # delta_p set to the cap, which moves with T
+                _state(y, p, law, sc, hc, laser_on, table, f0, cap)  # the slope at the state kept
             t = t_new
             if not (math.isfinite(y[0]) and math.isfinite(y[1]) and math.isfinite(y[2])):
                 return L.STATUS_NONFINITE
