@@ -37,6 +37,13 @@ parameters:
   # f_s/k1: the constant adhesive pull f_s D that drives the first, visco-elastic neck (docs/model.md
   # section 8); fixed at the MercuryDPM driver's 0.0016 the law lags every pair before 1 s
   - {name: sinter_adhesion_ratio, unit: "-", lower: 1.0e-4, upper: 0.5, scale: log}
+filter:
+  # the samples under which the simulation-based calibration of this form (centred effects, no trend)
+  # covers every shared parameter and tau inside its binomial 99 % band at 50 % and 90 %; at the
+  # workflow's 80 samples and posterior ESS 200, tau's 90 % intervals held 0.815, the shared rate's
+  # 0.855 (benchmarks/pooled_coverage.py --settings light --centred, docs/verification.md)
+  n_samples: 120
+  posterior_ess: 300
 population:
   parameter: fluidity
   scale: log                        # each pair: C1 exp(u_i), u_i in natural-log units
