@@ -144,6 +144,12 @@ def _allocate_rows(n: int, k: int) -> np.ndarray:
     return rows
 
 
+def _from_the_start(n: int, k: int) -> tuple:
+    """The dynamic kernel's ``resume`` for ``n`` runs from the scene's start: no steps taken, no
+    state, ``k`` empty output rows each."""
+    return np.zeros(n, dtype=np.int64), np.full((n, L.N_FINAL), np.nan), _allocate_rows(n, k)
+
+
 class _Runner:
     """The two kernels on one parameter matrix, and the per-sample hand-over between them."""
 
@@ -164,9 +170,7 @@ class _Runner:
         from the start)."""
         P = self.P if rows is None else self.P[rows]
         n, k = len(P), len(self.scene.out_steps)
-        if resume is None:
-            resume = (np.zeros(n, dtype=np.int64), np.full((n, L.N_FINAL), np.nan), _allocate_rows(n, k))
-        start_steps, start, out_rows = resume
+        start_steps, start, out_rows = _from_the_start(n, k) if resume is None else resume
         out = {"rows": out_rows, "status": np.zeros(n, dtype=np.int64), "final": np.full((n, L.N_FINAL), np.nan)}
         run_batch(P, self.law, self.scene.dt, np.asarray(n_steps, dtype=np.int64), self.scene.out_steps,
                   self.table, out["rows"], out["final"], out["status"], np.asarray(start_steps, dtype=np.int64),
@@ -202,9 +206,7 @@ class _Runner:
         # violates it again moves the hand-over on (at most MAX_HANDOVERS tries, then dynamic
         # throughout), the dynamic run resumed where it stopped, not rerun from the start
         t_handover = self._handover_times(need, out["lag_inst"][need], out["lag_acc"][need], out["status"][need])
-        k = len(scene.out_steps)
-        resume = (np.zeros(need.size, dtype=np.int64), np.full((need.size, L.N_FINAL), np.nan),
-                  _allocate_rows(need.size, k))
+        resume = _from_the_start(need.size, len(scene.out_steps))
         for attempt in range(MAX_HANDOVERS + 1):
             if not need.size:
                 break
