@@ -2,6 +2,7 @@
 with the file, key and value named, settings that reach the code, tables and figures that read well."""
 
 import shutil
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -511,6 +512,71 @@ def test_corner_plot_has_units_and_ticks_that_do_not_overlap(figures, tmp_path):
                    for b in [t.get_window_extent(renderer)])
     assert len(boxes) >= 6
     assert all(a[1] <= b[0] + 0.5 for a, b in zip(boxes, boxes[1:])), boxes
+
+
+def test_thinning_by_weight_keeps_the_weighted_distribution_and_every_heavy_sample():
+    """60 000 samples of a box weighted by a narrow Gaussian (the pooled cases' 57 200): 5000
+    drawn carry the weighted mean and spread of all to 1 %, their tails' shares of the weight to 0.3 %;
+    every sample above the threshold is kept with its own weight; a small set is left as it is."""
+    from scipy import stats
+
+    from sintercal.report.plots import thin_by_weight
+
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-5.0, 5.0, 60_000)
+    w = stats.norm.pdf(x, 0.7, 0.25)
+    w[::7] = 0.0  # weightless samples are dropped
+    w[5] = 1e-320  # a subnormal weight (a pooled run's far tail) bounds the search from below
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        index, kept = thin_by_weight(w, 5000)
+    assert 4990 <= index.size <= 5001
+    assert np.all(np.diff(index) > 0)
+    c = kept.min()
+    heavy = np.flatnonzero(w >= c)
+    assert 100 < heavy.size < 4000 and set(heavy) <= set(index)
+    np.testing.assert_array_equal(kept[np.isin(index, heavy)], w[heavy])
+    assert np.all(w[index] > 0)
+    assert abs(kept.sum() - w.sum()) <= c  # the weight, to one threshold weight
+    xs = x[index]
+    mean_all, mean_kept = np.average(x, weights=w), np.average(xs, weights=kept)
+    sd_all = np.sqrt(np.average((x - mean_all) ** 2, weights=w))
+    sd_kept = np.sqrt(np.average((xs - mean_kept) ** 2, weights=kept))
+    assert abs(mean_kept - mean_all) < 0.01 * sd_all
+    assert abs(sd_kept / sd_all - 1.0) < 0.01
+    for edge in (0.0, 1.2, 1.5):  # the tails' shares of the weight
+        share_all = w[x > edge].sum() / w.sum()
+        share_kept = kept[xs > edge].sum() / kept.sum()
+        assert abs(share_kept - share_all) < 0.003
+    flat = np.ones(60_000)  # every sample light: one in twelve, each of its own weight
+    index, kept = thin_by_weight(flat, 5000)
+    assert index.size == 5000 and np.all(kept == 12.0) and np.all(np.diff(index) == 12)
+    few = rng.uniform(0, 1, 300)
+    index, kept = thin_by_weight(few, 5000)
+    np.testing.assert_array_equal(index, np.arange(300))
+    np.testing.assert_array_equal(kept, few)
+
+
+def test_corner_plot_of_many_samples_draws_the_thinned_set_and_says_so(figures, tmp_path):
+    from sintercal.report.plots import CORNER_MAX_POINTS, plot_corner
+
+    rng = np.random.default_rng(4)
+    n = 3 * CORNER_MAX_POINTS
+    samples = pd.DataFrame({"convection": rng.uniform(100.0, 1000.0, n),
+                            "emissivity": rng.uniform(0.1, 1.0, n)})
+    samples["weight"] = np.exp(-0.5 * ((samples["convection"] - 400.0) / 60.0) ** 2)
+    plot_corner(samples, ["convection", "emissivity"], tmp_path / "c.png", weight_column="weight")
+    fig = figures[0]
+    axes = np.array(fig.axes).reshape(2, 2)
+    (points,) = axes[1][0].collections
+    drawn = len(points.get_offsets())
+    assert drawn <= CORNER_MAX_POINTS + 1
+    assert points.get_array().max() == pytest.approx(samples["weight"].max())
+    (note,) = fig.texts
+    assert note.get_text().startswith(f"scatter: {drawn} of {n} samples")
+    hist = axes[0][0]
+    assert sum(p.get_height() for p in hist.patches) == pytest.approx(
+        samples["weight"][(samples["convection"] >= hist.get_xlim()[0])].sum(), rel=0.02)
 
 
 def test_corner_and_summary_show_the_posterior_in_units_with_the_box_marked(figures, tmp_path):

@@ -233,11 +233,56 @@ def _mark_box(ax, bounds, view, log: bool) -> None:
     ax.set_title(f"box {fmt(lo)} – {fmt(hi)}", fontsize=7)
 
 
+#: the corner plot's scatter panels draw at most about this many samples; beyond it the lighter
+#: ones are thinned in proportion to their weight (:func:`thin_by_weight`)
+CORNER_MAX_POINTS = 5000
+
+
+def thin_by_weight(w, n_max: int) -> tuple[np.ndarray, np.ndarray]:
+    """At most about ``n_max`` of the weighted samples ``w`` whose weighted distribution is that of
+    all of them: ``(indices, weights)``.
+
+    Every sample of weight at least a threshold ``c`` is kept with its weight; of the lighter
+    ones, taken in their order, one is kept per ``c`` of their running weight (systematic
+    sampling, no random numbers), each with weight ``c``: a light sample is kept in proportion to
+    its weight, so the weight the thinned set puts in any region is that of all samples, up to a
+    sampling spread of a few ``c``. ``c`` is the smallest threshold that keeps no more than
+    ``n_max``. Samples of zero weight are dropped; with no more than ``n_max`` samples every one is
+    returned as it is.
+    """
+    w = np.where(np.isfinite(np.asarray(w, float)), np.asarray(w, float), 0.0)
+    if w.size <= n_max:
+        return np.arange(w.size), w
+    positive = w[w > 0]
+
+    def kept(c: float) -> float:
+        with np.errstate(over="ignore"):  # inf: far more than n_max
+            return np.count_nonzero(w >= c) + positive[positive < c].sum() / c
+
+    # at c = sum / n_max every sample is light and n_max are kept
+    lo, hi = float(positive.min()), max(float(positive.max()), float(positive.sum()) / n_max)
+    if kept(lo) <= n_max:  # few weighted samples: all of them, none of the weightless
+        index = np.flatnonzero(w > 0)
+        return index, w[index]
+    lo, hi = np.log(lo), np.log(hi)  # the lightest weights may be subnormal
+    for _ in range(60):  # kept(c) falls as c rises: bisect in log c
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if kept(np.exp(mid)) <= n_max else (mid, hi)
+    c = float(np.exp(hi))
+    heavy = w >= c
+    light = np.flatnonzero((w > 0) & ~heavy)
+    counts = np.floor(np.cumsum(w[light]) / c + 0.5)
+    picked = light[np.diff(counts, prepend=0.0) > 0]
+    index = np.sort(np.r_[np.flatnonzero(heavy), picked])
+    return index, np.where(heavy[index], w[index], c)
+
+
 def plot_corner(samples: pd.DataFrame, names, path, weight_column: str = "posterior_weight",
                 log_scale=(), units: dict | None = None, bounds: dict | None = None) -> Path:
     """Weighted corner plot of the pooled samples (marker size and colour ~ weight).
 
-    Every axis spans the posterior's range (:func:`posterior_range`), not the calibration box;
+    The histograms on the diagonal weigh every sample; the scatter panels draw at most about
+    :data:`CORNER_MAX_POINTS` (:func:`thin_by_weight`, the figure says how many). Every axis spans the posterior's range (:func:`posterior_range`), not the calibration box;
     ``bounds`` (``{name: (lower, upper)}``) marks the box on the diagonal's histograms. Axis
     labels carry each parameter's unit (``units``, else the parameter registry's); log-scale
     parameters are drawn on log axes.
@@ -245,10 +290,16 @@ def plot_corner(samples: pd.DataFrame, names, path, weight_column: str = "poster
     names = list(names)
     w = samples[weight_column].to_numpy(float)
     w = np.where(np.isfinite(w), w, 0.0)
-    order = np.argsort(w)
+    drawn, w_drawn = thin_by_weight(w, CORNER_MAX_POINTS)
+    by_weight = np.argsort(w_drawn)  # the heaviest drawn last, on top
+    order, w_order = drawn[by_weight], w_drawn[by_weight]
     view = {n: posterior_range(samples[n], w, n in log_scale) for n in names}
     p = len(names)
     fig, axes = plt.subplots(p, p, figsize=(2.4 * p + 1.2, 2.4 * p + 1.2), squeeze=False)
+    if drawn.size < w.size and p > 1:  # in the empty upper triangle
+        fig.text(0.98, 0.98, f"scatter: {drawn.size} of {w.size} samples, the lighter thinned in "
+                 "proportion to their weight\nhistograms: every sample", ha="right", va="top",
+                 fontsize=9)
     for i, yi in enumerate(names):
         for j, xj in enumerate(names):
             ax = axes[i][j]
@@ -266,8 +317,8 @@ def plot_corner(samples: pd.DataFrame, names, path, weight_column: str = "poster
                     _mark_box(ax, bounds[xj], view[xj], xj in log_scale)
             else:
                 y = samples[yi].to_numpy(float)
-                ax.scatter(x[order], y[order], c=w[order], s=4 + 60 * w[order] / max(w.max(), 1e-300),
-                           cmap="viridis", lw=0)
+                ax.scatter(x[order], y[order], c=w_order, vmin=w.min(), vmax=w.max(),
+                           s=4 + 60 * w_order / max(w.max(), 1e-300), cmap="viridis", lw=0)
                 if yi in log_scale:
                     ax.set_yscale("log")
                 ax.set_ylim(*view[yi])
