@@ -130,14 +130,15 @@ def case_results(store, problem, *, model, root_seed: int, raytrace_path, absorp
         sigma = sigma_draws(obs, pool["curves"], draws, np.random.default_rng([root_seed, 3]))
         rmse = rmse.merge(series_checks(obs, predictive, sigma), on="series", how="left")
     t["rmse"] = rmse
-    t["evidence"] = evidence_table(case.name, records, neck_evidence(space, obs, records, last))
+    t["evidence"] = evidence_table(case.name, records, neck_evidence(space, obs, records, last, pool))
     return out
 
 
-def neck_evidence(space, obs, records, last) -> tuple | None:
+def neck_evidence(space, obs, records, last, pool=None) -> tuple | None:
     """``("neck", log Z, mc_error)``: the evidence of the neck series alone, so that no model
     comparison rests on a temperature curve (the PS files are a reconstruction); the run's own
-    evidence where it has no other series; None for the grainlearning likelihood."""
+    evidence where it has no other series; None for the grainlearning likelihood. ``pool``: the
+    records' pooled samples (:func:`~sintercal.calibration.pooled`), pooled again if not given."""
     from sintercal.calibration import Observations
     from sintercal.calibration.summary import subset_log_evidence
 
@@ -148,7 +149,7 @@ def neck_evidence(space, obs, records, last) -> tuple | None:
         return ("neck", last.log_evidence, last.log_evidence_se)
     if not necks:
         return None
-    return ("neck", *subset_log_evidence(space, records, Observations(necks)))
+    return ("neck", *subset_log_evidence(space, records, Observations(necks), pool))
 
 
 def log_case_results(results: CaseResults) -> None:

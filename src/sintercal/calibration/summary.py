@@ -209,20 +209,21 @@ def evidence_table(name, records, subset: tuple | None = None) -> pd.DataFrame:
     return pd.DataFrame([row])
 
 
-def subset_log_evidence(space, records, observations) -> tuple:
+def subset_log_evidence(space, records, observations, pool: dict | None = None) -> tuple:
     """``(log Z, mc_error)`` of a subset of the calibrated series alone (e.g. the necks without
     the temperatures), from the run's pooled samples: importance sampling under the pooled
     deterministic-mixture proposal, ``log Z_sub = logsumexp(log prior - log q_mix + log L_sub) -
     log N_tot``. The proposals were fitted to the full posterior, which is narrower than the
     subset's; the uniform initial design bounds the weights under a box prior. The stated error is
     the larger of the delta method and the spread between the iterations at beta = 1, as for the
-    full evidence (:mod:`sintercal.calibration.tempering`)."""
+    full evidence (:mod:`sintercal.calibration.tempering`). ``pool``: :func:`pooled` of the
+    analysed ``records`` where the caller has it (a long run's curves take gigabytes to pool)."""
     from .likelihood import compute_log_likelihood
     from .posterior import log_mixture_density
     from .tempering import batch_error, iteration_log_evidence, log_evidence
 
     done = analysed(records)
-    pool = pooled(done)
+    pool = pooled(done) if pool is None else pool
     log_base = (space.log_prior(pool["theta"])
                 - log_mixture_density(space, [r.samples for r in done], [r.proposal for r in done]))
     ll = compute_log_likelihood(observations, pool["curves"], len(pool["theta"]))
