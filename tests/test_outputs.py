@@ -95,3 +95,52 @@ def test_a_shorter_run_on_a_longer_runs_store_reports_its_own_iterations(repo_ro
         pd.testing.assert_frame_equal(shorter.tables[name], fresh.tables[name])
     _, uncapped = tables(tmp_path / "long", 2)
     assert len(uncapped.records) == 4  # without the cap: every analysed iteration of the store
+
+
+def test_calibration_h5_copies_the_store_groups_as_writing_the_records_would(repo_root, tmp_path):
+    """calibration.h5 takes each iteration's group from its store file (h5py's copy): every
+    member, attribute and dataset, the checksum included, equals what writing the records read
+    from the store again gives."""
+    import dataclasses
+
+    import h5py
+
+    from sintercal.calibration.store import checksum
+
+    case_path = repo_root / "config/cases/pa12_isothermal.yaml"
+    case, space, obs, settings, store = calibrate_case(case_path, None, FILTER, 3, 5, tmp_path / "store")
+    results = case_results(store, (case, space, obs, settings), model=BatchModel(case), root_seed=5,
+                           raytrace_path=None, absorption_path=None, table_points=7)
+    assert sorted(results.record_files) == [r.iteration for r in results.records] == [0, 1, 2]
+    written = dataclasses.replace(results, record_files={})
+    paths = {}
+    for label, r in (("copied", results), ("written", written)):
+        out = {name: tmp_path / label / f"{name}.csv" for name in TABLES}
+        out.update(h5=tmp_path / label / "calibration.h5", netcdf=tmp_path / label / "posterior.nc")
+        write_case_tables(r, out, workflow_config={"filter": FILTER}, seed=0, root_seed=5,
+                          raytrace_path=None)
+        paths[label] = out["h5"]
+
+    def content(group):
+        items = {}
+        group.visititems(lambda name, obj: items.setdefault(name, obj))
+        out = {"": dict(group.attrs)}
+        for name, obj in items.items():
+            out[name] = dict(obj.attrs)
+            if isinstance(obj, h5py.Dataset):
+                out[name]["()"] = obj[()]
+        return out
+
+    with h5py.File(paths["copied"], "r") as a, h5py.File(paths["written"], "r") as b:
+        assert sorted(a["iterations"]) == sorted(b["iterations"]) == ["000", "001", "002"]
+        for k in a["iterations"]:
+            ga, gb = a["iterations"][k], b["iterations"][k]
+            assert checksum(ga) == checksum(gb)
+            assert ga.attrs["checksum"] == gb.attrs["checksum"]
+            ca, cb = content(ga), content(gb)
+            assert ca.keys() == cb.keys()
+            for name in ca:
+                assert ca[name].keys() == cb[name].keys(), name
+                for key in ca[name]:
+                    np.testing.assert_array_equal(ca[name][key], cb[name][key], err_msg=f"{k}/{name}@{key}")
+        assert sorted(a) == sorted(b)

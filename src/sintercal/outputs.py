@@ -43,6 +43,8 @@ class CaseResults:
         The absorption table the engine used: the ``absorption_fit.h5`` the workflow's
         absorption rule wrote (a case that takes the traced absorption), else ``(table, source)``
         (:func:`sintercal.io.absorption.constant_absorption`: its constants, or zeros).
+    record_files : dict
+        ``{iteration: store file}`` the records were read from (``calibration.h5`` copies them).
     """
 
     case: Case
@@ -53,6 +55,7 @@ class CaseResults:
     pool: dict
     tables: dict = field(default_factory=dict)
     absorption: object = None
+    record_files: dict = field(default_factory=dict)
 
     @property
     def last(self):
@@ -100,7 +103,8 @@ def case_results(store, problem, *, model, root_seed: int, raytrace_path, absorp
     case, space, obs, settings = problem
     records = [r for r in store.read() if r.analysed][:max_iterations]
     last, pool = records[-1], pooled(records)
-    out = CaseResults(case, space, obs, settings, records, pool)
+    out = CaseResults(case, space, obs, settings, records, pool,
+                      record_files=store.record_files(records))
     r_min = read_raytrace(raytrace_path)["overlap_ratio"].min() if raytrace_path is not None else 0.0
     out.absorption = (absorption_path if uses_traced_absorption(case) else
                       constant_absorption(case, r_min, table_points))
@@ -186,7 +190,8 @@ def write_case_tables(results: CaseResults, out: dict, *, workflow_config: dict,
     write_calibration(out["h5"], case=r.case, workflow_config=workflow_config, seed=seed,
                       root_seed=root_seed, space=r.space, observations=r.observations,
                       settings=r.settings, records=r.records, pool=r.pool,
-                      raytrace_path=raytrace_path, absorption=r.absorption)
+                      raytrace_path=raytrace_path, absorption=r.absorption,
+                      record_files=r.record_files)
     for name in TABLES:
         write_csv(r.tables[name], out[name])
     write_inference_data(out["netcdf"], r.space, r.observations, r.records, r.pool, seed=root_seed)

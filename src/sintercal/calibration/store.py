@@ -135,6 +135,15 @@ def checksum(group) -> str:
     return h.hexdigest()
 
 
+def copy_record(source, path, iteration: int) -> None:
+    """Copy the group ``/iterations/NNN`` of a store's iteration file ``source`` into ``path``:
+    what :func:`write_record` of the record read from it writes (the same attributes, datasets
+    and checksum), without writing and hashing its datasets again in Python."""
+    name = f"{int(iteration):03d}"
+    with h5py.File(source, "r") as src, h5py.File(path, "a") as dst:
+        src.copy(src[f"iterations/{name}"], dst.require_group("iterations"), name=name)
+
+
 def _status(rec):
     return "analysed" if rec.analysed else "simulated" if rec.simulations else "proposed"
 
@@ -304,6 +313,11 @@ class DirectoryStore:
             return read_metadata(self.metadata_path)
         except StoreError as exc:
             raise StoreError(f"{exc} (store folder {self.path})") from None
+
+    def record_files(self, records) -> dict:
+        """``{iteration: file}`` of ``records`` as read from this store (:meth:`read`), for
+        :func:`copy_record`."""
+        return {r.iteration: self.iteration_path(r.iteration) for r in records}
 
     def write(self, record: IterationRecord, space=None):
         write_atomically(self.iteration_path(record.iteration),

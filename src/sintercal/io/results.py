@@ -58,16 +58,20 @@ def _copy_file(dst_group, src_path):
 
 def write_calibration(path, *, case: Case, workflow_config: dict, seed: int, root_seed: int,
                       space, observations, settings, records, pool, raytrace_path,
-                      absorption) -> Path:
+                      absorption, record_files: dict | None = None) -> Path:
     """Write ``results/{case}/calibration.h5`` (a fresh file; one writer).
 
     ``pool`` is :func:`sintercal.calibration.pooled` of ``records``; ``absorption`` the table the
     engine used: an ``absorption_fit.h5`` to copy, or ``(table, source)`` of a case that does not
     take the traced curve (:func:`sintercal.io.absorption.constant_absorption`); ``raytrace_path``
-    the material's ``raytrace.h5`` (None: no ``raytrace`` group).
+    the material's ``raytrace.h5`` (None: no ``raytrace`` group); ``record_files``
+    (``{iteration: store file}``, :meth:`~sintercal.calibration.store.DirectoryStore.record_files`)
+    the store files the records were read from, whose groups are copied as they are (a long
+    pooled run's iterations hold gigabytes of curves) instead of written again.
     """
     from sintercal.io.absorption import write_table_group
     from sintercal.calibration import write_metadata, write_record
+    from sintercal.calibration.store import copy_record
     from sintercal.calibration.naming import cf_unit, series_name, split_observable
     from sintercal.calibration.store import run_metadata
 
@@ -77,7 +81,11 @@ def write_calibration(path, *, case: Case, workflow_config: dict, seed: int, roo
         path.unlink()
     write_metadata(path, run_metadata(space, observations, settings, root_seed))
     for r in records:
-        write_record(path, r, space)
+        source = (record_files or {}).get(r.iteration)
+        if source is None:
+            write_record(path, r, space)
+        else:
+            copy_record(source, path, r.iteration)
     last = records[-1]
     post = last.posterior
     try:
