@@ -551,6 +551,8 @@ def test_thinning_by_weight_keeps_the_weighted_distribution_and_every_heavy_samp
     flat = np.ones(60_000)  # every sample light: one in twelve, each of its own weight
     index, kept = thin_by_weight(flat, 5000)
     assert index.size == 5000 and np.all(kept == 12.0) and np.all(np.diff(index) == 12)
+    index, kept = thin_by_weight(np.zeros(6000), 5000)  # every sample failed: all drawn
+    assert index.size == 6000 and not kept.any()
     few = rng.uniform(0, 1, 300)
     index, kept = thin_by_weight(few, 5000)
     np.testing.assert_array_equal(index, np.arange(300))

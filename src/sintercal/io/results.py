@@ -71,9 +71,8 @@ def write_calibration(path, *, case: Case, workflow_config: dict, seed: int, roo
     """
     from sintercal.io.absorption import write_table_group
     from sintercal.calibration import write_metadata, write_record
-    from sintercal.calibration.store import copy_record
     from sintercal.calibration.naming import cf_unit, series_name, split_observable
-    from sintercal.calibration.store import run_metadata
+    from sintercal.calibration.store import copy_record, run_metadata
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -254,6 +254,8 @@ def thin_by_weight(w, n_max: int) -> tuple[np.ndarray, np.ndarray]:
     if w.size <= n_max:
         return np.arange(w.size), w
     positive = w[w > 0]
+    if not positive.size:  # no weight anywhere (every sample failed): nothing to thin by
+        return np.arange(w.size), w
 
     def kept(c: float) -> float:
         with np.errstate(over="ignore"):  # inf: far more than n_max
@@ -282,10 +284,11 @@ def plot_corner(samples: pd.DataFrame, names, path, weight_column: str = "poster
     """Weighted corner plot of the pooled samples (marker size and colour ~ weight).
 
     The histograms on the diagonal weigh every sample; the scatter panels draw at most about
-    :data:`CORNER_MAX_POINTS` (:func:`thin_by_weight`, the figure says how many). Every axis spans the posterior's range (:func:`posterior_range`), not the calibration box;
-    ``bounds`` (``{name: (lower, upper)}``) marks the box on the diagonal's histograms. Axis
-    labels carry each parameter's unit (``units``, else the parameter registry's); log-scale
-    parameters are drawn on log axes.
+    :data:`CORNER_MAX_POINTS` (:func:`thin_by_weight`, the figure says how many). Every axis
+    spans the posterior's range (:func:`posterior_range`), not the calibration box; ``bounds``
+    (``{name: (lower, upper)}``) marks the box on the diagonal's histograms. Axis labels carry
+    each parameter's unit (``units``, else the parameter registry's); log-scale parameters are
+    drawn on log axes.
     """
     names = list(names)
     w = samples[weight_column].to_numpy(float)
