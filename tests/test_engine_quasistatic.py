@@ -245,3 +245,23 @@ def test_a_cap_crossing_in_the_last_step_of_a_run_is_met(repo_root):
         scene = build_scene(case.with_changes({"scene.end_time_s": float(end)}), "pa12_r25p8")
         res = simulate(scene, values, fidelity="quasistatic")
         assert res.status[0] == 0 and res.qs_steps[0] < 1500, (end, res.status[0], res.qs_steps[0])
+
+
+def test_a_pair_held_at_the_cap_while_it_cools_is_reported_at_the_cap(cases):
+    """Heated by its pulse, a soft, fluid PS pair reaches the cap near its peak temperature and
+    stays there while it cools, the cap delta* = k2max / (k2max - k1(T)) phi_f D rising with the
+    stiffening k1(T); the integrator holds delta_p at it. Its rows were written by state alone, at
+    which the held delta_p, set at each step's start, reads as below a cap that has risen since:
+    none of the 520 rows came out at the cap, although the dynamic run ends there. Reported as
+    held, the rows from the first at the cap to the end are at the cap, as the dynamic run's last."""
+    scene = build_scene(cases["ps_e23"], absorption=CONSTANT_ABSORPTION)
+    values = {"fluidity": [200.0], "surface_tension": [0.035], "stiffness": [1e-4],
+              "convection": [300.0], "emissivity": [0.5], "laser_gain": [3.0]}
+    qs = simulate(scene, values, fidelity="quasistatic")
+    dyn = simulate(scene, values, fidelity="dynamic")
+    assert qs.status[0] == 0 and dyn.status[0] == 0
+    capped = qs.regime[0] == REGIME_CAP
+    assert dyn.regime[0, -1] == REGIME_CAP and capped[-1]
+    first = int(np.argmax(capped))
+    assert np.all(capped[first:]) and first <= np.argmax(dyn.regime[0] == REGIME_CAP)
+    assert np.all(qs.plastic_overlap_m[0, first:] >= qs.plastic_overlap_m[0, first])  # the cap rises

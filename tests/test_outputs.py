@@ -123,7 +123,12 @@ def test_calibration_h5_copies_the_store_groups_as_writing_the_records_would(rep
 
     def content(group):
         items = {}
-        group.visititems(lambda name, obj: items.setdefault(name, obj))
+
+        def collect(name, obj):  # returns None: visititems stops at the first non-None return
+            items[name] = obj
+
+        group.visititems(collect)
+        assert len(items) > 1  # every member, not only the first
         out = {"": dict(group.attrs)}
         for name, obj in items.items():
             out[name] = dict(obj.attrs)

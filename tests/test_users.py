@@ -575,10 +575,17 @@ def test_corner_plot_of_many_samples_draws_the_thinned_set_and_says_so(figures, 
     assert drawn <= CORNER_MAX_POINTS + 1
     assert points.get_array().max() == pytest.approx(samples["weight"].max())
     (note,) = fig.texts
-    assert note.get_text().startswith(f"scatter: {drawn} of {n} samples")
+    assert note.get_text().startswith(f"scatter: {drawn} of {n} samples, the lighter thinned")
     hist = axes[0][0]
     assert sum(p.get_height() for p in hist.patches) == pytest.approx(
         samples["weight"][(samples["convection"] >= hist.get_xlim()[0])].sum(), rel=0.02)
+    # fewer weighted samples than the limit: only the weightless are left out, and it says so
+    samples["weight"] = np.where(np.arange(n) % 4 == 0, samples["weight"], 0.0)
+    plot_corner(samples, ["convection", "emissivity"], tmp_path / "d.png", weight_column="weight")
+    (points,) = np.array(figures[1].axes).reshape(2, 2)[1][0].collections
+    assert len(points.get_offsets()) == np.count_nonzero(samples["weight"] > 0)
+    (note,) = figures[1].texts
+    assert note.get_text().startswith(f"scatter: {n // 4} of {n} samples, those of zero weight left out")
 
 
 def test_corner_and_summary_show_the_posterior_in_units_with_the_box_marked(figures, tmp_path):

@@ -170,8 +170,13 @@ def _solve_w(w, rhs, jl, hd, a, b, out):
 
 
 @njit(cache=True, error_model="numpy")
-def _write_row(row, y, p, law, sc, hc, t_init, table, f):
-    delta, dp, _, regime, rbar, _ = _state(y, p, law, sc, hc, False, table, f, CAP_BY_STATE)
+def _write_row(row, y, p, law, sc, hc, t_init, table, f, held):
+    # held at the cap, a row is at the cap: by state alone, a cap that rises as the pair cools
+    # would read the held delta_p, set at the step's start, as below it
+    delta, dp, _, regime, rbar, delta_star = _state(y, p, law, sc, hc, False, table, f,
+                                                    CAP_HELD if held else CAP_BY_STATE)
+    if held:
+        dp = min(dp, delta_star)  # a cap that fell with heating within the step, as by state
     return write_row(row, delta, rbar, y[2], y[3], dp, regime, y[4], hc.mcp * (y[2] + y[3] - 2.0 * t_init),
                      y[5], y[6])
 
@@ -232,7 +237,7 @@ def _run_one_qs(p, law, t_out, t_start, y_start, rtol, max_steps, table, rows, s
     while j < n_out and t_out[j] <= t_start and t_start > 0.0:
         j += 1  # rows up to the hand-over belong to the dynamic run
     while j < n_out and t_out[j] <= 0.0:
-        if not _write_row(rows[j], y, p, law, sc, hc, t_init, table, fj):
+        if not _write_row(rows[j], y, p, law, sc, hc, t_init, table, fj, False):
             return L.STATUS_NONFINITE
         j += 1
 
@@ -328,7 +333,7 @@ def _run_one_qs(p, law, t_out, t_start, y_start, rtol, max_steps, table, rows, s
             while j < n_out and t_out[j] <= t_new:
                 sig = (t_out[j] - t) / h
                 _rosenbrock_point(y, k1v, k2v, h, sig, yt)
-                if not _write_row(rows[j], yt, p, law, sc, hc, t_init, table, fj):
+                if not _write_row(rows[j], yt, p, law, sc, hc, t_init, table, fj, at_cap):
                     return L.STATUS_NONFINITE
                 j += 1
             # validity: the neglected inertial force m |x''| shifts the position by m |x''| / (2 k2hat)
@@ -365,7 +370,7 @@ def _run_one_qs(p, law, t_out, t_start, y_start, rtol, max_steps, table, rows, s
                 return L.STATUS_NONFINITE
             h = grown_step(h, err, 0.8)
     while j < n_out:  # rows at the very end (round-off in the last boundary)
-        if not _write_row(rows[j], y, p, law, sc, hc, t_init, table, fj):
+        if not _write_row(rows[j], y, p, law, sc, hc, t_init, table, fj, at_cap):
             return L.STATUS_NONFINITE
         j += 1
     stats[STAT_LAG] = inst + acc

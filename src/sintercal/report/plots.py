@@ -247,8 +247,8 @@ def thin_by_weight(w, n_max: int) -> tuple[np.ndarray, np.ndarray]:
     sampling, no random numbers), each with weight ``c``: a light sample is kept in proportion to
     its weight, so the weight the thinned set puts in any region is that of all samples, up to a
     sampling spread of a few ``c``. ``c`` is the smallest threshold that keeps no more than
-    ``n_max``. Samples of zero weight are dropped; with no more than ``n_max`` samples every one is
-    returned as it is.
+    ``n_max``. Samples of zero weight are dropped (all of them kept when none carries weight: there
+    is nothing to thin by); with no more than ``n_max`` samples every one is returned as it is.
     """
     w = np.where(np.isfinite(np.asarray(w, float)), np.asarray(w, float), 0.0)
     if w.size <= n_max:
@@ -300,9 +300,10 @@ def plot_corner(samples: pd.DataFrame, names, path, weight_column: str = "poster
     p = len(names)
     fig, axes = plt.subplots(p, p, figsize=(2.4 * p + 1.2, 2.4 * p + 1.2), squeeze=False)
     if drawn.size < w.size and p > 1:  # in the empty upper triangle
-        fig.text(0.98, 0.98, f"scatter: {drawn.size} of {w.size} samples, the lighter thinned in "
-                 "proportion to their weight\nhistograms: every sample", ha="right", va="top",
-                 fontsize=9)
+        how = ("those of zero weight left out" if drawn.size == np.count_nonzero(w > 0) else
+               "the lighter thinned in proportion to their weight")
+        fig.text(0.98, 0.98, f"scatter: {drawn.size} of {w.size} samples, {how}\n"
+                 "histograms: every sample", ha="right", va="top", fontsize=9)
     for i, yi in enumerate(names):
         for j, xj in enumerate(names):
             ax = axes[i][j]
