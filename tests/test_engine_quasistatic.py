@@ -13,7 +13,7 @@ import pytest
 
 from sintercal.config import load_case
 from sintercal.engine import build_scene, simulate
-from sintercal.engine.layout import REGIME_CAP, REGIME_VISCOELASTIC
+from sintercal.engine.layout import REGIME_CAP, REGIME_VISCOELASTIC, ROW_REGIME
 
 CONSTANT_ABSORPTION = (0.0, 1.0, np.full(2, 0.45), np.full(2, 0.45))
 
@@ -265,3 +265,32 @@ def test_a_pair_held_at_the_cap_while_it_cools_is_reported_at_the_cap(cases):
     first = int(np.argmax(capped))
     assert np.all(capped[first:]) and first <= np.argmax(dyn.regime[0] == REGIME_CAP)
     assert np.all(qs.plastic_overlap_m[0, first:] >= qs.plastic_overlap_m[0, first])  # the cap rises
+
+
+def test_a_hand_over_above_the_cap_starts_at_the_cap(cases):
+    """A quasi-static run started from a state whose delta_p lies above the cap (the dynamic
+    kernel clips delta_p before its last heat update, after which the cap may have fallen) starts
+    held at the cap itself: from 5 % and from 10 % above it, the same rows to the bit. Unclipped,
+    its first step's unloading stiffness and elastic force read the excess."""
+    from sintercal.engine.pair import _Runner
+
+    scene = build_scene(cases["ps_e23"], absorption=CONSTANT_ABSORPTION)
+    values = {"fluidity": [200.0], "surface_tension": [0.035], "stiffness": [1e-4],
+              "convection": [300.0], "emissivity": [0.5], "laser_gain": [3.0]}
+    runner = _Runner(scene, scene.matrix(values), "mercurydpm_stable")
+    whole = runner.dynamic(np.array([scene.n_steps]))
+    at = int(np.argmax(whole["rows"][0, :, ROW_REGIME] == REGIME_CAP)) + 1  # once at the cap
+    n = np.array([scene.out_steps[at]])
+    dyn = runner.dynamic(n)
+    assert dyn["status"][0] == 0 and dyn["rows"][0, at - 1, ROW_REGIME] == REGIME_CAP
+    start = runner._handover_state(np.array([0]), dyn["final"])
+    runs = []
+    for excess in (1.05, 1.10):
+        y = start.copy()
+        y[:, 1] *= excess
+        runs.append(runner.quasistatic(rows=np.array([0]), t_start=n * scene.dt, y_start=y))
+    assert all(r["status"][0] == 0 for r in runs)
+    late = scene.times_s > n[0] * scene.dt
+    assert late.sum() >= 3
+    a, b = (r["rows"][0, late] for r in runs)
+    assert np.array_equal(a, b)

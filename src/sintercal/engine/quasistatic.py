@@ -247,7 +247,10 @@ def _run_one_qs(p, law, t_out, t_start, y_start, rtol, max_steps, table, rows, s
     steps = 0
     rejected = 0
     h = 0.0
-    at_cap = _state(y, p, law, sc, hc, False, table, f0, CAP_BY_STATE)[3] == L.REGIME_CAP
+    start = _state(y, p, law, sc, hc, False, table, f0, CAP_BY_STATE)
+    at_cap = start[3] == L.REGIME_CAP
+    if at_cap:  # a hand-over's delta_p above a cap that fell in the dynamic run's last step
+        y[1] = min(y[1], start[5])
     for seg in range(nb - 1):
         t_a, t_b, laser_on = segment(bounds, seg, has_laser)
         if t_b <= t_a:
