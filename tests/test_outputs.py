@@ -140,8 +140,8 @@ def test_calibration_h5_copies_the_store_groups_as_writing_the_records_would(rep
         assert sorted(a["iterations"]) == sorted(b["iterations"]) == ["000", "001", "002"]
         for k in a["iterations"]:
             ga, gb = a["iterations"][k], b["iterations"][k]
-            assert checksum(ga) == checksum(gb)
-            assert ga.attrs["checksum"] == gb.attrs["checksum"]
+            # no series renamed (a neck has no unit suffix): the checksum holds for the copy
+            assert checksum(ga) == checksum(gb) == ga.attrs["checksum"] == gb.attrs["checksum"]
             ca, cb = content(ga), content(gb)
             assert ca.keys() == cb.keys()
             for name in ca:

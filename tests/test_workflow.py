@@ -266,6 +266,8 @@ def test_tiny_real_run_rerun_and_moved_project(tiny_run, tmp_path):
     import h5py
     import yaml
 
+    from sintercal.calibration.store import checksum
+
     root, _ = finished_copy(tiny_run, tmp_path / "project")
     test_cfg = yaml.safe_load((root / "config/test.yaml").read_text())
     n, max_iterations = test_cfg["filter"]["n_samples"], test_cfg["iterations"]
@@ -327,6 +329,12 @@ def test_tiny_real_run_rerun_and_moved_project(tiny_run, tmp_path):
             assert len(f["iterations"]) == len(it)
             assert set(f["experiment"]) == set(pred["series"])
             assert set(f["iterations/000/simulations"]) == set(pred["series"])
+            # the temperature renamed from its likelihood name: the store's checksum, named so
+            for k, g in f["iterations"].items():
+                assert "checksum" not in g.attrs
+                with h5py.File(next((d / "store").glob(f"*/iteration_{k}.h5")), "r") as src:
+                    assert g.attrs["store_checksum"] == checksum(src[f"iterations/{k}"]) == \
+                        src[f"iterations/{k}"].attrs["checksum"]
             temperature = next(s for s in f["experiment"] if s.endswith(".temperature"))
             assert f[f"experiment/{temperature}/values"].attrs["units"] == "K"
             assert f[f"experiment/{temperature}/times_s"].attrs["units"] == "s"

@@ -103,9 +103,15 @@ def write_calibration(path, *, case: Case, workflow_config: dict, seed: int, roo
                        workflow_config=yaml.safe_dump(workflow_config, sort_keys=True),
                        case_file=Path(case.source_file).read_text())
         for g in f["iterations"].values():  # the simulations under the series' output names
-            for old in [k for k in g.get("simulations", {}) if series_name(k) != k]:
+            renamed = [k for k in g.get("simulations", {}) if series_name(k) != k]
+            for old in renamed:
                 g["simulations"].move(old, series_name(old))
                 g["simulations"][series_name(old)].attrs["name"] = series_name(old)
+            if renamed and "checksum" in g.attrs:
+                # the checksum is the store file's group's, which holds the likelihood's names: kept
+                # as such rather than rehashing gigabytes to a checksum nothing reads here
+                g.attrs["store_checksum"] = g.attrs["checksum"]
+                del g.attrs["checksum"]
         if raytrace_path is not None:  # a scene without a laser pair traces nothing
             _copy_file(f.create_group("raytrace"), raytrace_path)
         if isinstance(absorption, tuple):
