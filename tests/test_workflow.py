@@ -63,6 +63,28 @@ def finished_copy(tiny_run, dst: Path) -> tuple[Path, str]:
 
 # ---------------------------------------------------------------- library glue (fast)
 
+def test_a_job_pins_numba_to_its_threads_and_a_figure_job_never_imports_it():
+    """start_job limits numba to the job's threads whether numba is imported after it (its pool,
+    through NUMBA_NUM_THREADS) or before (set_num_threads); a figure job's imports leave numba out
+    (its import is a third of a second of every such job)."""
+    code = ("import sys\n{before}from sintercal.pipeline import start_job\nstart_job(None, {threads})\n"
+            "{imports}print('numba' in sys.modules)\n"
+            "import numba\nprint(numba.get_num_threads(), numba.config.NUMBA_NUM_THREADS)\n")
+    env = {k: v for k, v in _env().items() if k != "NUMBA_NUM_THREADS"}
+    pool = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    figures = "import sintercal.report.figures, sintercal.io.tables\n"
+    for before, threads, imports in (("", 1, figures), ("", 64, ""), ("import numba\n", 1, "")):
+        res = subprocess.run([sys.executable, "-c", code.format(before=before, threads=threads,
+                                                                imports=imports)],
+                             capture_output=True, text=True, env=env)
+        assert res.returncode == 0, res.stderr
+        imported, counts = res.stdout.split("\n")[:2]
+        assert imported == str(bool(before))
+        active, size = map(int, counts.split())
+        assert active == min(threads, pool), (before, threads, res.stdout)
+        assert size == (pool if before else min(threads, pool))
+
+
 def test_job_seeds_are_deterministic_and_distinct():
     from sintercal.io.seeds import case_seed, job_seed
 

@@ -26,6 +26,21 @@ log = logging.getLogger("sintercal.pipeline")
 
 # ------------------------------------------------------------------------------------ job set-up
 
+def _limit_numba_threads(threads: int) -> None:
+    """At most ``threads`` numba workers. numba sizes its pool from ``NUMBA_NUM_THREADS`` when it
+    is first imported, so a job that has not imported it yet is limited through that variable and
+    pays nothing for numba unless it runs a kernel (figures, summaries)."""
+    want = max(1, int(threads))
+    numba = sys.modules.get("numba")
+    if numba is not None:
+        numba.set_num_threads(min(want, numba.config.NUMBA_NUM_THREADS))
+        return
+    available = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    user = os.environ.get("NUMBA_NUM_THREADS", "").strip()
+    ceiling = int(user) if user.isdigit() and int(user) > 0 else (available or 1)
+    os.environ["NUMBA_NUM_THREADS"] = str(min(want, ceiling))
+
+
 def start_job(log_path=None, threads: int = 1, console_level=logging.INFO) -> logging.Logger:
     """Logging (INFO) to ``log_path`` and, from ``console_level`` up, to stderr (what Snakemake
     shows on the terminal); warnings captured, uncaught errors logged, BLAS pinned to one thread
@@ -42,9 +57,7 @@ def start_job(log_path=None, threads: int = 1, console_level=logging.INFO) -> lo
     logging.basicConfig(level=logging.INFO, handlers=handlers, force=True,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     logging.captureWarnings(True)
-    import numba
-
-    numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    _limit_numba_threads(threads)
 
     def _log_uncaught(kind, value, tb):  # the traceback also lands in the job's log file
         log.critical("job failed: %s: %s", kind.__name__, value, exc_info=(kind, value, tb))
