@@ -752,7 +752,8 @@ def test_workflow_reruns_exactly_what_changed(tiny_run, tmp_path):
     case.write_text(original.replace("energy_J: 19.0e-6", "energy_J: 38.0e-6"))
     dry = snakemake(*TINY, "-n", cwd=root)
     _assert_reruns_one_case(dry)
-    edited = snakemake(*TINY, "--cores", "2", cwd=root)
+    tables_only = ("--config", "plots=False")  # what this test compares (figures: their own tests)
+    edited = snakemake(*TINY, *tables_only, "--cores", "2", cwd=root)
     assert edited.returncode == 0, edited.stderr[-3000:]
     log = (root / "logs/calibrate/ps_e19.log").read_text()
     assert "new store" in log and "energy_J" in log, log[:3000]
@@ -761,14 +762,14 @@ def test_workflow_reruns_exactly_what_changed(tiny_run, tmp_path):
         assert (root / "results/ps_e19" / name).read_bytes() != tables[name], name
     fresh = copy_repo(tmp_path / "fresh")
     (fresh / "config/cases/ps_e19.yaml").write_text(case.read_text())
-    res = snakemake(*TINY, "--config", "cases=[ps_e19]", "--cores", "2", cwd=fresh)
+    res = snakemake(*TINY, "--config", "cases=[ps_e19]", "plots=False", "--cores", "2", cwd=fresh)
     assert res.returncode == 0, res.stderr[-3000:]
     for name in ("posterior_summary.csv", "predictive.csv", "samples.csv", "energy.csv", "rmse.csv"):
         assert (root / "results/ps_e19" / name).read_bytes() == (fresh / "results/ps_e19" / name).read_bytes(), name
 
     # back to the old energy: the old store's key again, its iterations read back, not recomputed
     case.write_text(original)
-    back = snakemake(*TINY, "--cores", "2", cwd=root)
+    back = snakemake(*TINY, *tables_only, "--cores", "2", cwd=root)
     assert back.returncode == 0, back.stderr[-3000:]
     assert "new store" not in (root / "logs/calibrate/ps_e19.log").read_text()
     for name in ("posterior_summary.csv", "predictive.csv", "samples.csv"):

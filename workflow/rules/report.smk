@@ -1,3 +1,11 @@
+# The run's summaries read a few tables each: on a cluster they run where Snakemake runs (a
+# queue would delay them longer than they take); every per-case job is submitted.
+localrules:
+    summarize,
+    model_comparison,
+    plot_summary,
+
+
 rule summarize:
     """Table 5 across cases (tidy: one row per case and parameter) and each parameter against
     E_in (their figures: rule plot_summary)."""
