@@ -284,6 +284,27 @@ TINY = ("--configfile", "config/test.yaml")
 
 
 @pytest.mark.slow
+def test_auto_on_posterior_draws_agrees_with_the_finer_dynamic_model(tiny_run, tmp_path):
+    """benchmarks/cap_release.py on the tiny run's posteriors: every draw runs, and ``auto`` stays
+    within the 2e-3 in a/R of the dynamic model at a quarter of the step that the engine's own
+    fidelity tests allow, at the measured neck times."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_cap_release", REPO / "benchmarks/cap_release.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    root, _ = tiny_run
+    table = bench.main(["--results", str(root / "results"), "--draws", "6", "--out", str(tmp_path),
+                        "pa12_e192", "ps_e19"])
+    assert (tmp_path / "cap_release.csv").is_file()
+    assert list(table["case"]) == ["pa12_e192", "ps_e19"]
+    assert (table[["n_quasistatic", "n_hybrid", "n_dynamic"]].sum(axis=1) == 6).all()
+    assert (table["n_qs_cap_rising"] <= table["n_qs_rows_at_cap"]).all()
+    assert (table["max_dneck_at_data"] <= 2e-3).all(), table
+    assert (table["max_dneck_at_data"] <= table["max_dneck_all_rows"]).all()
+
+
+@pytest.mark.slow
 def test_tiny_real_run_rerun_and_moved_project(tiny_run, tmp_path):
     import h5py
     import yaml
