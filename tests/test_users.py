@@ -615,3 +615,25 @@ def test_corner_and_summary_show_the_posterior_in_units_with_the_box_marked(figu
     assert conv.get_yscale() == "linear" and 100.0 < conv.get_ylim()[0] < 120.0 < 160.0 < conv.get_ylim()[1] < 200.0
     assert flu.get_yscale() == "log" and 1e-3 < flu.get_ylim()[0] < 0.01 and 1.0 < flu.get_ylim()[1] < 200.0
     assert "box 0.001 – 2e+02" in flu.get_title()
+
+
+def test_parameters_vs_energy_labels_carry_no_offset_text_onto_the_titles(figures, tmp_path):
+    """A stiffness near 6e-5 N/m on a linear axis got matplotlib's offset text ("1e-5") printed
+    over its panel's title; the panels label their values in full, with three significant digits,
+    as the corner and summary plots do, and a log axis by its decades."""
+    from sintercal.report.plots import plot_parameters_vs_energy
+
+    rows = []
+    for e, k1, c1 in ((19.0, 5.8e-5, 0.07), (23.0, 6.0e-5, 20.0), (27.0, 6.3e-5, 290.0)):
+        for name, unit, value in (("stiffness", "N/m", k1), ("fluidity", "1/(Pa s)", c1)):
+            rows.append({"material": "ps", "case": f"ps_e{e:.0f}", "kind": "per_energy", "parameter": name,
+                         "unit": unit, "energy_uJ": e, "q05": 0.9 * value, "q50": value, "q95": 1.1 * value})
+    plot_parameters_vs_energy(pd.DataFrame(rows), tmp_path / "e.png")
+    (fig,) = figures
+    fig.canvas.draw()
+    stiffness, fluidity = [ax for ax in fig.axes if ax.get_visible()][:2]
+    assert stiffness.get_title().startswith("ps: stiffness") and stiffness.get_yscale() == "linear"
+    assert stiffness.yaxis.get_offset_text().get_text() == ""
+    labels = [t.get_text() for t in stiffness.get_yticklabels() if t.get_text()]
+    assert labels and all("e-05" in t for t in labels), labels
+    assert fluidity.get_yscale() == "log" and fluidity.yaxis.get_offset_text().get_text() == ""

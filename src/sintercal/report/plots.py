@@ -621,8 +621,10 @@ def plot_parameters_vs_energy(table: pd.DataFrame, path) -> Path:
                 ax.axhspan(row.q05, row.q95, facecolor="none", edgecolor="0.3", hatch="//", lw=0,
                            label=f"{row.case}: a new pair (90 %)")
             values = g[["q05", "q95"]].to_numpy(float)
-            if np.all(values > 0) and values.max() / values.min() > FEW_DECADES:
+            log = bool(np.all(values > 0) and values.max() / values.min() > FEW_DECADES)
+            if log:
                 ax.set_yscale("log")
+            _parameter_axis(ax.yaxis, log, ax.get_ylim())  # short labels, no offset text on the title
             ax.set_xlim(lo - pad, hi + pad)
             ax.xaxis.set_major_locator(ticker.MaxNLocator(4))
             unit = g["unit"].iloc[0]
