@@ -8,7 +8,7 @@ followed where the law's rate lags it. Whether that matters is a question about 
 the pipeline actually produces. For each finished case of a run (``results/<case>/samples.csv``
 and its ``calibration.h5``, whose absorption table the engine used), this script draws posterior
 samples by weight (seeded) and simulates each with ``fidelity="auto"`` and with the dynamic model
-at a quarter of the case's time step, then reports per case
+at a quarter of the case's time step, then reports per case and experiment
 
 * how ``auto`` ran the draws (``quasistatic``, ``hybrid``: dynamic first, ``dynamic``);
 * how many draws have output rows at the cap inside their quasi-static part, and in how many of
@@ -20,8 +20,8 @@ Usage::
 
     python benchmarks/cap_release.py [--results results] [--draws 60] [--seed 0] [CASE ...]
 
-Prints the table and writes ``benchmarks/out/cap_release.csv`` (``--out`` for another folder). Single-experiment cases only
-(the default run's six).
+Prints the table (one row per case and experiment) and writes ``benchmarks/out/cap_release.csv``
+(``--out`` for another folder). Cases of the spring laws only: the kinetic law runs quasi-static only and has no spring cap.
 """
 
 from __future__ import annotations
@@ -42,33 +42,19 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "out"
 
 
-def case_rows(folder: Path, draws: int, seed: int) -> dict:
-    from sintercal.calibration import column_name
-    from sintercal.config import load_case
-    from sintercal.engine import build_scene, simulate
+def _experiment_row(case, name: str, scene, values: dict) -> dict:
+    from sintercal.engine import simulate
     from sintercal.engine.layout import REGIME_CAP
-    from sintercal.io.absorption import read_table, uses_traced_absorption
 
-    case = load_case(ROOT / "config" / "cases" / f"{folder.name}.yaml")
-    if len(case.experiments) != 1:
-        raise SystemExit(f"{folder.name}: a joint case (one experiment per case here)")
-    absorption = (read_table(folder / "calibration.h5", group="absorption_fit")
-                  if uses_traced_absorption(case) else None)
-    scene = build_scene(case, absorption=absorption)
-    samples = pd.read_csv(folder / "samples.csv")
-    w = samples["weight"].to_numpy(float)
-    pick = np.random.default_rng(seed).choice(w.size, size=draws, p=w / w.sum())
-    values = {p.name: samples[column_name(p.name, p.unit)].to_numpy(float)[pick] for p in case.parameters}
+    draws = len(next(iter(values.values())))
     auto = simulate(scene, values, fidelity="auto")
     ref = simulate(scene, values, fidelity="dynamic", dt=scene.dt / 4)
     if not (np.all(auto.status == 0) and np.all(ref.status == 0)):
-        raise SystemExit(f"{folder.name}: a run failed (status {auto.status}, {ref.status})")
+        raise SystemExit(f"{case.name}, {name}: a run failed (status {auto.status}, {ref.status})")
     times = scene.times_s
-    t_data, _ = case.experiments[0].data["neck_ratio"]
-    at_data = np.isin(np.round(times, 12), np.round(np.asarray(t_data, float), 12))
-    if not at_data.any():  # the scene's output instants include the data times; else nearest
-        at_data = np.zeros(times.size, bool)
-        at_data[np.searchsorted(times, np.asarray(t_data, float)).clip(0, times.size - 1)] = True
+    t_data = np.asarray(case.experiment(name).data["neck_ratio"][0], float)
+    at_data = np.zeros(times.size, bool)  # the output row nearest each measured time
+    at_data[np.abs(times[None, :] - t_data[:, None]).argmin(axis=1)] = True
     held = rising = 0
     for i in range(draws):
         start = auto.handover_s[i] if np.isfinite(auto.handover_s[i]) else 0.0
@@ -79,15 +65,40 @@ def case_rows(folder: Path, draws: int, seed: int) -> dict:
             rising += bool(np.any(np.diff(auto.plastic_overlap_m[i, capped]) > 0))
     models = dict(zip(*np.unique(auto.model, return_counts=True)))
     diff = np.abs(auto.neck_ratio - ref.neck_ratio)
-    return {"case": folder.name, "law": case.contact.law, "draws": draws,
+    return {"case": case.name, "experiment": name, "law": case.contact.law, "draws": draws,
             **{f"n_{m}": int(models.get(m, 0)) for m in ("quasistatic", "hybrid", "dynamic")},
             "n_qs_rows_at_cap": held, "n_qs_cap_rising": rising,
             "max_dneck_at_data": float(diff[:, at_data].max()), "max_dneck_all_rows": float(diff.max())}
 
 
+def case_rows(folder: Path, draws: int, seed: int) -> list[dict]:
+    """One row per experiment of the finished case in ``folder`` (``results/<case>``)."""
+    from sintercal.calibration import column_name
+    from sintercal.config import load_case
+    from sintercal.engine import build_scene
+    from sintercal.engine.scene import model_values
+    from sintercal.io.absorption import read_table, uses_traced_absorption
+
+    case = load_case(ROOT / "config" / "cases" / f"{folder.name}.yaml")
+    if case.contact.law == "kinetic":
+        raise SystemExit(f"{folder.name}: the kinetic law runs quasi-static only (no dynamic model to "
+                         "compare with, no spring and its plastic cap)")
+    absorption = (read_table(folder / "calibration.h5", group="absorption_fit")
+                  if uses_traced_absorption(case) else None)
+    samples = pd.read_csv(folder / "samples.csv")
+    w = samples["weight"].to_numpy(float)
+    pick = np.random.default_rng(seed).choice(w.size, size=draws, p=w / w.sum())
+    columns = {p.name: samples[column_name(p.name, p.unit)].to_numpy(float)[pick] for p in case.parameters}
+    rows = []
+    for e in case.experiments:
+        scene = build_scene(case, experiment=e.name, absorption=absorption)
+        rows.append(_experiment_row(case, e.name, scene, model_values(case, dict(columns), experiment=e.name)))
+    return rows
+
+
 def main(argv=None) -> pd.DataFrame:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("cases", nargs="*", help="case names (default: every single-experiment case "
+    ap.add_argument("cases", nargs="*", help="case names (default: every case of a spring law "
                                              "with a samples.csv under --results)")
     ap.add_argument("--results", type=Path, default=ROOT / "results")
     ap.add_argument("--draws", type=int, default=60, help="posterior draws per case")
@@ -99,10 +110,10 @@ def main(argv=None) -> pd.DataFrame:
     names = args.cases or sorted(
         p.parent.name for p in args.results.glob("*/samples.csv")
         if (ROOT / "config/cases" / f"{p.parent.name}.yaml").is_file()
-        and len(load_case(ROOT / "config/cases" / f"{p.parent.name}.yaml").experiments) == 1)
+        and load_case(ROOT / "config/cases" / f"{p.parent.name}.yaml").contact.law != "kinetic")
     if not names:
         raise SystemExit(f"no finished case under {args.results} (run the pipeline first)")
-    table = pd.DataFrame([case_rows(args.results / n, args.draws, args.seed) for n in names])
+    table = pd.DataFrame([row for n in names for row in case_rows(args.results / n, args.draws, args.seed)])
     args.out.mkdir(parents=True, exist_ok=True)
     table.to_csv(args.out / "cap_release.csv", index=False)
     with pd.option_context("display.width", 160, "display.float_format", "{:.2e}".format):

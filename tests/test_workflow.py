@@ -297,7 +297,7 @@ def test_auto_on_posterior_draws_agrees_with_the_finer_dynamic_model(tiny_run, t
     table = bench.main(["--results", str(root / "results"), "--draws", "6", "--out", str(tmp_path),
                         "pa12_e192", "ps_e19"])
     assert (tmp_path / "cap_release.csv").is_file()
-    assert list(table["case"]) == ["pa12_e192", "ps_e19"]
+    assert list(table["case"]) == ["pa12_e192", "ps_e19"] == list(table["experiment"])
     assert (table[["n_quasistatic", "n_hybrid", "n_dynamic"]].sum(axis=1) == 6).all()
     assert (table["n_qs_cap_rising"] <= table["n_qs_rows_at_cap"]).all()
     assert (table["max_dneck_at_data"] <= 2e-3).all(), table
