@@ -52,9 +52,10 @@ def _experiment_row(case, name: str, scene, values: dict) -> dict:
     if not (np.all(auto.status == 0) and np.all(ref.status == 0)):
         raise SystemExit(f"{case.name}, {name}: a run failed (status {auto.status}, {ref.status})")
     times = scene.times_s
-    t_data = np.asarray(case.experiment(name).data["neck_ratio"][0], float)
+    neck = case.experiment(name).data.get("neck_ratio")
     at_data = np.zeros(times.size, bool)  # the output row nearest each measured time
-    at_data[np.abs(times[None, :] - t_data[:, None]).argmin(axis=1)] = True
+    if neck is not None:
+        at_data[np.abs(times[None, :] - np.asarray(neck[0], float)[:, None]).argmin(axis=1)] = True
     held = rising = 0
     for i in range(draws):
         start = auto.handover_s[i] if np.isfinite(auto.handover_s[i]) else 0.0
@@ -68,7 +69,8 @@ def _experiment_row(case, name: str, scene, values: dict) -> dict:
     return {"case": case.name, "experiment": name, "law": case.contact.law, "draws": draws,
             **{f"n_{m}": int(models.get(m, 0)) for m in ("quasistatic", "hybrid", "dynamic")},
             "n_qs_rows_at_cap": held, "n_qs_cap_rising": rising,
-            "max_dneck_at_data": float(diff[:, at_data].max()), "max_dneck_all_rows": float(diff.max())}
+            "max_dneck_at_data": float(diff[:, at_data].max()) if at_data.any() else float("nan"),
+            "max_dneck_all_rows": float(diff.max())}
 
 
 def case_rows(folder: Path, draws: int, seed: int) -> list[dict]:
@@ -79,6 +81,8 @@ def case_rows(folder: Path, draws: int, seed: int) -> list[dict]:
     from sintercal.engine.scene import model_values
     from sintercal.io.absorption import read_table, uses_traced_absorption
 
+    if not (folder / "samples.csv").is_file():
+        raise SystemExit(f"{folder}: no samples.csv (run the pipeline for case {folder.name!r} first)")
     case = load_case(ROOT / "config" / "cases" / f"{folder.name}.yaml")
     if case.contact.law == "kinetic":
         raise SystemExit(f"{folder.name}: the kinetic law runs quasi-static only (no dynamic model to "
