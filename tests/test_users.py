@@ -329,6 +329,14 @@ def test_predictive_plot_puts_one_observable_per_row_and_one_experiment_per_colu
     assert width / height < 2.5  # three columns, two rows
 
 
+def _corner_axes(fig, p):
+    """A corner plot's axes by grid cell: ``[i][j]`` for j <= i; the upper triangle has none."""
+    cells = {(ax.get_subplotspec().rowspan.start, ax.get_subplotspec().colspan.start): ax
+             for ax in fig.axes}
+    assert sorted(cells) == [(i, j) for i in range(p) for j in range(p) if j <= i]
+    return [[cells.get((i, j)) for j in range(p)] for i in range(p)]
+
+
 def _labels(ax, axis="x"):
     ax.figure.canvas.draw()
     ticks = ax.get_xticklabels() if axis == "x" else ax.get_yticklabels()
@@ -501,7 +509,7 @@ def test_corner_plot_has_units_and_ticks_that_do_not_overlap(figures, tmp_path):
     plot_corner(samples, ["fluidity_e19", "surface_tension", "convection"], tmp_path / "c.png",
                 log_scale=["fluidity_e19"])
     fig = figures[0]
-    axes = np.array(fig.axes).reshape(3, 3)
+    axes = _corner_axes(fig, 3)
     assert axes[2][0].get_xlabel() == "fluidity_e19 [1/(Pa s)]"
     assert axes[2][1].get_xlabel() == "surface_tension [N/m]"
     assert axes[1][0].get_ylabel() == "surface_tension [N/m]"
@@ -512,6 +520,36 @@ def test_corner_plot_has_units_and_ticks_that_do_not_overlap(figures, tmp_path):
                    for b in [t.get_window_extent(renderer)])
     assert len(boxes) >= 6
     assert all(a[1] <= b[0] + 0.5 for a, b in zip(boxes, boxes[1:])), boxes
+
+
+def test_a_tight_laid_figure_is_saved_with_one_draw_and_the_same_pixels(tmp_path):
+    """tight_layout() leaves a placeholder layout engine behind, for which savefig would draw the
+    whole figure once more before rendering; the figures drop it: one draw, the same image."""
+    import matplotlib.pyplot as plt
+    from matplotlib.image import imread
+
+    from sintercal.report.plots import _save
+
+    def tight_figure():
+        fig, axes = plt.subplots(2, 3, figsize=(6, 4))
+        for k, ax in enumerate(axes.ravel()):
+            ax.plot(np.arange(10.0), np.arange(10.0) ** k)
+            ax.set_yscale("log" if k % 2 else "linear")
+            ax.set_xlabel(f"x{k} [s]")
+            ax.set_ylabel(f"y{k} [m]")
+        fig.tight_layout()
+        draws = []
+        fig.canvas.mpl_connect("draw_event", lambda event: draws.append(event))
+        return fig, draws
+
+    fig, draws = tight_figure()
+    fig.savefig(tmp_path / "kept.png", dpi=110)  # the placeholder kept: two draws
+    plt.close(fig)
+    assert len(draws) == 2
+    fig, draws = tight_figure()
+    _save(fig, tmp_path / "dropped.png")
+    assert len(draws) == 1
+    assert np.array_equal(imread(tmp_path / "kept.png"), imread(tmp_path / "dropped.png"))
 
 
 def test_thinning_by_weight_keeps_the_weighted_distribution_and_every_heavy_sample():
@@ -569,7 +607,7 @@ def test_corner_plot_of_many_samples_draws_the_thinned_set_and_says_so(figures, 
     samples["weight"] = np.exp(-0.5 * ((samples["convection"] - 400.0) / 60.0) ** 2)
     plot_corner(samples, ["convection", "emissivity"], tmp_path / "c.png", weight_column="weight")
     fig = figures[0]
-    axes = np.array(fig.axes).reshape(2, 2)
+    axes = _corner_axes(fig, 2)
     (points,) = axes[1][0].collections
     drawn = len(points.get_offsets())
     assert drawn <= CORNER_MAX_POINTS + 1
@@ -582,7 +620,7 @@ def test_corner_plot_of_many_samples_draws_the_thinned_set_and_says_so(figures, 
     # fewer weighted samples than the limit: only the weightless are left out, and it says so
     samples["weight"] = np.where(np.arange(n) % 4 == 0, samples["weight"], 0.0)
     plot_corner(samples, ["convection", "emissivity"], tmp_path / "d.png", weight_column="weight")
-    (points,) = np.array(figures[1].axes).reshape(2, 2)[1][0].collections
+    (points,) = _corner_axes(figures[1], 2)[1][0].collections
     assert len(points.get_offsets()) == np.count_nonzero(samples["weight"] > 0)
     (note,) = figures[1].texts
     assert note.get_text().startswith(f"scatter: {n // 4} of {n} samples, those of zero weight left out")
@@ -599,7 +637,7 @@ def test_corner_and_summary_show_the_posterior_in_units_with_the_box_marked(figu
     samples = pd.DataFrame({"convection": x, "emissivity": rng.uniform(0.1, 1.0, 500), "weight": w})
     plot_corner(samples, ["convection", "emissivity"], tmp_path / "c.png", weight_column="weight",
                 bounds={"convection": (100.0, 1000.0), "emissivity": (0.1, 1.0)})
-    hist = np.array(figures[0].axes).reshape(2, 2)[0][0]
+    hist = _corner_axes(figures[0], 2)[0][0]
     lo, hi = hist.get_xlim()
     assert 110.0 < lo < 122.0 and 158.0 < hi < 170.0  # the 99 % interval widened by 10 %
     assert hist.get_title() == "box 100 – 1e+03"

@@ -15,6 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from matplotlib import ticker  # noqa: E402
+from matplotlib.layout_engine import PlaceHolderLayoutEngine  # noqa: E402
 
 from ..config.parameters import MODEL_PARAMETERS  # noqa: E402
 
@@ -37,6 +38,10 @@ FEW_DECADES = 30.0
 def _save(fig, path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
+        # what tight_layout() leaves behind: it lays nothing out, yet savefig would draw the whole
+        # figure once more for it before rendering (the same pixels, a third less time)
+        fig.set_layout_engine(None)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -298,7 +303,8 @@ def plot_corner(samples: pd.DataFrame, names, path, weight_column: str = "poster
     order, w_order = drawn[by_weight], w_drawn[by_weight]
     view = {n: posterior_range(samples[n], w, n in log_scale) for n in names}
     p = len(names)
-    fig, axes = plt.subplots(p, p, figsize=(2.4 * p + 1.2, 2.4 * p + 1.2), squeeze=False)
+    fig = plt.figure(figsize=(2.4 * p + 1.2, 2.4 * p + 1.2))
+    grid = fig.add_gridspec(p, p)
     if drawn.size < w.size and p > 1:  # in the empty upper triangle
         how = ("those of zero weight left out" if drawn.size == np.count_nonzero(w > 0) else
                "the lighter thinned in proportion to their weight")
@@ -306,10 +312,9 @@ def plot_corner(samples: pd.DataFrame, names, path, weight_column: str = "poster
                  "histograms: every sample", ha="right", va="top", fontsize=9)
     for i, yi in enumerate(names):
         for j, xj in enumerate(names):
-            ax = axes[i][j]
-            if j > i:
-                ax.set_axis_off()
+            if j > i:  # the upper triangle stays empty
                 continue
+            ax = fig.add_subplot(grid[i, j])
             x = samples[xj].to_numpy(float)
             if i == j:
                 lo, hi = view[xj]
@@ -361,10 +366,9 @@ def plot_iterations(iterations: pd.DataFrame, names, path, log_scale=None,
     n_panels = 3 + len(names)
     ncols = min(n_panels, 5)
     nrows = (n_panels + ncols - 1) // ncols
-    fig, grid = plt.subplots(nrows, ncols, figsize=(2.8 * ncols, 2.8 * nrows), squeeze=False)
-    axes = [list(grid.ravel()[:n_panels])]
-    for ax in grid.ravel()[n_panels:]:
-        ax.set_axis_off()
+    fig = plt.figure(figsize=(2.8 * ncols, 2.8 * nrows))
+    grid = fig.add_gridspec(nrows, ncols)  # the last row's empty cells get no axes
+    axes = [[fig.add_subplot(grid[k // ncols, k % ncols]) for k in range(n_panels)]]
     it = iterations["iteration"].to_numpy()
     ms = 2.5 if it.size > MANY_ITERATIONS else 6.0  # markers that do not merge on a long run
     ax = axes[0][0]
