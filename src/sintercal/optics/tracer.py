@@ -18,7 +18,6 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.stats import qmc
 
 from ..errors import InputError
 from . import kernels
@@ -211,6 +210,10 @@ def sample_beam(n_rays: int, spot_radius_m: float, seed: int, sampling: str = "r
     n_rep = min(SOBOL_REPLICATES, n_rays)
     sizes = np.full(n_rep, n_rays // n_rep)
     sizes[: n_rays % n_rep] += 1
+    # imported here: scipy.stats costs about a second to import, and a job that finds its trace
+    # in the cache (the fit, the workflow's later runs) never draws rays
+    from scipy.stats import qmc
+
     parts = []
     with warnings.catch_warnings():  # sizes need not be powers of 2; balance is only approximate
         warnings.simplefilter("ignore", UserWarning)
