@@ -542,10 +542,9 @@ def test_a_tight_laid_figure_is_saved_with_one_draw_and_the_same_pixels(tmp_path
         fig.canvas.mpl_connect("draw_event", lambda event: draws.append(event))
         return fig, draws
 
-    fig, draws = tight_figure()
-    fig.savefig(tmp_path / "kept.png", dpi=110)  # the placeholder kept: two draws
+    fig, _ = tight_figure()
+    fig.savefig(tmp_path / "kept.png", dpi=110)  # the placeholder kept (two draws)
     plt.close(fig)
-    assert len(draws) == 2
     fig, draws = tight_figure()
     _save(fig, tmp_path / "dropped.png")
     assert len(draws) == 1

@@ -210,8 +210,8 @@ def sample_beam(n_rays: int, spot_radius_m: float, seed: int, sampling: str = "r
     n_rep = min(SOBOL_REPLICATES, n_rays)
     sizes = np.full(n_rep, n_rays // n_rep)
     sizes[: n_rays % n_rep] += 1
-    # imported here: scipy.stats costs about a second to import, and a job that finds its trace
-    # in the cache (the fit, the workflow's later runs) never draws rays
+    # imported here: scipy.stats is slow to import (every distribution it defines), and a job
+    # that finds its trace in the cache (the fit, the workflow's later runs) never draws rays
     from scipy.stats import qmc
 
     parts = []

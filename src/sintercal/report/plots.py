@@ -40,7 +40,7 @@ def _save(fig, path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
         # what tight_layout() leaves behind: it lays nothing out, yet savefig would draw the whole
-        # figure once more for it before rendering (the same pixels, a third less time)
+        # figure once more for it before rendering (without it: one draw, the same pixels)
         fig.set_layout_engine(None)
     fig.savefig(path, dpi=110)
     plt.close(fig)
