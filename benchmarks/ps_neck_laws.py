@@ -3,7 +3,9 @@
 The joint kinetic PS case (one shared parameter set for the five energies) misses at least one PS
 neck by more than 0.02 in a/R. This script asks whether any law of the same families could do
 better, with the temperature taken from the data's curves instead of the engine's heat balance
-(which can only make the fit worse):
+(which can only make the fit worse). The laws are candidate families the engine does not have
+(that is the question), with WLF in its textbook form; the material's constants and the chamber
+temperature are read from ``config/materials/ps.yaml`` and the PS case files:
 
 1. **Shape, per energy**: the neck as x^n = x0^n + k (t - tau (1 - e^(-t/tau))) -- a power law
    with a smooth onset, free rate k and onset tau for each energy, n in {2 (Frenkel), 3, 5, 7
@@ -46,15 +48,27 @@ import pandas as pd
 from numba import njit
 from scipy.optimize import differential_evolution, least_squares
 
+from sintercal.config import load_case
+from sintercal.config.loader import load_material
+
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "benchmarks" / "out"
 DATA = REPO / "data" / "experimental"
 ENERGIES_UJ = (19, 21, 23, 25, 27)
-RADIUS_M = 60e-6            # PS particle radius (config/materials/ps.yaml)
-SURFACE_TENSION = 0.0356    # N/m (config/materials/ps.yaml)
-WLF_C1, WLF_C2 = 17.44, 51.6  # universal WLF constants (config/materials/ps.yaml)
-CHAMBER_K = 326.15          # 53 degC
-T_G_K = 373.15              # PS glass transition, 100 degC (config/materials/ps.yaml)
+# the material and the chamber as the cases have them (config/materials/ps.yaml, the PS cases);
+# the kernels below read these as compile-time constants, so they are compiled afresh each run
+# (no numba cache that could keep the values of an edited material file)
+_PS = load_material("ps", REPO / "config" / "materials")
+_CHAMBERS_C = {load_case(REPO / "config" / "cases" / f"ps_e{e}.yaml").scene.chamber_temperature_C
+               for e in ENERGIES_UJ}
+if len(_CHAMBERS_C) != 1:
+    raise SystemExit(f"the PS cases' chamber temperatures differ ({sorted(_CHAMBERS_C)} degC): "
+                     "this script assumes one chamber")
+RADIUS_M = _PS["radius_m"]                    # m, particle radius
+SURFACE_TENSION = _PS["surface_tension_N_m"]  # N/m
+WLF_C1, WLF_C2 = _PS["viscosity"]["wlf_c1"], _PS["viscosity"]["wlf_c2_K"]  # universal WLF constants
+CHAMBER_K = _CHAMBERS_C.pop() + 273.15        # K
+T_G_K = _PS["viscosity"]["reference_temperature_C"] + 273.15  # K, WLF's reference: PS's glass transition
 DELTA_C_OVER_R = 10 ** -0.7  # stage-2 delta_c / R0 (trades off exactly with eta_g)
 GRID = np.linspace(0.0, 0.9, 1801)  # s: the pulse (0.8 s) and the last measured neck points
 
@@ -86,7 +100,7 @@ def shape_fits(necks):
     return rows
 
 
-@njit(cache=True)
+@njit
 def _curves(log_eta_g, b, log_tau, t_g, c2, n_law, x_eq_per_K, q_eq, on_measured, zone, temps, x0,
             energies, grid):
     """Necks x^n = x0^n + k int gamma / (eta(T_n) R0) dt (Frenkel for n = 2, the paper's stage 2
@@ -198,7 +212,7 @@ def x7_rates(necks):
     return rows
 
 
-@njit(cache=True)
+@njit
 def _adhesive_curves(log_x_n, slope, log_tau_g, log_flow, b, log_tau, x0, energies, grid):
     """An adhesive visco-elastic neck: at zero load the contact radius of an adhesive sphere pair
     goes as a^3 ~ gamma R^2 J(t) (JKR with the creep compliance J), so x^3 - x0^3 = x_N^3 [u^m /
