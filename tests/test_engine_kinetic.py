@@ -102,6 +102,12 @@ def test_heated_neck_zone_sits_h_times_the_absorbed_power_above_the_particle(pa1
     assert during.sum() == 3 and after.sum() > 10
     np.testing.assert_allclose(excess[during], 1e5 * power, rtol=1e-9)
     np.testing.assert_allclose(excess[after], 0.0, atol=1e-9)
+    # the zone's excess does not pass through laser_gain: a pulse the bulk does not absorb
+    # (gain 0) leaves it where it was
+    dark = simulate(scene, {**values, "laser_gain": 0.0})
+    np.testing.assert_allclose(dark.temperature_K[0], scene.chamber_temperature_K, rtol=0, atol=1e-9)
+    dark_excess = dark.neck_temperature_K[0] - dark.temperature_K[0].mean(axis=0)
+    np.testing.assert_allclose(dark_excess[during], 1e5 * power, rtol=1e-9)
     # a lagged zone: the excess after a 1 ms pulse has risen to H P (1 - e^(-t_L/tau)) and decays
     lag_length = 2e-5
     tau = float(neck_lag_time(lag_length, scene.material))

@@ -104,9 +104,15 @@ HeatConstants = namedtuple("HeatConstants", (
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def irradiated_power(p):
+    """Irradiated power E_in / t_L [W] of the pulse of one parameter row ``p`` (layout :mod:`.layout`)."""
+    return p[L.LASER_ENERGY] / p[L.PULSE_DURATION]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def laser_power(p):
     """Absorbed-power scale gain E_in / t_L [W] of one parameter row ``p`` (layout :mod:`.layout`)."""
-    return p[L.LASER_GAIN] * p[L.LASER_ENERGY] / p[L.PULSE_DURATION]
+    return p[L.LASER_GAIN] * irradiated_power(p)
 
 
 @njit(cache=True, inline="always", error_model="numpy")

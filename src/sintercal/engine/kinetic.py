@@ -43,7 +43,7 @@ from .stepping import (clipped_step, finite_error, grown_step, hermite_point, pu
                        segment_first_step, shrunk_step)
 from .contact import (PAPER_VISC_PREFACTOR, TWO_POW_ONE_THIRD, pokluda_neck, pokluda_theta_of_neck,
                       pokluda_theta_rate)
-from .heat import absorbed_fractions, lag_step, laser_power, neck_conductance, surface_losses
+from .heat import absorbed_fractions, irradiated_power, lag_step, laser_power, neck_conductance, surface_losses
 from .result import SimulationResult
 from .viscosity import VISCOSITY_LAWS, viscosity
 
@@ -81,15 +81,14 @@ _E1, _E2, _E3, _E4 = -5.0 / 72.0, 1.0 / 12.0, 1.0 / 9.0, -1.0 / 8.0
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _laser_powers(y, x, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2):
-    """Absorbed laser power [W] of each particle at state y with neck ratio x (0 off the pulse)."""
+def _absorbed_shares(y, x, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2):
+    """Absorbed fractions e_1, e_2 [-] of the beam at state y with neck ratio x (0 off the pulse)."""
     if not laser_on:
         return 0.0, 0.0
     r0 = p[L.RADIUS]
     rad_1 = r0 * (1.0 + p[L.EXPANSION] * (y[1] - p[L.T_REF]))
     rad_2 = r0 * (1.0 + p[L.EXPANSION] * (y[2] - p[L.T_REF]))
-    e1, e2 = absorbed_fractions(r0 * x * x / (rad_1 + rad_2), tab_r0, tab_dr, tab_e1, tab_e2)
-    return laser_power(p) * e1, laser_power(p) * e2
+    return absorbed_fractions(r0 * x * x / (rad_1 + rad_2), tab_r0, tab_dr, tab_e1, tab_e2)
 
 
 # _neck_targets, _rates and _write are called, not inlined: inlined at their call sites they
@@ -101,10 +100,10 @@ def _neck_targets(y, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2):
     if p[NECK_HEATING] <= 0.0 or not laser_on:
         return y[1], y[2]
     x, _ = pokluda_neck(min(y[0], HALF_PI))
-    q1, q2 = _laser_powers(y, x, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2)
-    # the zone sees the beam itself, not the bulk's reconciliation factor: P_i / laser_gain
-    h = p[NECK_HEATING] / p[L.LASER_GAIN]
-    return y[1] + h * q1, y[2] + h * q2
+    e1, e2 = _absorbed_shares(y, x, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2)
+    # the zone sees the beam itself, not the bulk's reconciliation factor laser_gain
+    h = p[NECK_HEATING] * irradiated_power(p)
+    return y[1] + h * e1, y[2] + h * e2
 
 
 @njit(cache=True, error_model="numpy")
@@ -133,7 +132,9 @@ def _rates(y, tn1, tn2, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2, f):
         qc2, qr2 = surface_losses(t2, 4.0 * PI * rad_2 * rad_2, p[L.CONVECTION], p[L.EMISSIVITY], p[L.T_FLUID],
                                   p[L.T_ENV])
         q12 = neck_conductance(p[L.CONDUCTIVITY], rad_1, rad_2, delta) * (t2 - t1)
-        e_in_1, e_in_2 = _laser_powers(y, x, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2)
+        e1, e2 = _absorbed_shares(y, x, p, laser_on, tab_r0, tab_dr, tab_e1, tab_e2)
+        e_in_1 = laser_power(p) * e1
+        e_in_2 = laser_power(p) * e2
         mcp = p[L.MASS] * p[L.HEAT_CAPACITY]
         f[1] = (qc1 + qr1 + q12 + e_in_1) / mcp
         f[2] = (qc2 + qr2 - q12 + e_in_2) / mcp
@@ -185,7 +186,7 @@ def _run_one(p, t_out, rtol, max_steps, tab_r0, tab_dr, tab_e1, tab_e2,
     n_out = t_out.shape[0]
     t_end = t_out[n_out - 1]
     bounds, nb, has_laser = pulse_segments(0.0, t_end, p[L.PULSE_START], p[L.PULSE_DURATION],
-                                           p[L.HEAT] > 0.5 and laser_power(p) > 0.0)
+                                           p[L.HEAT] > 0.5 and irradiated_power(p) > 0.0)
     j = 0
     while j < n_out and t_out[j] <= 0.0:
         if not _write(j, y, tn1, tn2, p, neck, temp1, temp2, tneck, delta_out, regime_out, ledger_out):
