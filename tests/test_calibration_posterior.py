@@ -291,6 +291,35 @@ def test_mixture_density_with_shared_coordinates_is_each_proposal_on_its_own_bit
                                    stats.multivariate_normal(q.means[0], q.covariances[0]).logpdf(z), rtol=1e-12)
 
 
+def test_batched_mixture_densities_are_each_mixture_on_its_own_bit_for_bit(monkeypatch):
+    """The memo evaluates many proposals at a block in batched solves, in batches bounded in
+    memory: each row equals, bit for bit, the mixture's own density, whatever the batch bound, for
+    mixtures of one to four components (an emptied one included) and beside the uniform design."""
+    from sintercal.calibration import proposal
+    from sintercal.calibration.proposal import Mixture, log_mixture_pdfs, log_proposal_density
+
+    rng = np.random.default_rng(4)
+    mixtures = []
+    for size in (1, 2, 4, 2, 3, 4, 1, 3):
+        a = rng.normal(size=(size, 4, 4))
+        weights = rng.dirichlet(np.ones(size))
+        if size == 3:
+            weights = np.array([0.6, 0.4, 0.0])
+        mixtures.append(Mixture(weights, rng.normal(size=(size, 4)), a @ a.transpose(0, 2, 1) + 0.1 * np.eye(4)))
+    z = rng.normal(size=(301, 4))
+    alone = [m.log_pdf(z).tobytes() for m in mixtures]
+    for bound in (1, 3000, 10**8):
+        monkeypatch.setattr(proposal, "_BATCH_VALUES", bound)
+        assert [row.tobytes() for row in log_mixture_pdfs(mixtures, z)] == alone
+    space = ParameterSpace([{"name": f"x{i}", "lower": 0.0, "upper": 1.0} for i in range(4)])
+    theta = rng.uniform(size=(50, 4))
+    theta[:3] = 1.5  # outside the box
+    proposals = [None, *mixtures]
+    together = proposal.log_proposal_densities(space, proposals, theta)
+    assert [row.tobytes() for row in together] == [log_proposal_density(space, q, theta).tobytes() for q in proposals]
+    assert np.all(together[1:, :3] == -np.inf) and np.all(together[0] == 0.0)
+
+
 def test_stored_density_increments_give_a_job_the_weights_of_a_fresh_analysis(tmp_path, monkeypatch):
     """The cluster path analyses each iteration in a process of its own, reading the earlier ones
     from their files: with the share of the proposals' densities each of them stored, a job
@@ -306,9 +335,9 @@ def test_stored_density_increments_give_a_job_the_weights_of_a_fresh_analysis(tm
     f = IterativeFilter(space, obs, {"n_samples": 60, "max_num_components": 2}, seed=5)
     recs = [r for r in f.run(model, 9) if r.analysed]
     evaluated = []
-    real = posterior.log_proposal_density
-    monkeypatch.setattr(posterior, "log_proposal_density",
-                        lambda sp, q, theta, *free: evaluated.append(len(theta)) or real(sp, q, theta, *free))
+    real = posterior.log_proposal_densities
+    monkeypatch.setattr(posterior, "log_proposal_densities",
+                        lambda sp, qs, theta, *free: evaluated.append(len(qs) * len(theta)) or real(sp, qs, theta, *free))
     files = []
     for k, rec in enumerate(recs):
         history = read_records(files) if files else []

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .proposal import log_proposal_density, proposal_free_part
+from .proposal import log_proposal_densities, proposal_free_part
 from .weights import logsumexp, effective_sample_size, normalize_log_weights
 
 
@@ -147,17 +147,38 @@ class ProposalDensities:
         block = np.stack([self._rows[j][3][-n_new:] for j in range(iteration + 1)])
         return {"block": block, "row": self._rows[iteration][3][:-n_new]}
 
-    def row(self, space, samples, j, proposal) -> np.ndarray:
-        """``log q_j`` at every sample of ``samples`` (a list of iterations' arrays)."""
-        hit = self._rows.get(j)
-        n = 0
-        if hit is not None and hit[0] is space and hit[1] is proposal and len(hit[2]) <= len(samples):
-            n = len(hit[2]) if all(a is b for a, b in zip(hit[2], samples)) else 0
-        head = [hit[3]] if n else []
-        values = np.concatenate(head + [log_proposal_density(space, proposal, s, self._free_part(space, s))
-                                        for s in samples[n:]])
-        self._rows[j] = (space, proposal, list(samples), values)
-        return values
+    def rows(self, space, samples, proposals) -> list:
+        """``log q_j`` of each of ``proposals`` at every sample of ``samples`` (a list of
+        iterations' arrays). A proposal new to the memo is evaluated at all blocks at once; the
+        ones it holds, at the blocks their rows lack, all of them at a block together."""
+        covered = []
+        for j, proposal in enumerate(proposals):
+            hit = self._rows.get(j)
+            n = 0
+            if hit is not None and hit[0] is space and hit[1] is proposal and len(hit[2]) <= len(samples):
+                n = len(hit[2]) if all(a is b for a, b in zip(hit[2], samples)) else 0
+            covered.append(n)
+        parts = [[self._rows[j][3]] if n else [] for j, n in enumerate(covered)]
+        fresh = [j for j, n in enumerate(covered) if n == 0]
+        if fresh:
+            free = [self._free_part(space, b) for b in samples]
+            whole = tuple(np.concatenate(part) for part in zip(*free))
+            values = log_proposal_densities(space, [proposals[j] for j in fresh], np.concatenate(samples), whole)
+            for j, v in zip(fresh, values):
+                parts[j].append(v)
+        for b, block in enumerate(samples):
+            extended = [j for j, n in enumerate(covered) if 0 < n <= b]
+            if extended:
+                values = log_proposal_densities(space, [proposals[j] for j in extended], block,
+                                                self._free_part(space, block))
+                for j, v in zip(extended, values):
+                    parts[j].append(v)
+        out = []
+        for j, proposal in enumerate(proposals):
+            values = np.concatenate(parts[j])
+            self._rows[j] = (space, proposal, list(samples), values)
+            out.append(values)
+        return out
 
     def _free_part(self, space, block):
         """:func:`~.proposal.proposal_free_part` of a block of samples, computed once for all
@@ -191,9 +212,9 @@ def log_mixture_density(space, samples, proposals, memo: ProposalDensities | Non
     n_k = np.array([len(s) for s in samples], dtype=float)
     if memo is None:
         theta = np.concatenate(samples)
-        rows = [log_proposal_density(space, q, theta) for q in proposals]
+        rows = log_proposal_densities(space, proposals, theta)
     else:
-        rows = [memo.row(space, samples, j, q) for j, q in enumerate(proposals)]
+        rows = memo.rows(space, samples, proposals)
     return logsumexp(np.stack(rows) + np.log(n_k / n_k.sum())[:, None], axis=0)
 
 

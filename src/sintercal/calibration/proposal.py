@@ -275,6 +275,70 @@ def log_proposal_density(space, mixture, theta, free_part=None) -> np.ndarray:
     return np.where(inside, out, -np.inf)
 
 
+# the most solved values one batched call of log_mixture_pdfs holds (64 MB): a fresh analysis
+# of a long run evaluates hundreds of proposals at tens of thousands of samples
+_BATCH_VALUES = 8_000_000
+
+
+def log_mixture_pdfs(mixtures, z) -> np.ndarray:
+    """``[m.log_pdf(z) for m in mixtures]`` as one array ``(len(mixtures), M)``, to the same
+    bits: the components of many mixtures are solved in one batched call instead of one call
+    each (a long run evaluates hundreds of proposals at each new block of samples)."""
+    z = np.atleast_2d(np.asarray(z, dtype=float))
+    for m in mixtures:
+        if m.means.shape[1] != z.shape[1]:
+            raise ValueError(f"points have {z.shape[1]} coordinates, a mixture {m.means.shape[1]}")
+    out = np.empty((len(mixtures), z.shape[0]))
+    per_component = max(z.size, 1)
+    first = 0
+    while first < len(mixtures):
+        last, held = first, 0
+        while last < len(mixtures) and (last == first or held + mixtures[last].n_components * per_component
+                                        <= _BATCH_VALUES):
+            held += mixtures[last].n_components * per_component
+            last += 1
+        out[first:last] = _batched_log_pdfs(mixtures[first:last], z)
+        first = last
+    return out
+
+
+def _batched_log_pdfs(mixtures, z) -> np.ndarray:
+    """:func:`log_mixture_pdfs` of a batch small enough to solve at once."""
+    chol = np.concatenate([m._chol for m in mixtures])
+    means = np.concatenate([m.means for m in mixtures])
+    r = np.linalg.solve(chol, (z[None, :, :] - means[:, None, :]).transpose(0, 2, 1))
+    comp = (np.array([w for m in mixtures for w in m._log_weights])[:, None] - 0.5 * np.sum(r * r, axis=1)
+            - np.array([c for m in mixtures for c in m._log_norms])[:, None])
+    sizes = np.array([m.n_components for m in mixtures])
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    out = np.empty((len(mixtures), z.shape[0]))
+    for size in np.unique(sizes):  # mixtures of one size: their components' logsumexp at once
+        which = np.flatnonzero(sizes == size)
+        rows = comp[(starts[which][:, None] + np.arange(size)).ravel()].reshape(which.size, size, -1)
+        out[which] = logsumexp(rows, axis=1)
+    return out
+
+
+def log_proposal_densities(space, proposals, theta, free_part=None) -> np.ndarray:
+    """:func:`log_proposal_density` of each of ``proposals`` at ``theta[N, p]``, as one array
+    ``(len(proposals), N)`` to the same bits, the Gaussian mixtures among them evaluated
+    together (:func:`log_mixture_pdfs`)."""
+    theta = np.asarray(theta, dtype=float)
+    out = np.empty((len(proposals), theta.shape[0]))
+    mixtures = []
+    for j, q in enumerate(proposals):
+        if isinstance(q, Mixture):
+            mixtures.append(j)
+        else:  # the initial designs
+            out[j] = log_proposal_density(space, q, theta)
+    if mixtures:
+        z, log_jacobian, inside = proposal_free_part(space, theta) if free_part is None else free_part
+        with np.errstate(divide="ignore", invalid="ignore"):
+            values = log_mixture_pdfs([proposals[j] for j in mixtures], z) + log_jacobian
+        out[mixtures] = np.where(inside, values, -np.inf)
+    return out
+
+
 def draw_samples(space, mixture, n, rng) -> np.ndarray:
     """Exactly ``n`` draws from the mixture, mapped to physical units, strictly inside the bounds.
 
