@@ -511,3 +511,22 @@ def test_ar1_break_settings_refused_with_key():
         assert e.value.key == "noise.correlation_breaks_s"
     with pytest.raises(ConfigError, match="correlation ar1"):
         NoiseModel("estimated", scale=1.0, correlation_breaks_s=[0.8])
+
+
+def test_stable_argsort_is_numpys_stable_permutation():
+    """The weighted quantiles sort each parameter and each curve's time column of the pooled
+    samples: the faster sort gives numpy's stable permutation exactly (so the cumulative weights
+    and every quantile keep their bits), with runs of ties, signed zeros, infinities, NaNs,
+    integers and arrays of every small size."""
+    from sintercal.calibration.posterior import stable_argsort
+
+    rng = np.random.default_rng(8)
+    cases = [np.array([]), np.array([1.0]), np.array([2.0, 2.0]), np.array([3.0, 1.0]), np.full(500, 0.7),
+             np.array([0.0, -0.0, 0.0, -0.0, 1.0, -1.0]), np.array([np.inf, 1.0, -np.inf, np.inf, 1.0]),
+             np.array([np.nan, 1.0, np.nan, 0.5, 1.0]), rng.integers(0, 5, size=300)]
+    for n in (10, 1000, 60_000):
+        x = rng.normal(size=n)
+        x[: n // 5] = np.round(x[: n // 5], 1)  # a fifth of the values in runs of ties
+        cases += [x, np.sort(x), np.sort(x)[::-1].copy(), x[::3]]
+    for x in cases:
+        assert np.array_equal(stable_argsort(x), np.argsort(x, kind="stable")), x[:8]

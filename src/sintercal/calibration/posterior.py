@@ -61,12 +61,38 @@ class PosteriorSummary:
         return d
 
 
+def stable_argsort(x) -> np.ndarray:
+    """``np.argsort(x, kind="stable")`` of a 1-d array, the same permutation (a stable order is
+    unique), computed as an unstable sort whose runs of equal values are then put in index
+    order: the introsort and a sort of the tied positions' integer keys take about half the
+    time of the merge sort on the pooled samples of a long run, where about a sixth of a
+    curve's values tie (at a bound, before contact)."""
+    x = np.asarray(x)
+    n = x.size
+    order = np.argsort(x)
+    if n < 2 or n > 2**31:
+        return order if n < 2 else np.argsort(x, kind="stable")
+    xs = x[order]
+    if xs.dtype.kind == "f" and np.isnan(xs[-1]):  # NaNs sort last, unordered: not runs of ==
+        return np.argsort(x, kind="stable")
+    tie = xs[1:] == xs[:-1]
+    if not tie.any():
+        return order
+    starts = np.concatenate([[True], ~tie])  # a run of equal values begins here
+    in_run = ~starts
+    in_run[:-1] |= tie  # the positions of the runs of two or more
+    pos = np.flatnonzero(in_run)
+    key = np.cumsum(starts)[pos].astype(np.int64) * n + order[pos]
+    order[pos] = np.sort(key) % n
+    return order
+
+
 class WeightedCdf:
     """The weighted empirical CDF of samples ``x[N]`` with weights ``w[N]`` (midpoint rule), sorted
     once: every quantile and quantile error of one parameter reads the same sort."""
 
     def __init__(self, x, w):
-        order = np.argsort(x, kind="stable")
+        order = stable_argsort(x)
         xs, ws = x[order], w[order]
         keep = ws > 0
         self.x, self.w = x, w
