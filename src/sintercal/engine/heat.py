@@ -112,7 +112,8 @@ def irradiated_power(p):
 @njit(cache=True, inline="always", error_model="numpy")
 def laser_power(p):
     """Absorbed-power scale gain E_in / t_L [W] of one parameter row ``p`` (layout :mod:`.layout`)."""
-    return p[L.LASER_GAIN] * irradiated_power(p)
+    # (gain E_in) / t_L, not gain (E_in / t_L): the paper model's curves keep their bits
+    return p[L.LASER_GAIN] * p[L.LASER_ENERGY] / p[L.PULSE_DURATION]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
