@@ -94,7 +94,7 @@ def _calibrate(case: str, configfile: str | None, run: Path) -> None:
     extra = ["--configfile", configfile] if configfile else []
     env = dict(os.environ, PYTHONPATH=str(run / "src"), **SINGLE_THREAD)
     res = subprocess.run([sys.executable, "-m", "snakemake", "--cores", "2", *extra, "--config",
-                          f"cases=[{case}]", "plots=false", "--until", "calibrate", "-q"],
+                          f"cases=[{case}]", "plots=False", "--until", "calibrate", "-q"],
                          cwd=run, env=env, capture_output=True, text=True)
     if res.returncode:
         raise SystemExit(f"calibrating {case} failed:\n{(res.stdout + res.stderr)[-3000:]}")
