@@ -39,6 +39,7 @@ BENCHMARKS = [
     ("filter", "filter.py", ["--runs", "2"], ["--runs", "10"], ["filter.png"]),
     ("posterior_coverage", "posterior_coverage.py", ["--replicates", "40"], [], ["coverage.png"]),
     ("evidence_error", "evidence_error.py", ["--seeds", "10"], [], ["evidence_error.png"]),
+    ("seed_spread", "seed_spread.py", [], [], ["seed_spread.png"]),
     ("spread_tail", "spread_tail.py", [], [], ["spread_tail.png"]),
     ("reference_posterior", "reference_posterior.py", [], [], ["reference_posterior.png"]),
     ("fit_limits", "fit_limits.py", ["--quick"], [], ["fit_limits.png"]),
