@@ -87,6 +87,7 @@ def plot(summary: pd.DataFrame, path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
 
     cases = list(dict.fromkeys(summary["case"]))
     fig, axes = plt.subplots(1, len(cases), figsize=(6.5 * len(cases), 0.28 * summary.groupby("case").size().max() + 1.5),
@@ -97,6 +98,8 @@ def plot(summary: pd.DataFrame, path: Path) -> None:
         ax.axvspan(0.5, 2.0, color="0.9", zorder=0, label="honest: SD of z in [0.5, 2]")
         ax.set_yticks(g.index, g["estimate"], fontsize=7)
         ax.set_xscale("log")
+        ax.set_xticks([0.5, 1, 2, 5, 10], ["0.5", "1", "2", "5", "10"])  # not powers of ten
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set(xlabel="SD of the leave-one-out z-scores", title=f"{case}: {int(g['seeds'].iloc[0])} seeds")
         ax.invert_yaxis()
         ax.legend(fontsize=7, loc="lower right")
