@@ -104,6 +104,7 @@ def plot(table, path, case):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from charts import save_chart
 
     fig, ax = plt.subplots(figsize=(5.0, 3.2))
     refs = list(dict.fromkeys(table["ref"]))
@@ -115,9 +116,7 @@ def plot(table, path, case):
     ax.set_ylabel("outputs from the store [s]")
     ax.set_title(f"{case}: tables from a finished store", fontsize=9)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_chart(fig, path)
 
 
 def main(argv=None):
