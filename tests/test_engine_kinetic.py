@@ -103,7 +103,7 @@ def test_heated_neck_zone_sits_h_times_the_absorbed_power_above_the_particle(pa1
     np.testing.assert_allclose(excess[during], 1e5 * power, rtol=1e-9)
     np.testing.assert_allclose(excess[after], 0.0, atol=1e-9)
     # the zone's excess does not pass through laser_gain: a pulse the bulk does not absorb
-    # (gain 0) leaves it where it was
+    # (gain 0) leaves the particles at the chamber temperature and still heats the zone by H P
     dark = simulate(scene, {**values, "laser_gain": 0.0})
     np.testing.assert_allclose(dark.temperature_K[0], scene.chamber_temperature_K, rtol=0, atol=1e-9)
     dark_excess = dark.neck_temperature_K[0] - dark.temperature_K[0].mean(axis=0)
